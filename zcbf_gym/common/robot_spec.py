@@ -1,0 +1,129 @@
+"""Unicycle robot description: footprint, input limits and exact kinematics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A differential-drive (unicycle) robot, x' = v cos th, y' = v sin th, th' = w.
+
+    The input set is ``U = {u = (v, w) : A u <= b}``: the box
+    ``v_min <= v <= v_max``, ``|w| <= w_max`` plus optional extra half-planes
+    ``extra_matrix u <= extra_bound`` (for example a combined wheel-speed limit). ``u = 0`` must be
+    in ``U`` so that braking is always admissible.
+
+    Args:
+        name: preset or user name.
+        radius: radius of the disc that covers the footprint [m], > 0.
+        v_max: largest forward speed [m/s], > 0.
+        w_max: largest turn rate magnitude [rad/s], > 0.
+        v_min: smallest (most negative) speed [m/s], in ``[-v_max, 0]``; defaults to
+            ``-v_max`` (the TurtleBot3 drives backwards as fast as forwards).
+        extra_matrix: extra constraint rows, shape ``(k, 2)``.
+        extra_bound: right-hand sides of the extra rows, shape ``(k,)``, all >= 0.
+    """
+
+    name: str
+    radius: float
+    v_max: float
+    w_max: float
+    v_min: float | None = None
+    extra_matrix: tuple[tuple[float, float], ...] = field(default=())
+    extra_bound: tuple[float, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "v_max", "w_max"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"RobotSpec.{name} must be finite and > 0, got {value}")
+        v_min = -self.v_max if self.v_min is None else self.v_min
+        if not (-self.v_max <= v_min <= 0.0):
+            raise ValueError(f"RobotSpec.v_min must be in [-v_max, 0] = [{-self.v_max}, 0]")
+        object.__setattr__(self, "v_min", float(v_min))
+        if len(self.extra_matrix) != len(self.extra_bound):
+            raise ValueError("RobotSpec.extra_matrix and extra_bound need equal row counts")
+        if any(len(row) != 2 for row in self.extra_matrix):
+            raise ValueError("RobotSpec.extra_matrix rows must have 2 entries (v, w)")
+        if any(not np.isfinite(b) or b < 0 for b in self.extra_bound):
+            raise ValueError("RobotSpec.extra_bound entries must be finite and >= 0 (u = 0 in U)")
+
+    @property
+    def input_set(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` of the input set ``A u <= b``, box rows first."""
+        A = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+        b = np.array([self.v_max, -float(self.v_min), self.w_max, self.w_max])
+        if self.extra_matrix:
+            A = np.vstack((A, np.asarray(self.extra_matrix, dtype=float)))
+            b = np.concatenate((b, np.asarray(self.extra_bound, dtype=float)))
+        return A, b
+
+    @property
+    def u_low(self) -> np.ndarray:
+        """Lower corner of the input box ``(v_min, -w_max)``."""
+        return np.array([float(self.v_min), -self.w_max])
+
+    @property
+    def u_high(self) -> np.ndarray:
+        """Upper corner of the input box ``(v_max, w_max)``."""
+        return np.array([self.v_max, self.w_max])
+
+    def action_to_input(self, action: np.ndarray) -> np.ndarray:
+        """Map a normalized action in ``[-1, 1]^2`` linearly onto the input box.
+
+        ``-1 -> (v_min, -w_max)`` and ``+1 -> (v_max, w_max)``; values outside [-1, 1]
+        are clipped. Extra half-planes are then enforced by scaling ``u`` toward 0 (which
+        is in ``U``) just enough to satisfy them.
+        """
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        u = self.u_low + 0.5 * (a + 1.0) * (self.u_high - self.u_low)
+        return self.scale_into_input_set(u)
+
+    def input_to_action(self, u: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`action_to_input` on the box (float64, clipped to [-1, 1])."""
+        u = np.asarray(u, dtype=np.float64)
+        a = 2.0 * (u - self.u_low) / (self.u_high - self.u_low) - 1.0
+        return np.clip(a, -1.0, 1.0)
+
+    def scale_into_input_set(self, u: np.ndarray) -> np.ndarray:
+        """Shrink a box-feasible ``u`` toward 0 until the extra half-planes hold."""
+        if not self.extra_matrix:
+            return u
+        A = np.asarray(self.extra_matrix, dtype=float)
+        b = np.asarray(self.extra_bound, dtype=float)
+        load = A @ u
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratios = np.where(load > b, b / load, 1.0)
+        return u * float(min(1.0, ratios.min()))
+
+
+def unicycle_step(pose: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:
+    """Exact unicycle motion over ``dt`` [s] with constant ``v`` [m/s] and ``w`` [rad/s].
+
+    The robot follows a circular arc (a straight line when ``w`` is ~0); the small-``w``
+    branch uses the Taylor limit so the result is continuous in ``w``.
+    """
+    x, y, theta = pose
+    dtheta = w * dt
+    if abs(dtheta) < 1e-9:
+        # sin(dth)/dth and (1 - cos dth)/dth to second order: continuous at w = 0.
+        forward = v * dt * (1.0 - dtheta * dtheta / 6.0)
+        lateral = v * dt * (dtheta / 2.0)
+    else:
+        forward = v / w * np.sin(dtheta)
+        # 2 sin^2(x/2) rather than 1 - cos(x): no cancellation for small turns.
+        lateral = v / w * 2.0 * np.sin(0.5 * dtheta) ** 2
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta])
+
+
+TURTLEBOT3_BURGER = RobotSpec(name="turtlebot3_burger", radius=0.105, v_max=0.22, w_max=2.84)
+# Waffle: 0.26 m/s, 1.82 rad/s (ROBOTIS e-Manual); footprint 281 x 306 mm -> circumradius.
+TURTLEBOT3_WAFFLE = RobotSpec(name="turtlebot3_waffle", radius=0.208, v_max=0.26, w_max=1.82)
+
+ROBOT_PRESETS: dict[str, RobotSpec] = {
+    spec.name: spec for spec in (TURTLEBOT3_BURGER, TURTLEBOT3_WAFFLE)
+}
