@@ -1,0 +1,260 @@
+"""Obstacle geometry on top of pymunk: shapes, swept regions, overlap and clearance queries.
+
+The world (:mod:`zcbf_gym.envs.world`), the scenario validator and the random generator all
+describe obstacles through these functions, so "overlap" and "clearance" mean the same
+thing everywhere. The functions build free-standing pymunk shapes (not added to a space);
+every query refreshes the shapes' cached world transforms first (``Shape.cache_bb``),
+because pymunk only does that itself inside ``Space.step``.
+
+pymunk shapes hold only a weak reference to their body, and a shape whose body has been
+garbage-collected crashes the interpreter on the next query. The shapes built here
+therefore keep a strong reference to their body (``shape.owner_body``), so
+``obstacle_shapes(obstacle, pymunk.Body(body_type=pymunk.Body.STATIC))`` is safe.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pymunk
+from pymunk._chipmunk_cffi import lib as _chipmunk
+
+from zcbf_gym.envs.scenario import (
+    Bounce,
+    Box,
+    Circle,
+    Obstacle,
+    Orbit,
+    Polygon,
+    RandomWalk,
+    Shape,
+    Waypoints,
+)
+
+ORBIT_CHORDS = 32
+"""Number of chord capsules that cover an :class:`Orbit` path (see :func:`swept_shapes`)."""
+
+
+def body_vertices(shape: Shape) -> np.ndarray | None:
+    """Counter-clockwise body-frame vertices of a polygonal shape.
+
+    Args:
+        shape: a scenario shape.
+
+    Returns:
+        ``(k, 2)`` float64 vertices [m] for :class:`Box` (corners, starting bottom-left)
+        and :class:`Polygon` (its vertices, reversed if given clockwise), ``None`` for a
+        :class:`Circle`.
+    """
+    if isinstance(shape, Circle):
+        return None
+    if isinstance(shape, Box):
+        hw, hh = 0.5 * float(shape.width), 0.5 * float(shape.height)
+        return np.array([[-hw, -hh], [hw, -hh], [hw, hh], [-hw, hh]], dtype=np.float64)
+    if isinstance(shape, Polygon):
+        return np.asarray(shape.vertices, dtype=np.float64).reshape(-1, 2)
+    raise TypeError(f"shape must be Circle, Box or Polygon, got {type(shape).__name__}")
+
+
+def bounding_radius(shape: Shape) -> float:
+    """Circumradius [m] of the shape about the body origin (the obstacle position)."""
+    if isinstance(shape, Circle):
+        return float(shape.radius)
+    vertices = body_vertices(shape)
+    assert vertices is not None
+    return float(np.max(np.hypot(vertices[:, 0], vertices[:, 1])))
+
+
+def world_vertices(obstacle: Obstacle, position: Sequence[float] | None = None) -> np.ndarray:
+    """World-frame vertices ``(k, 2)`` [m] of a polygonal obstacle at ``position``.
+
+    Args:
+        obstacle: an obstacle with a :class:`Box` or :class:`Polygon` shape.
+        position: centre to place it at [m]; defaults to ``obstacle.position`` (moving
+            obstacles translate only, so their angle stays ``obstacle.angle``).
+    """
+    vertices = body_vertices(obstacle.shape)
+    if vertices is None:
+        raise TypeError("world_vertices needs a Box or Polygon obstacle, got a Circle")
+    c, s = math.cos(obstacle.angle), math.sin(obstacle.angle)
+    px, py = obstacle.position if position is None else position
+    rotated = vertices @ np.array([[c, s], [-s, c]])
+    return rotated + np.array([px, py], dtype=np.float64)
+
+
+def obstacle_shapes(obstacle: Obstacle, body: pymunk.Body) -> list[pymunk.Shape]:
+    """The pymunk shapes of an obstacle, attached to ``body``.
+
+    The body is moved to the obstacle's initial pose (``obstacle.position``,
+    ``obstacle.angle``) and the shapes are built in its frame, so they move with it.
+
+    Args:
+        obstacle: the obstacle to describe.
+        body: the pymunk body to attach the shapes to (static or kinematic).
+
+    Returns:
+        One :class:`pymunk.Circle` or :class:`pymunk.Poly`, as a list.
+    """
+    body.position = (float(obstacle.position[0]), float(obstacle.position[1]))
+    body.angle = float(obstacle.angle)
+    shape = obstacle.shape
+    if isinstance(shape, Circle):
+        made: pymunk.Shape = pymunk.Circle(body, float(shape.radius))
+    else:
+        vertices = body_vertices(shape)
+        assert vertices is not None
+        made = pymunk.Poly(body, [tuple(v) for v in vertices.tolist()])
+    _keep_body(made, body)
+    made.cache_bb()
+    return [made]
+
+
+def swept_shapes(obstacle: Obstacle, body: pymunk.Body) -> list[pymunk.Shape]:
+    """Conservative shapes covering every place the obstacle can ever occupy.
+
+    The shapes are given in world coordinates, expressed in ``body``'s current frame (pass a
+    fresh static body to get plain world coordinates); ``body`` is not moved.
+
+    - static obstacle: its own shape at its pose;
+    - :class:`Bounce` / :class:`RandomWalk`: the ``region`` rectangle (the motion keeps the
+      body's bounding box inside it);
+    - :class:`Waypoints`: capsules (segments with the shape's bounding radius) along the
+      polyline ``position -> points...``;
+    - :class:`Orbit`: a ring of ``ORBIT_CHORDS`` chord capsules through the orbit path whose
+      radius is the bounding radius plus the chord sagitta, so they also cover the arcs.
+
+    Args:
+        obstacle: the obstacle.
+        body: the pymunk body the shapes are attached to.
+    """
+    motion = obstacle.motion
+    if motion is None:
+        shapes = _static_shapes_on(obstacle, body)
+    elif isinstance(motion, (Bounce, RandomWalk)):
+        x0, y0, x1, y1 = (float(v) for v in motion.region)
+        corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        shapes = [pymunk.Poly(body, [_to_local(body, p) for p in corners])]
+    elif isinstance(motion, Waypoints):
+        radius = bounding_radius(obstacle.shape)
+        path = [tuple(obstacle.position), *(tuple(p) for p in motion.points)]
+        shapes = [
+            pymunk.Segment(body, _to_local(body, a), _to_local(body, b), radius)
+            for a, b in itertools.pairwise(path)
+        ]
+    elif isinstance(motion, Orbit):
+        shapes = _orbit_capsules(obstacle, motion, body)
+    else:
+        raise TypeError(f"unknown motion type {type(motion).__name__}")
+    for shape in shapes:
+        _keep_body(shape, body)
+        shape.cache_bb()
+    return shapes
+
+
+def shapes_overlap(a: Sequence[pymunk.Shape], b: Sequence[pymunk.Shape], gap: float = 0.0) -> bool:
+    """Whether any shape of ``a`` comes closer than ``gap`` [m] to any shape of ``b``.
+
+    Each shape of ``a`` is inflated by ``gap`` (pymunk's rounded-shape radius: an exact
+    Minkowski sum with a disc) and tested with ``Shape.shapes_collide``; containment counts
+    as overlap. Shapes that exactly touch (distance == gap) may count either way.
+
+    Args:
+        a: first group of shapes.
+        b: second group of shapes.
+        gap: required clearance [m], >= 0.
+    """
+    if not math.isfinite(gap) or gap < 0.0:
+        raise ValueError(f"shapes_overlap gap must be finite and >= 0, got {gap}")
+    for shape in (*a, *b):
+        shape.cache_bb()
+    inflated = [_inflate(shape, gap) for shape in a] if gap > 0.0 else list(a)
+    for shape_a in inflated:
+        bb_a = shape_a.bb
+        for shape_b in b:
+            if not bb_a.intersects(shape_b.bb):
+                continue
+            if _contact_count(shape_a, shape_b) > 0:
+                return True
+    return False
+
+
+def _contact_count(a: pymunk.Shape, b: pymunk.Shape) -> int:
+    # pymunk 7.4's Shape.shapes_collide asserts on a contact-free result (count 0) instead
+    # of returning an empty set, so read the count from chipmunk's cpShapesCollide directly.
+    return int(_chipmunk.cpShapesCollide(a._shape, b._shape).count)
+
+
+def point_clearance(shapes: Sequence[pymunk.Shape], point: Sequence[float]) -> float:
+    """Signed distance [m] from ``point`` to the union of ``shapes`` (negative inside).
+
+    Exact outside the union; inside, it is minus the depth in the deepest shape (the
+    minimum of the shapes' signed distances, from ``Shape.point_query``). ``+inf`` for no
+    shapes.
+    """
+    query = (float(point[0]), float(point[1]))
+    best = math.inf
+    for shape in shapes:
+        shape.cache_bb()
+        best = min(best, shape.point_query(query).distance)
+    return best
+
+
+# ---------------------------------------------------------------- helpers
+def _keep_body(shape: pymunk.Shape, body: pymunk.Body) -> None:
+    # See the module docstring: without this a temporary body frees the shape's C body.
+    shape.owner_body = body  # type: ignore[attr-defined]
+
+
+def _to_local(body: pymunk.Body, point: Sequence[float]) -> tuple[float, float]:
+    local = body.world_to_local((float(point[0]), float(point[1])))
+    return (float(local[0]), float(local[1]))
+
+
+def _static_shapes_on(obstacle: Obstacle, body: pymunk.Body) -> list[pymunk.Shape]:
+    shape = obstacle.shape
+    if isinstance(shape, Circle):
+        offset = _to_local(body, obstacle.position)
+        return [pymunk.Circle(body, float(shape.radius), offset)]
+    vertices = world_vertices(obstacle)
+    return [pymunk.Poly(body, [_to_local(body, p) for p in vertices])]
+
+
+def _orbit_capsules(obstacle: Obstacle, motion: Orbit, body: pymunk.Body) -> list[pymunk.Shape]:
+    cx, cy = (float(v) for v in motion.center)
+    px, py = (float(v) for v in obstacle.position)
+    orbit_radius = math.hypot(px - cx, py - cy)
+    body_radius = bounding_radius(obstacle.shape)
+    if orbit_radius == 0.0:
+        centre = _to_local(body, (cx, cy))
+        return [pymunk.Segment(body, centre, centre, body_radius)]
+    start = math.atan2(py - cy, px - cx)
+    step = 2.0 * math.pi / ORBIT_CHORDS
+    sagitta = orbit_radius * (1.0 - math.cos(0.5 * step))
+    ring = [
+        _to_local(
+            body,
+            (
+                cx + orbit_radius * math.cos(start + k * step),
+                cy + orbit_radius * math.sin(start + k * step),
+            ),
+        )
+        for k in range(ORBIT_CHORDS + 1)
+    ]
+    return [pymunk.Segment(body, a, b, body_radius + sagitta) for a, b in itertools.pairwise(ring)]
+
+
+def _inflate(shape: pymunk.Shape, gap: float) -> pymunk.Shape:
+    if isinstance(shape, pymunk.Circle):
+        inflated: pymunk.Shape = pymunk.Circle(shape.body, shape.radius + gap, shape.offset)
+    elif isinstance(shape, pymunk.Segment):
+        inflated = pymunk.Segment(shape.body, shape.a, shape.b, shape.radius + gap)
+    elif isinstance(shape, pymunk.Poly):
+        inflated = pymunk.Poly(shape.body, shape.get_vertices(), radius=shape.radius + gap)
+    else:
+        raise TypeError(f"cannot inflate a {type(shape).__name__}")
+    _keep_body(inflated, shape.body)
+    inflated.cache_bb()
+    return inflated
