@@ -1,0 +1,147 @@
+"""Parameters of the local perception (Algorithm 1 of the paper), in one frozen config.
+
+The paper names the thresholds (``N_min``, ``d_p``, ``d_max``, ``d_min``) but prints no
+values; the defaults below are this package's choices for a TurtleBot3-class robot with a
+360-beam, 10 Hz LiDAR and obstacles moving at pedestrian speeds (0.1-2 m/s). Each default
+says why it was chosen; ``scripts/perception_report.py`` measures the consequences.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+CLUSTERING_METHODS = ("fast", "sklearn")
+ELLIPSE_METHODS = ("fast", "khachiyan")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """All parameters of :class:`~zcbf_gym.perception.pipeline.LocalPerception`.
+
+    Args:
+        neighbour_distance: DBSCAN neighbour distance ``d_p`` [m]. 0.15 m joins beams that
+            are 1 deg apart up to ~8 m away while keeping obstacles > 0.15 m apart separate.
+        min_points: DBSCAN ``N_min``, the fewest points that form a cluster (>= 1). 3 rejects
+            isolated returns (dust, edge pixels) but keeps a 10 cm object at 3 m.
+        clustering_method: ``"fast"`` (beam-order clustering) or ``"sklearn"``
+            (``sklearn.cluster.DBSCAN``, the reference).
+        ellipse_method: ``"fast"`` (warm-started minimum bounding ellipse) or
+            ``"khachiyan"`` (the textbook Khachiyan iteration, the reference).
+        ellipse_tolerance: convergence tolerance of the minimum bounding ellipse (> 0).
+        min_semi_axis: smallest semi-axis [m] of an ellipse (> 0); a cluster of collinear
+            points gets this thickness instead of a degenerate ellipse.
+        association_gate: ``d_max`` [m], the largest centre distance at which a detection
+            may continue a track (> 0). 0.5 m covers 2 m/s at 10 Hz plus the centre jitter of
+            a partially seen obstacle; tracks are compared at their predicted centres.
+        static_displacement: ``d_min`` [m per scan period]: a centre that moves less than
+            this per scan (on average over the classification window) is static. 0.01 m at
+            10 Hz = 0.1 m/s, above the apparent drift of a partially seen static obstacle
+            while a robot drives past it.
+        classification_window: ``W``, number of scans over which the centre displacement is
+            measured (>= 2). The displacement is compared with ``d_min * span``.
+        dynamic_confirm_scans: consecutive scans of "moving" evidence before a static track
+            becomes dynamic (>= 1) (hysteresis against shape jitter).
+        static_confirm_scans: consecutive scans of "not moving" evidence before a dynamic
+            track becomes static again (>= 1).
+        shape_jump: a change of a semi-axis larger than this [m] between consecutive
+            detections of a track is a re-segmentation (the obstacle got occluded, or split
+            or merged with a neighbour), not motion: the classification window restarts.
+        max_missed: consecutive scans a track may go undetected (occlusion) and still be
+            kept and reported (>= 0); it is dropped at the next miss. Dynamic tracks coast on
+            the Kalman prediction meanwhile.
+        scan_period: nominal time between scans [s] (> 0); the default step of
+            :meth:`LocalPerception.predict`.
+        jerk_noise: spectral density of the white jerk driving the constant-acceleration
+            model of an obstacle centre [m^2/s^5] (> 0).
+        shape_noise: spectral density of the random walk of each semi-axis [m^2/s] (>= 0).
+        angle_noise: spectral density of the random walk of the orientation [rad^2/s] (>= 0).
+        center_measurement_std: standard deviation of a measured ellipse centre [m] (> 0).
+        shape_measurement_std: standard deviation of a measured semi-axis [m] (> 0).
+        angle_measurement_std: standard deviation of a measured orientation [rad] (> 0) for
+            a clearly elongated ellipse; near-circular ellipses get a larger one (see
+            :mod:`zcbf_gym.perception.kalman`).
+        initial_velocity_std: velocity standard deviation [m/s] (> 0) when a track turns
+            dynamic (its velocity is initialised from its displacement history).
+        initial_acceleration_std: acceleration standard deviation [m/s^2] (> 0) at the same
+            moment (the acceleration starts at zero).
+    """
+
+    neighbour_distance: float = 0.15
+    min_points: int = 3
+    clustering_method: str = "fast"
+    ellipse_method: str = "fast"
+    ellipse_tolerance: float = 1e-3
+    min_semi_axis: float = 0.03
+    association_gate: float = 0.5
+    static_displacement: float = 0.01
+    classification_window: int = 6
+    dynamic_confirm_scans: int = 2
+    static_confirm_scans: int = 5
+    shape_jump: float = 0.15
+    max_missed: int = 5
+    scan_period: float = 0.1
+    jerk_noise: float = 2.0
+    shape_noise: float = 0.01
+    angle_noise: float = 0.5
+    center_measurement_std: float = 0.02
+    shape_measurement_std: float = 0.03
+    angle_measurement_std: float = 0.1
+    initial_velocity_std: float = 0.3
+    initial_acceleration_std: float = 0.5
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if item.type == "int":
+                if not isinstance(value, int) or isinstance(value, bool):
+                    raise TypeError(f"PerceptionConfig.{item.name} must be an int, got {value!r}")
+            elif item.type == "float":
+                if not isinstance(value, (int, float)) or isinstance(value, bool):
+                    raise TypeError(f"PerceptionConfig.{item.name} must be a float, got {value!r}")
+                if not math.isfinite(value):
+                    raise ValueError(f"PerceptionConfig.{item.name} must be finite, got {value}")
+                object.__setattr__(self, item.name, float(value))
+        positive = (
+            "neighbour_distance",
+            "ellipse_tolerance",
+            "min_semi_axis",
+            "association_gate",
+            "static_displacement",
+            "shape_jump",
+            "scan_period",
+            "jerk_noise",
+            "center_measurement_std",
+            "shape_measurement_std",
+            "angle_measurement_std",
+            "initial_velocity_std",
+            "initial_acceleration_std",
+        )
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"PerceptionConfig.{name} must be > 0, got {getattr(self, name)}")
+        for name in ("shape_noise", "angle_noise"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"PerceptionConfig.{name} must be >= 0, got {getattr(self, name)}")
+        minimum = {
+            "min_points": 1,
+            "classification_window": 2,
+            "dynamic_confirm_scans": 1,
+            "static_confirm_scans": 1,
+            "max_missed": 0,
+        }
+        for name, lowest in minimum.items():
+            if getattr(self, name) < lowest:
+                raise ValueError(
+                    f"PerceptionConfig.{name} must be >= {lowest}, got {getattr(self, name)}"
+                )
+        if self.clustering_method not in CLUSTERING_METHODS:
+            raise ValueError(
+                f"PerceptionConfig.clustering_method must be one of {CLUSTERING_METHODS}, "
+                f"got {self.clustering_method!r}"
+            )
+        if self.ellipse_method not in ELLIPSE_METHODS:
+            raise ValueError(
+                f"PerceptionConfig.ellipse_method must be one of {ELLIPSE_METHODS}, "
+                f"got {self.ellipse_method!r}"
+            )
