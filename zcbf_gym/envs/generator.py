@@ -1,0 +1,543 @@
+"""Seeded random scenarios that are always solvable.
+
+:func:`generate_scenario` places moving obstacles first (their swept areas are the large
+items), then static ones, each at least ``min_gap`` from every other obstacle and from
+the walls (pymunk overlap tests from :mod:`zcbf_gym.envs.geometry`). It then rasterizes
+the static obstacles AND the swept areas of the moving ones into a conservative
+occupancy grid (:class:`FreeSpaceGrid`) and draws the start and every goal from ONE
+connected component of the cells where the robot disc (``robot_radius +
+clearance_margin``) fits. So the robot can always reach every goal without ever entering
+an area a moving obstacle can sweep: no episode is unsolvable, whatever the obstacles
+do. A layout without a suitable component is redrawn (at most ``max_attempts`` times,
+then :class:`GenerationError`).
+
+The same ``numpy.random.Generator`` state gives the same :class:`Scenario` (``==``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+import pymunk
+
+from zcbf_gym.envs.free_space import FreeSpaceGrid
+from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes
+from zcbf_gym.envs.scenario import (
+    Arena,
+    Bounce,
+    Box,
+    Circle,
+    Motion,
+    Obstacle,
+    Orbit,
+    Polygon,
+    RandomWalk,
+    Scenario,
+    Shape,
+    Waypoints,
+    body_half_extents,
+)
+
+SHAPE_KINDS = ("circle", "box", "polygon")
+MOTION_KINDS = ("bounce", "waypoints", "orbit", "random_walk")
+
+
+class GenerationError(ValueError):
+    """The generator found no valid scenario within its retry budget (config too crowded)."""
+
+
+def _weights(name: str, value: Any, kinds: tuple[str, ...]) -> tuple[float, ...]:
+    if isinstance(value, Mapping):
+        unknown = sorted(set(value) - set(kinds))
+        if unknown:
+            raise ValueError(f"GeneratorConfig.{name}: unknown keys {unknown} (allowed: {kinds})")
+        value = [value.get(kind, 0.0) for kind in kinds]
+    weights = tuple(float(w) for w in value)
+    if len(weights) != len(kinds):
+        raise ValueError(f"GeneratorConfig.{name} needs {len(kinds)} weights {kinds}")
+    if any(not math.isfinite(w) or w < 0.0 for w in weights) or sum(weights) <= 0.0:
+        raise ValueError(
+            f"GeneratorConfig.{name} weights must be finite, >= 0, with a positive sum; "
+            f"got {weights}"
+        )
+    return weights
+
+
+def _range(name: str, value: Any) -> tuple[float, float]:
+    low, high = (float(v) for v in value)
+    if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
+        raise ValueError(f"GeneratorConfig.{name} must satisfy 0 < low <= high, got {value}")
+    return (low, high)
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """What :func:`generate_scenario` draws.
+
+    Args:
+        arena_size: ``(width, height)`` [m] of the arena, centred on the origin.
+        n_static: number of static obstacles (>= 0).
+        n_dynamic: number of moving obstacles (>= 0).
+        shape_mix: relative weights of ``(circle, box, polygon)``; a mapping
+            ``{"circle": w, ...}`` is accepted too.
+        size_range: ``(low, high)`` [m] of an obstacle's size: a circle's diameter, each
+            side of a box, a polygon's circumscribed diameter.
+        min_gap: free space [m] kept between any two obstacles (moving ones with their
+            swept area) and between an obstacle and the walls; >= 0. The default 0.6 m
+            lets the robot (0.21 m wide) pass between any two of them with its buffers.
+        speed_range: ``(low, high)`` [m/s] of the moving obstacles' speed; by default
+            at most half the TurtleBot3 Burger's 0.22 m/s.
+        motion_mix: relative weights of ``(bounce, waypoints, orbit, random_walk)``; a
+            mapping is accepted too.
+        motion_extent: ``(low, high)`` [m] of how far a moving obstacle travels: the
+            length of a bounce region or a waypoint path, an orbit's diameter.
+        n_goals: number of goals (>= 1), visited in order.
+        min_goal_distance: smallest distance [m] from the start to the first goal and
+            between consecutive goals; >= 0.
+        robot_radius: robot footprint radius [m] for the clearance and path checks.
+        clearance_margin: extra free space [m] around the start and goals (>= 0).
+        grid_resolution: cell size [m] of the connectivity grid (> 0; finer is slower
+            and admits narrower passages).
+        max_attempts: whole-scenario redraws before :class:`GenerationError` (>= 1).
+        placement_attempts: tries per obstacle before the scenario is redrawn (>= 1).
+    """
+
+    arena_size: tuple[float, float] = (10.0, 10.0)
+    n_static: int = 10
+    n_dynamic: int = 2
+    shape_mix: tuple[float, float, float] = (0.4, 0.4, 0.2)
+    size_range: tuple[float, float] = (0.2, 0.6)
+    min_gap: float = 0.6
+    speed_range: tuple[float, float] = (0.05, 0.11)
+    motion_mix: tuple[float, float, float, float] = (0.3, 0.3, 0.2, 0.2)
+    motion_extent: tuple[float, float] = (1.0, 2.5)
+    n_goals: int = 1
+    min_goal_distance: float = 3.0
+    robot_radius: float = 0.105
+    clearance_margin: float = 0.05
+    grid_resolution: float = 0.05
+    max_attempts: int = 50
+    placement_attempts: int = 100
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "arena_size", _range("arena_size", self.arena_size))
+        set_(self, "shape_mix", _weights("shape_mix", self.shape_mix, SHAPE_KINDS))
+        set_(self, "motion_mix", _weights("motion_mix", self.motion_mix, MOTION_KINDS))
+        for name in ("size_range", "speed_range", "motion_extent"):
+            set_(self, name, _range(name, getattr(self, name)))
+        for name, low in (
+            ("n_static", 0),
+            ("n_dynamic", 0),
+            ("n_goals", 1),
+            ("max_attempts", 1),
+            ("placement_attempts", 1),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise ValueError(f"GeneratorConfig.{name} must be an int >= {low}, got {value!r}")
+            set_(self, name, int(value))
+        for name, strict in (
+            ("min_gap", False),
+            ("min_goal_distance", False),
+            ("robot_radius", True),
+            ("clearance_margin", False),
+            ("grid_resolution", True),
+        ):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value < 0.0 or (strict and value == 0.0):
+                bound = "> 0" if strict else ">= 0"
+                raise ValueError(f"GeneratorConfig.{name} must be finite and {bound}, got {value}")
+            set_(self, name, value)
+
+    @property
+    def arena(self) -> Arena:
+        width, height = self.arena_size
+        return Arena(-0.5 * width, -0.5 * height, 0.5 * width, 0.5 * height)
+
+
+# ---------------------------------------------------------------- sampling
+def generate_scenario(config: GeneratorConfig, rng: np.random.Generator) -> Scenario:
+    """Draw a valid, solvable scenario (see the module docstring).
+
+    Args:
+        config: what to draw.
+        rng: the only source of randomness; the same state gives the same scenario.
+
+    Raises:
+        GenerationError: no valid scenario in ``config.max_attempts`` draws.
+    """
+    if not isinstance(config, GeneratorConfig):
+        raise TypeError(f"config must be a GeneratorConfig, got {type(config).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    for _ in range(config.max_attempts):
+        scenario = _try_generate(config, rng)
+        if scenario is not None:
+            return scenario
+    raise GenerationError(
+        f"no valid scenario in {config.max_attempts} attempts: {config.n_static} static + "
+        f"{config.n_dynamic} moving obstacles with min_gap {config.min_gap} m and "
+        f"{config.n_goals} goals >= {config.min_goal_distance} m apart do not fit a "
+        f"{config.arena_size[0]} m x {config.arena_size[1]} m arena; use fewer or smaller "
+        "obstacles, a smaller gap or motion_extent, or a larger arena"
+    )
+
+
+def _try_generate(config: GeneratorConfig, rng: np.random.Generator) -> Scenario | None:
+    arena = config.arena
+    body = pymunk.Body(body_type=pymunk.Body.STATIC)
+    inner = (
+        arena.x_min + config.min_gap,
+        arena.y_min + config.min_gap,
+        arena.x_max - config.min_gap,
+        arena.y_max - config.min_gap,
+    )
+    obstacles: list[Obstacle] = []
+    footprints: list[list[pymunk.Shape]] = []
+    bbs = np.empty((config.n_static + config.n_dynamic, 4))
+    centres = _CentreSampler(inner)
+    for index in range(config.n_dynamic + config.n_static):
+        moving = index < config.n_dynamic
+        for _ in range(config.placement_attempts):
+            obstacle = _draw_obstacle(config, inner, moving, index, rng, centres)
+            if obstacle is None:
+                continue
+            shapes = swept_shapes(obstacle, body)
+            bb = _union_bb(shapes)
+            if bb[0] < inner[0] or bb[1] < inner[1] or bb[2] > inner[2] or bb[3] > inner[3]:
+                continue
+            if _overlaps_placed(shapes, bb, footprints, bbs[: len(footprints)], config.min_gap):
+                continue
+            bbs[len(footprints)] = bb
+            obstacles.append(obstacle)
+            footprints.append(shapes)
+            centres.forbid(obstacle, config.min_gap)
+            break
+        else:
+            return None
+    clearance = config.robot_radius + config.clearance_margin
+    grid = FreeSpaceGrid.build(arena, obstacles, clearance, config.grid_resolution)
+    points = _draw_points(grid, config, rng)
+    if points is None:
+        return None
+    start, goals = points
+    # Moving obstacles were placed first; list the static ones first, as people read them.
+    ordered = obstacles[config.n_dynamic :] + obstacles[: config.n_dynamic]
+    return Scenario(
+        arena=arena,
+        obstacles=tuple(ordered),
+        start=start,
+        goals=goals,
+        name="random",
+        robot_radius=config.robot_radius,
+        clearance_margin=config.clearance_margin,
+    )
+
+
+class _CentreSampler:
+    """Draws static obstacle centres only where they can still fit.
+
+    Cells (``resolution`` [m]) whose every point is within ``min_gap`` of a placed
+    footprint cannot hold a new centre (the centre is part of the new body: circles,
+    boxes and the generated polygons contain their origin), so they are never drawn;
+    the exact pymunk test still decides. This is rejection sampling with the certain
+    rejections removed: it keeps crowded layouts fast without changing what is accepted.
+    """
+
+    def __init__(self, inner: tuple[float, float, float, float], resolution: float = 0.1) -> None:
+        x0, y0, x1, y1 = inner
+        nx = max(1, math.ceil((x1 - x0) / resolution))
+        ny = max(1, math.ceil((y1 - y0) / resolution))
+        self.dx, self.dy = (x1 - x0) / nx, (y1 - y0) / ny
+        self.xs = x0 + (np.arange(nx) + 0.5) * self.dx
+        self.ys = y0 + (np.arange(ny) + 0.5) * self.dy
+        self.blocked = np.zeros((ny, nx), dtype=bool)
+        self.half_diagonal = 0.5 * math.hypot(self.dx, self.dy)
+        self.open_cells = np.arange(nx * ny)
+
+    def forbid(self, obstacle: Obstacle, gap: float) -> None:
+        """Block the cells certainly too close to ``obstacle`` (a subset of the true set:
+        its inscribed disc if static, its region if it bounces or walks, nothing else)."""
+        pad = gap - self.half_diagonal
+        if pad < 0.0:
+            return
+        motion = obstacle.motion
+        if motion is None:
+            reach = _inscribed_radius(obstacle.shape) + pad
+            x, y = obstacle.position
+            c0, c1 = np.searchsorted(self.xs, (x - reach, x + reach))
+            r0, r1 = np.searchsorted(self.ys, (y - reach, y + reach))
+            window = (self.xs[None, c0:c1] - x) ** 2 + (self.ys[r0:r1, None] - y) ** 2
+            self.blocked[r0:r1, c0:c1] |= window <= reach * reach
+        elif isinstance(motion, (Bounce, RandomWalk)):
+            x0, y0, x1, y1 = motion.region
+            # The region grown by pad, without its rounded corners: a cross of two boxes.
+            for gx, gy in ((pad, 0.0), (0.0, pad)):
+                c0, c1 = np.searchsorted(self.xs, (x0 - gx, x1 + gx))
+                r0, r1 = np.searchsorted(self.ys, (y0 - gy, y1 + gy))
+                self.blocked[r0:r1, c0:c1] = True
+        else:
+            return
+        self.open_cells = np.flatnonzero(~self.blocked)
+
+    def sample(self, rng: np.random.Generator) -> tuple[float, float] | None:
+        open_cells = self.open_cells
+        if open_cells.size == 0:
+            return None
+        row, col = divmod(int(open_cells[int(rng.integers(open_cells.size))]), self.xs.size)
+        jitter_x, jitter_y = rng.uniform(-0.5, 0.5, 2).tolist()
+        return (float(self.xs[col] + jitter_x * self.dx), float(self.ys[row] + jitter_y * self.dy))
+
+
+def _union_bb(shapes: Sequence[pymunk.Shape]) -> tuple[float, float, float, float]:
+    boxes = [shape.bb for shape in shapes]
+    return (
+        min(b.left for b in boxes),
+        min(b.bottom for b in boxes),
+        max(b.right for b in boxes),
+        max(b.top for b in boxes),
+    )
+
+
+def _overlaps_placed(
+    shapes: list[pymunk.Shape],
+    bb: tuple[float, float, float, float],
+    footprints: list[list[pymunk.Shape]],
+    bbs: np.ndarray,
+    gap: float,
+) -> bool:
+    near = np.flatnonzero(
+        (bbs[:, 0] <= bb[2] + gap)
+        & (bbs[:, 2] >= bb[0] - gap)
+        & (bbs[:, 1] <= bb[3] + gap)
+        & (bbs[:, 3] >= bb[1] - gap)
+    )
+    if near.size == 0:
+        return False
+    # One call: shapes_overlap inflates the candidate once, not once per neighbour.
+    return shapes_overlap(shapes, [s for j in near.tolist() for s in footprints[j]], gap)
+
+
+def _inscribed_radius(shape: Shape) -> float:
+    """Radius [m] of the largest disc about the body origin inside the shape."""
+    if isinstance(shape, Circle):
+        return shape.radius
+    if isinstance(shape, Box):
+        return 0.5 * min(shape.width, shape.height)
+    vertices = shape.vertices
+    return max(
+        0.0,
+        min(
+            ((bx - ax) * -ay - (by - ay) * -ax) / math.hypot(bx - ax, by - ay)
+            for (ax, ay), (bx, by) in zip(vertices, vertices[1:] + vertices[:1], strict=True)
+        ),
+    )
+
+
+def _pick(kinds: tuple[str, ...], weights: tuple[float, ...], rng: np.random.Generator) -> str:
+    # Cheaper than rng.choice(p=...), which validates p on every call.
+    threshold = float(rng.random()) * sum(weights)
+    total = 0.0
+    for kind, weight in zip(kinds, weights, strict=True):
+        total += weight
+        if threshold < total:
+            return kind
+    return next(k for k, w in zip(reversed(kinds), reversed(weights), strict=True) if w > 0)
+
+
+def _draw_shape(config: GeneratorConfig, rng: np.random.Generator) -> tuple[Shape, float]:
+    """A shape and its orientation [rad]."""
+    kind = _pick(SHAPE_KINDS, config.shape_mix, rng)
+    low, high = config.size_range
+    if kind == "circle":
+        return Circle(radius=0.5 * float(rng.uniform(low, high))), 0.0
+    angle = float(rng.uniform(-math.pi, math.pi))
+    if kind == "box":
+        return Box(width=float(rng.uniform(low, high)), height=float(rng.uniform(low, high))), angle
+    count = int(rng.integers(3, 7))
+    spacing = 2.0 * math.pi / count
+    # Jitter of at most 0.2 spacing keeps the angles increasing (a convex CCW polygon) and
+    # every gap below 180 degrees (the polygon contains its origin, see _CentreSampler).
+    angles = spacing * np.arange(count) + rng.uniform(-0.2, 0.2, count) * spacing
+    radius = 0.5 * float(rng.uniform(low, high))
+    vertices = tuple((radius * math.cos(a), radius * math.sin(a)) for a in angles.tolist())
+    return Polygon(vertices=vertices), angle
+
+
+def _draw_obstacle(
+    config: GeneratorConfig,
+    inner: tuple[float, float, float, float],
+    moving: bool,
+    index: int,
+    rng: np.random.Generator,
+    centres: _CentreSampler,
+) -> Obstacle | None:
+    shape, angle = _draw_shape(config, rng)
+    hx, hy = body_half_extents(shape, angle)
+    if not moving:
+        centre = centres.sample(rng)
+        if centre is None:
+            return None
+        x, y = centre
+        if x - hx < inner[0] or x + hx > inner[2] or y - hy < inner[1] or y + hy > inner[3]:
+            return None
+        return Obstacle(shape, (x, y), angle, name=f"static{index - config.n_dynamic}")
+    kind = _pick(MOTION_KINDS, config.motion_mix, rng)
+    speed = float(rng.uniform(*config.speed_range))
+    extent = float(rng.uniform(*config.motion_extent))
+    heading = float(rng.uniform(-math.pi, math.pi))
+    name = f"moving{index}"
+    if kind in ("bounce", "random_walk"):
+        if kind == "bounce":
+            # Room along the velocity's axes, with a little slack across it.
+            travel = (
+                max(extent * abs(math.cos(heading)), 0.1),
+                max(extent * abs(math.sin(heading)), 0.1),
+            )
+        else:
+            travel = (extent / math.sqrt(2.0),) * 2
+        width, height = 2 * hx + travel[0], 2 * hy + travel[1]
+        if inner[2] - inner[0] <= width or inner[3] - inner[1] <= height:
+            return None
+        rx = float(rng.uniform(inner[0], inner[2] - width))
+        ry = float(rng.uniform(inner[1], inner[3] - height))
+        region = (rx, ry, rx + width, ry + height)
+        u, v = rng.uniform(0.05, 0.95, 2).tolist()
+        position = (rx + hx + u * travel[0], ry + hy + v * travel[1])
+        motion: Motion
+        if kind == "bounce":
+            motion = Bounce((speed * math.cos(heading), speed * math.sin(heading)), region)
+        else:
+            motion = RandomWalk(speed=speed, region=region)
+        return Obstacle(shape, position, angle, motion, name)
+    x = float(rng.uniform(inner[0], inner[2]))
+    y = float(rng.uniform(inner[1], inner[3]))
+    if kind == "waypoints":
+        legs = 1 + int(rng.integers(0, 2))
+        points = []
+        px, py, direction = x, y, heading
+        for _ in range(legs):
+            px += extent / legs * math.cos(direction)
+            py += extent / legs * math.sin(direction)
+            points.append((px, py))
+            direction += float(rng.choice((-1.0, 1.0)) * rng.uniform(math.pi / 3, 2 * math.pi / 3))
+        motion = Waypoints(points=tuple(points), speed=speed)
+    else:
+        radius = 0.5 * extent
+        center = (x - radius * math.cos(heading), y - radius * math.sin(heading))
+        sign = float(rng.choice((-1.0, 1.0)))
+        motion = Orbit(center=center, angular_speed=sign * speed / radius)
+    return Obstacle(shape, (x, y), angle, motion, name)
+
+
+def _draw_points(
+    grid: FreeSpaceGrid, config: GeneratorConfig, rng: np.random.Generator
+) -> tuple[tuple[float, float, float], tuple[tuple[float, float], ...]] | None:
+    """Start pose and goals drawn uniformly from the cells of one component of the free
+    grid, consecutive points ``min_goal_distance`` apart (None if that fails)."""
+    labels = grid.labels.ravel()
+    free_cells = np.flatnonzero(labels)
+    if free_cells.size == 0:
+        return None
+    nx = grid.labels.shape[1]
+    for _ in range(10):
+        first = int(free_cells[int(rng.integers(free_cells.size))])
+        members = np.flatnonzero(labels == labels[first])
+        chosen = [first]
+        for _ in range(config.n_goals):
+            cell = _far_cell(grid, members, chosen[-1], config.min_goal_distance, rng)
+            if cell is None:
+                break
+            chosen.append(cell)
+        else:
+            rows, cols = np.divmod(np.array(chosen), nx)
+            # Jitter within a quarter cell keeps the clearance bound of FreeSpaceGrid.
+            shifts = rng.uniform(-0.25, 0.25, (len(chosen), 2)) * (grid.dx, grid.dy)
+            points = (grid.cell_centers(rows, cols) + shifts).tolist()
+            heading = float(rng.uniform(-math.pi, math.pi))
+            return (points[0][0], points[0][1], heading), tuple((p[0], p[1]) for p in points[1:])
+    return None
+
+
+def _far_cell(
+    grid: FreeSpaceGrid,
+    members: np.ndarray,
+    previous: int,
+    distance: float,
+    rng: np.random.Generator,
+) -> int | None:
+    """A uniformly drawn cell of ``members`` at least ``distance`` [m] from ``previous``."""
+    nx = grid.labels.shape[1]
+    row, col = divmod(previous, nx)
+    # Rejection sampling is O(1) when most cells qualify; the vectorized pass is the
+    # same distribution when they do not.
+    for _ in range(16):
+        cell = int(members[int(rng.integers(members.size))])
+        r, c = divmod(cell, nx)
+        if math.hypot((r - row) * grid.dy, (c - col) * grid.dx) >= distance:
+            return cell
+    rows, cols = np.divmod(members, nx)
+    far = members[np.hypot((rows - row) * grid.dy, (cols - col) * grid.dx) >= distance]
+    return int(far[int(rng.integers(far.size))]) if far.size else None
+
+
+# ---------------------------------------------------------------- scenario specs
+def resolve_scenario(
+    spec: str | os.PathLike[str] | Scenario | GeneratorConfig,
+    rng: np.random.Generator | None = None,
+    **generator_kwargs: Any,
+) -> Scenario:
+    """Turn a scenario spec into a :class:`Scenario`.
+
+    Args:
+        spec: a layout name (:data:`~zcbf_gym.envs.layouts.LAYOUT_NAMES`), ``"random"``
+            (a fresh draw of :func:`generate_scenario`), a :class:`GeneratorConfig`, a
+            :class:`Scenario` (returned as is), or a path to a ``.yaml``/``.yml``/``.json``
+            file (:func:`~zcbf_gym.envs.scenario_io.load_scenario`).
+        rng: randomness for ``"random"``/a config (required for those).
+        generator_kwargs: :class:`GeneratorConfig` fields for ``"random"`` (e.g.
+            ``n_static=20``); not allowed with the other specs.
+
+    Raises:
+        ValueError: unknown name, unknown generator keyword (named), kwargs with a spec
+            that is not random, or an invalid file.
+    """
+    from zcbf_gym.envs.layouts import LAYOUT_NAMES, get_layout
+    from zcbf_gym.envs.scenario_io import load_scenario
+
+    if isinstance(spec, str) and spec == "random":
+        unknown = sorted(set(generator_kwargs) - _CONFIG_FIELDS)
+        if unknown:
+            allowed = ", ".join(sorted(_CONFIG_FIELDS))
+            raise ValueError(f"unknown generator settings {unknown} (allowed: {allowed})")
+        spec = GeneratorConfig(**generator_kwargs)
+    elif generator_kwargs:
+        raise ValueError(
+            f"generator settings {sorted(generator_kwargs)} only apply to spec 'random', "
+            f"not to {spec!r}"
+        )
+    if isinstance(spec, GeneratorConfig):
+        if rng is None:
+            raise ValueError("a random scenario needs rng (a numpy.random.Generator)")
+        return generate_scenario(spec, rng)
+    if isinstance(spec, Scenario):
+        return spec
+    if isinstance(spec, str) and spec in LAYOUT_NAMES:
+        return get_layout(spec)
+    if isinstance(spec, os.PathLike) or (
+        isinstance(spec, str) and spec.lower().endswith((".yaml", ".yml", ".json"))
+    ):
+        return load_scenario(spec)
+    raise ValueError(
+        f"unknown scenario {spec!r}: expected one of {', '.join(LAYOUT_NAMES)}, 'random', "
+        "a Scenario, a GeneratorConfig, or a .yaml/.yml/.json path"
+    )
+
+
+_CONFIG_FIELDS = frozenset(f.name for f in fields(GeneratorConfig))

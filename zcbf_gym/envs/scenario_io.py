@@ -1,0 +1,254 @@
+"""Load and save :class:`~zcbf_gym.envs.scenario.Scenario` values as YAML or JSON.
+
+The file format mirrors the dataclasses (units: metres, radians, m/s, rad/s)::
+
+    name: my-course                      # optional, default ""
+    description: free text               # optional
+    robot_radius: 0.105                  # optional, default 0.105 [m]
+    clearance_margin: 0.05               # optional, default 0.05 [m]
+    arena: {x_min: -1.0, y_min: -3.0, x_max: 9.0, y_max: 3.0}
+    start: [0.0, 0.0, 0.0]               # x [m], y [m], theta [rad]
+    goals: [[6.0, 0.0], [6.0, 2.0]]      # at least one, visited in order
+    obstacles:                           # optional, default []
+      - name: crate                      # optional
+        shape: {type: box, width: 0.4, height: 0.3}
+        position: [3.0, 0.0]
+        angle: 0.0                       # optional [rad]
+        motion: null                     # optional; null/absent = static
+      - shape: {type: circle, radius: 0.2}
+        position: [5.0, 1.0]
+        motion: {type: bounce, velocity: [0.0, 0.1], region: [4.5, -2.0, 5.5, 2.0]}
+
+Shapes: ``{type: circle, radius}``, ``{type: box, width, height}``,
+``{type: polygon, vertices: [[x, y], ...]}`` (body frame, convex, counter-clockwise).
+Motions: ``{type: bounce, velocity: [vx, vy], region: [x_min, y_min, x_max, y_max]}``,
+``{type: waypoints, points: [[x, y], ...], speed}``,
+``{type: orbit, center: [x, y], angular_speed}``,
+``{type: random_walk, speed, region: [...], heading_noise}`` (``heading_noise`` optional).
+
+Every problem raises ``ValueError`` naming the path of the offending entry, e.g.
+``"obstacles[2].shape.type: unknown shape 'star' (allowed: circle, box, polygon)"``;
+unknown keys are errors too (a typo must not silently fall back to a default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from zcbf_gym.envs.scenario import (
+    Arena,
+    Bounce,
+    Box,
+    Circle,
+    Obstacle,
+    Orbit,
+    Polygon,
+    RandomWalk,
+    Scenario,
+    Waypoints,
+)
+
+SHAPE_NAMES: dict[str, type] = {"circle": Circle, "box": Box, "polygon": Polygon}
+MOTION_NAMES: dict[str, type] = {
+    "bounce": Bounce,
+    "waypoints": Waypoints,
+    "orbit": Orbit,
+    "random_walk": RandomWalk,
+}
+_TYPE_NAMES = {cls: name for name, cls in (*SHAPE_NAMES.items(), *MOTION_NAMES.items())}
+YAML_SUFFIXES = (".yaml", ".yml")
+JSON_SUFFIXES = (".json",)
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads ``1e-3`` as a float (YAML 1.1 wants ``1.0e-3``)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+][0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+# ---------------------------------------------------------------- dict -> Scenario
+def _mapping(data: Any, path: str) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping, got {type(data).__name__} {data!r}")
+    return data
+
+
+def _check_keys(data: dict[str, Any], path: str, allowed: list[str], required: list[str]) -> None:
+    for key in data:
+        if key not in allowed:
+            raise ValueError(f"{path}: unknown key {key!r} (allowed: {', '.join(allowed)})")
+    for key in required:
+        if key not in data:
+            raise ValueError(f"{path}: missing key {key!r}")
+
+
+def _build(cls: type, data: dict[str, Any], path: str, extra: tuple[str, ...] = ()) -> Any:
+    """Construct dataclass ``cls`` from ``data`` (keys = field names, plus ``extra``)."""
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    allowed = [*extra, *(f.name for f in fields)]
+    required = [
+        f.name
+        for f in fields
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    _check_keys(data, path, allowed, required)
+    kwargs = {k: v for k, v in data.items() if k not in extra}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}: {error}") from None
+
+
+def _typed(data: Any, path: str, kinds: dict[str, type], what: str) -> Any:
+    data = _mapping(data, path)
+    kind = data.get("type")
+    if kind is None:
+        raise ValueError(f"{path}: missing key 'type' (allowed: {', '.join(kinds)})")
+    if kind not in kinds:
+        raise ValueError(f"{path}.type: unknown {what} {kind!r} (allowed: {', '.join(kinds)})")
+    return _build(kinds[kind], data, path, extra=("type",))
+
+
+def _obstacle_from_dict(data: Any, path: str) -> Obstacle:
+    data = dict(_mapping(data, path))
+    _check_keys(data, path, ["name", "shape", "position", "angle", "motion"], ["shape", "position"])
+    data["shape"] = _typed(data["shape"], f"{path}.shape", SHAPE_NAMES, "shape")
+    if data.get("motion") is not None:
+        data["motion"] = _typed(data["motion"], f"{path}.motion", MOTION_NAMES, "motion")
+    return _build(Obstacle, data, path)
+
+
+def scenario_from_dict(data: Any) -> Scenario:
+    """Build a validated :class:`Scenario` from the file format's plain data (lists are
+    converted to tuples).
+
+    Raises:
+        ValueError: naming the path of the first invalid entry.
+    """
+    data = dict(_mapping(data, "scenario"))
+    data.pop("format", None)  # reserved for future format versions
+    allowed = [f.name for f in dataclasses.fields(Scenario)]
+    _check_keys(data, "scenario", allowed, ["arena", "start", "goals"])
+    arena = _build(Arena, _mapping(data["arena"], "arena"), "arena")
+    obstacles = data.get("obstacles", [])
+    if not isinstance(obstacles, list):
+        raise ValueError(f"obstacles: expected a list, got {obstacles!r}")
+    data["arena"] = arena
+    data["obstacles"] = tuple(
+        _obstacle_from_dict(item, f"obstacles[{i}]") for i, item in enumerate(obstacles)
+    )
+    try:
+        return Scenario(**data)
+    except TypeError as error:
+        raise ValueError(str(error)) from None
+
+
+# ---------------------------------------------------------------- Scenario -> dict
+def _plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _typed_to_dict(value: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {"type": _TYPE_NAMES[type(value)]}
+    for f in dataclasses.fields(value):
+        out[f.name] = _plain(getattr(value, f.name))
+    return out
+
+
+def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
+    """Plain data (dicts, lists, floats, str) in the file format; inverse of
+    :func:`scenario_from_dict`."""
+    obstacles = []
+    for obstacle in scenario.obstacles:
+        item: dict[str, Any] = {}
+        if obstacle.name:
+            item["name"] = obstacle.name
+        item["shape"] = _typed_to_dict(obstacle.shape)
+        item["position"] = list(obstacle.position)
+        item["angle"] = obstacle.angle
+        item["motion"] = None if obstacle.motion is None else _typed_to_dict(obstacle.motion)
+        obstacles.append(item)
+    return {
+        "name": scenario.name,
+        "description": scenario.description,
+        "robot_radius": scenario.robot_radius,
+        "clearance_margin": scenario.clearance_margin,
+        "arena": {
+            "x_min": scenario.arena.x_min,
+            "y_min": scenario.arena.y_min,
+            "x_max": scenario.arena.x_max,
+            "y_max": scenario.arena.y_max,
+        },
+        "start": list(scenario.start),
+        "goals": [list(g) for g in scenario.goals],
+        "obstacles": obstacles,
+    }
+
+
+# ---------------------------------------------------------------- files
+def _suffix(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in (*YAML_SUFFIXES, *JSON_SUFFIXES):
+        raise ValueError(
+            f"{path}: unknown scenario file type {suffix!r} (allowed: .yaml, .yml, .json)"
+        )
+    return suffix
+
+
+def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+    """Read a scenario from a ``.yaml``/``.yml``/``.json`` file.
+
+    Raises:
+        ValueError: for a bad suffix, unparsable text or an invalid scenario; the message
+            starts with the file path and names the offending entry.
+        FileNotFoundError: if the file does not exist.
+    """
+    path = Path(path)
+    suffix = _suffix(path)
+    text = path.read_text(encoding="utf-8")
+    try:
+        data = json.loads(text) if suffix in JSON_SUFFIXES else yaml.load(text, Loader=_Loader)
+    except (json.JSONDecodeError, yaml.YAMLError) as error:
+        raise ValueError(f"{path}: cannot parse: {error}") from None
+    try:
+        return scenario_from_dict(data)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
+
+
+def save_scenario(scenario: Scenario, path: str | os.PathLike[str]) -> Path:
+    """Write ``scenario`` to ``path`` (format from the suffix); returns the path.
+
+    Floats are written with their shortest exact representation, so
+    ``load_scenario(save_scenario(s, p)) == s``.
+    """
+    path = Path(path)
+    suffix = _suffix(path)
+    data = scenario_to_dict(scenario)
+    if suffix in JSON_SUFFIXES:
+        text = json.dumps(data, indent=2) + "\n"
+    else:
+        text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    path.write_text(text, encoding="utf-8")
+    return path
