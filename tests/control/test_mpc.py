@@ -267,3 +267,19 @@ def test_bad_inputs_raise_value_errors() -> None:
         MPCConfig(solver="snopt")
     with pytest.raises(ValueError, match="horizon"):
         MPCConfig(horizon=0)
+
+
+def test_barrier_agrees_with_the_zone_filter_barrier() -> None:
+    """SafeMPC and the CBF-QP must guard the same set: compare with control.barriers."""
+    from zcbf_gym.control.barriers import lookahead_point, radial_barrier
+
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        pose = rng.uniform([-2, -2, -np.pi], [2, 2, np.pi])
+        a = rng.uniform(0.05, 1.0)
+        ellipse = np.array([*rng.uniform(-1, 1, 2), a, rng.uniform(0.02, a), rng.uniform(-2, 2)])
+        L, clearance = 0.05, 0.3
+        z, _ = lookahead_point(pose, L)
+        expected = radial_barrier(z, ellipse[None], clearance + L).value[0]
+        value = float(ellipse_barrier(ca.DM(pose), ca.DM(ellipse), clearance, L))
+        assert value == pytest.approx(expected, abs=1e-9)
