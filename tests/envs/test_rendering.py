@@ -1,0 +1,205 @@
+"""Rendering: frame geometry and colours, overlays drawn where they should be, modes."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+import numpy as np
+import pytest
+
+from zcbf_gym.envs import rendering
+from zcbf_gym.envs.navigation import NavigationEnv
+from zcbf_gym.envs.rendering import (
+    CircleOverlay,
+    EllipseOverlay,
+    PolylineOverlay,
+    Renderer,
+    RenderFrame,
+    TextOverlay,
+)
+from zcbf_gym.envs.scenario import Arena, Bounce, Box, Circle, Obstacle, Scenario
+
+ARENA = Arena(0.0, -2.0, 10.0, 2.0)
+MAGENTA = (255, 0, 255)
+
+
+def scenario() -> Scenario:
+    return Scenario(
+        arena=ARENA,
+        obstacles=(
+            Obstacle(Circle(0.3), (2.0, 0.0)),
+            Obstacle(Box(0.4, 0.4), (6.0, 1.0), motion=Bounce((0.2, 0.0), (5.0, 0.5, 9.0, 1.5))),
+        ),
+        start=(1.0, 0.0, 0.0),
+        goals=((4.0, -1.0), (8.0, -1.0)),
+    )
+
+
+def pixel(image: np.ndarray, renderer: Renderer, point: tuple[float, float]) -> tuple:
+    px, py = renderer.to_pixels(np.array(point)).round().astype(int)
+    return tuple(int(c) for c in image[py, px])
+
+
+@pytest.fixture
+def env() -> NavigationEnv:
+    env = NavigationEnv(scenario(), render_mode="rgb_array", lidar={"num_beams": 720})
+    env.reset(seed=0)
+    yield env
+    env.close()
+
+
+@pytest.fixture
+def renderer() -> Renderer:
+    return Renderer(ARENA, mode="rgb_array")
+
+
+def test_frame_keeps_the_arena_aspect_ratio(env: NavigationEnv) -> None:
+    image = env.render()
+    assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3
+    height, width = image.shape[:2]
+    assert width == 600
+    # Margins of 3 % of the longer side (0.3 m) on every edge.
+    assert width / height == pytest.approx(10.6 / 4.6, rel=0.01)
+
+
+def test_scene_elements_have_their_colours(env: NavigationEnv, renderer: Renderer) -> None:
+    image = env.render()
+    assert pixel(image, renderer, (5.0, -1.8)) == rendering.BACKGROUND
+    assert pixel(image, renderer, (2.0, 0.0)) == rendering.STATIC_OBSTACLE
+    assert pixel(image, renderer, (6.0, 1.0)) == rendering.MOVING_OBSTACLE
+    assert pixel(image, renderer, (1.0, -0.05)) == rendering.ROBOT  # below the heading line
+    assert pixel(image, renderer, (1.07, 0.0)) == rendering.HEADING
+    assert pixel(image, renderer, (4.0, -1.0)) == rendering.CURRENT_GOAL
+    assert pixel(image, renderer, (8.0, -1.0)) == rendering.BACKGROUND  # future goal: a ring
+    assert pixel(image, renderer, (10.0, 0.0)) == rendering.WALL
+
+
+def test_lidar_hits_are_drawn_at_the_scan_end_points(env: NavigationEnv, renderer: Renderer):
+    image = env.render()
+    points = env.scan.to_points(env.odometry_pose)
+    hits = [pixel(image, renderer, tuple(p)) == rendering.LIDAR_HIT for p in points]
+    # Dots may be painted over by the robot or labels; nearly all must show.
+    assert np.mean(hits) > 0.95
+
+
+def test_circle_overlay_changes_pixels_only_where_drawn(env: NavigationEnv, renderer: Renderer):
+    before = env.render()
+    env.set_render_overlay("test", [CircleOverlay((5.0, 1.0), 0.3, color=MAGENTA, filled=True)])
+    after = env.render()
+    assert pixel(before, renderer, (5.0, 1.0)) == rendering.BACKGROUND
+    assert pixel(after, renderer, (5.0, 1.0)) == MAGENTA
+    assert pixel(after, renderer, (5.2, 1.0)) == MAGENTA
+    assert pixel(after, renderer, (5.4, 1.0)) == rendering.BACKGROUND
+    changed = np.any(before != after, axis=2)
+    rows, cols = np.nonzero(changed)
+    centre = renderer.to_pixels(np.array([5.0, 1.0]))
+    radius_px = 0.3 * 600 / 10.6
+    assert np.hypot(cols - centre[0], rows - centre[1]).max() <= radius_px + 1.5
+
+
+def test_rotated_ellipse_outline_lies_along_its_axes(env: NavigationEnv, renderer: Renderer):
+    angle = math.radians(30.0)
+    major = np.array([math.cos(angle), math.sin(angle)])
+    minor = np.array([-math.sin(angle), math.cos(angle)])
+    centre = np.array([5.0, 0.0])
+    item = EllipseOverlay(tuple(centre), (0.8, 0.3), angle, color=MAGENTA, width=3)
+    env.set_render_overlay("ellipse", [item])
+    image = env.render()
+    assert pixel(image, renderer, tuple(centre + 0.8 * major)) == MAGENTA
+    assert pixel(image, renderer, tuple(centre - 0.3 * minor)) == MAGENTA
+    assert pixel(image, renderer, tuple(centre)) == rendering.BACKGROUND  # outline only
+    # Along the minor axis at the major radius: outside the ellipse.
+    assert pixel(image, renderer, tuple(centre + 0.8 * minor)) == rendering.BACKGROUND
+    env.set_render_overlay(
+        "ellipse", [EllipseOverlay(tuple(centre), (0.8, 0.3), angle, color=MAGENTA, filled=True)]
+    )
+    assert pixel(env.render(), renderer, tuple(centre)) == MAGENTA
+
+
+def test_polyline_and_text_overlays(env: NavigationEnv, renderer: Renderer) -> None:
+    before = env.render()
+    env.set_render_overlay("path", [PolylineOverlay(((3.0, 1.5), (5.0, 1.5)), color=MAGENTA)])
+    env.set_render_overlay("label", [TextOverlay((7.0, -1.4), "hello", color=MAGENTA, size=20)])
+    after = env.render()
+    assert pixel(after, renderer, (4.0, 1.5)) == MAGENTA
+    x0, y0 = renderer.to_pixels(np.array([7.0, -1.4])).round().astype(int)
+    text_box = after[y0 : y0 + 20, x0 : x0 + 60]
+    assert np.all(text_box == MAGENTA, axis=2).sum() > 20
+    assert np.array_equal(before[y0 : y0 + 20, x0 : x0 + 60], np.full_like(text_box, 250))
+
+
+def test_overlays_are_replaced_by_key_and_cleared(env: NavigationEnv) -> None:
+    baseline = env.render()
+    env.set_render_overlay("a", [CircleOverlay((5.0, 1.0), 0.3, color=MAGENTA)])
+    env.set_render_overlay("b", [CircleOverlay((7.0, 1.0), 0.3, color=MAGENTA)])
+    with_both = env.render()
+    env.clear_render_overlays("a")
+    only_b = env.render()
+    assert not np.array_equal(with_both, only_b) and not np.array_equal(only_b, baseline)
+    env.clear_render_overlays()
+    assert np.array_equal(env.render(), baseline)
+    env.set_render_overlay("a", [CircleOverlay((5.0, 1.0), 0.3)])
+    env.reset(seed=0)
+    assert np.array_equal(env.render(), baseline)  # reset clears overlays
+
+
+def test_overlay_items_are_validated(env: NavigationEnv) -> None:
+    with pytest.raises(ValueError, match="semi_axes"):
+        EllipseOverlay((0.0, 0.0), (-1.0, 0.5))
+    with pytest.raises(ValueError, match="color"):
+        CircleOverlay((0.0, 0.0), 0.5, color=(300, 0, 0))
+    with pytest.raises(ValueError, match="radius"):
+        CircleOverlay((0.0, 0.0), 0.0)
+    with pytest.raises(ValueError, match="center"):
+        CircleOverlay((math.nan, 0.0), 1.0)
+    with pytest.raises(ValueError, match="points"):
+        PolylineOverlay(((0.0, 0.0),))
+    with pytest.raises(ValueError, match="width"):
+        EllipseOverlay((0.0, 0.0), (1.0, 0.5), width=0)
+    with pytest.raises(TypeError, match="overlay items"):
+        env.set_render_overlay("x", [(0.0, 0.0)])
+    with pytest.raises(ValueError, match="key"):
+        env.set_render_overlay("", [])
+
+
+def test_renderer_draws_polygon_outlines(renderer: Renderer) -> None:
+    square = np.array([[4.0, -1.0], [5.0, -1.0], [5.0, 0.0], [4.0, 0.0]])
+    frame = RenderFrame(
+        obstacle_outlines=[square, (7.0, 1.0, 0.4)],
+        obstacle_moving=[True, False],
+        robot_pose=np.array([1.0, 1.0, 0.0]),
+        robot_radius=0.1,
+        scan_points=np.zeros((0, 2)),
+        goals=np.array([[9.0, 1.0]]),
+        goal_index=1,
+    )
+    image = renderer.render(frame)
+    assert pixel(image, renderer, (4.5, -0.5)) == rendering.MOVING_OBSTACLE
+    assert pixel(image, renderer, (7.0, 1.0)) == rendering.STATIC_OBSTACLE
+    assert pixel(image, renderer, (9.0, 1.0)) == rendering.GOAL_DONE
+
+
+def test_human_mode_opens_a_window_and_returns_none() -> None:
+    env = NavigationEnv(scenario(), render_mode="human")
+    env.reset(seed=0)  # human mode renders on reset and step
+    env.step(np.zeros(2, dtype=np.float32))
+    assert env.render() is None
+    env.close()
+    env.close()  # closing twice is allowed
+
+
+def test_render_without_mode_warns_and_returns_none() -> None:
+    env = NavigationEnv(scenario())
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
+
+
+def test_missing_pygame_names_the_render_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "pygame", None)
+    with pytest.raises(ImportError, match=r"zcbf_gym\[render\]"):
+        rendering.import_pygame()
