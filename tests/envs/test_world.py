@@ -281,6 +281,18 @@ def test_no_space_overlap_query_filter_sees_robot() -> None:
     assert hit is None  # the robot's own disc is filtered out
 
 
+def test_teleport_updates_queries() -> None:
+    world = World(corridor([Obstacle(Circle(0.3), (3.0, 1.0))]), BURGER, np.random.default_rng(0))
+    world.teleport_robot((3.2, 1.0, 0.5))
+    assert world.in_collision()
+    world.teleport_robot((4.0, 1.0, 0.5))
+    assert not world.in_collision()
+    assert world.min_clearance() == pytest.approx(1.0 - 0.3 - 0.105, abs=1e-12)
+    np.testing.assert_array_equal(world.robot_pose, [4.0, 1.0, 0.5])
+    with pytest.raises(ValueError, match="finite"):
+        world.teleport_robot((np.inf, 0.0, 0.0))
+
+
 # ---------------------------------------------------------------- validation
 def test_bad_arguments_are_rejected() -> None:
     scenario, rng = corridor(), np.random.default_rng(0)

@@ -136,6 +136,19 @@ class World:
         """The integrated heading [rad] (not wrapped; equals the pymunk body angle)."""
         return float(self._pose[2])
 
+    def teleport_robot(self, pose: np.ndarray | tuple[float, float, float]) -> None:
+        """Place the robot at ``pose = (x [m], y [m], theta [rad])`` without moving time.
+
+        For resets and tests; the pose may be anywhere (even in collision).
+        """
+        x, y, theta = (float(v) for v in pose)
+        if not all(math.isfinite(v) for v in (x, y, theta)):
+            raise ValueError(f"World.teleport_robot pose must be finite, got {(x, y, theta)}")
+        self._pose = np.array([x, y, theta])
+        self.robot_body.position = (x, y)
+        self.robot_body.angle = theta
+        self.space.reindex_shapes_for_body(self.robot_body)
+
     @property
     def substep_count(self) -> int:
         """Physics substeps simulated since construction."""
