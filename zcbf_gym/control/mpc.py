@@ -15,21 +15,24 @@ The state is ``(x, y, theta, v_prev, w_prev)``: carrying the previous input make
 cost stage-local as well. The solver is built once per instance; each call only changes
 parameters, bounds and the warm start.
 
-Solver choice, measured with ``scripts/benchmark_mpc.py`` (horizon 20, closed loop toward a
-goal behind a row of 5 ellipses, warm-started; medians, on a shared 2-core machine, so rough):
+Solver choice, measured with ``scripts/benchmark_mpc.py`` (horizon 20, closed loop through
+static ellipses, warm-started, median CPU time of the call; on a shared 2-core machine under
+load ~3.5, where wall times were 2-3x larger, so treat as rough and re-measure):
 
-=========================  ==========  ==============
-solver                     5 obstacles iterations
-=========================  ==========  ==============
-fatrop (default)           ~4 ms       ~9
-ipopt (MUMPS)              ~7-8 ms     ~8
-sqpmethod + qpOASES        ~15 ms      ~3
-fatrop + ``jit=True``      ~1.9 ms     ~9 (build ~30 s)
-=========================  ==========  ==============
+==========================  ===========  ==========
+solver, 5 obstacles         CPU / call   iterations
+==========================  ===========  ==========
+fatrop (default)            7.0 ms       8
+ipopt (MUMPS)               9.2 ms       6
+sqpmethod + qpOASES         11.3 ms      2
+fatrop, ``jit=True``        ~1.9 ms      9 (build ~30 s; prototype run)
+==========================  ===========  ==========
 
-Function evaluation (the exact Lagrangian Hessian of the barrier rows) dominates, so time grows
-about linearly with ``max_obstacles`` (see the benchmark). FATROP reads only the primal warm
-start through CasADi's interface; IPOPT and sqpmethod also use the shifted duals.
+In a quieter earlier run of the same formulation FATROP took ~4 ms. With FATROP the CPU time
+per call was 1.1 ms (NominalMPC), 3.7 / 7.0 / 11.4 / 18.7 / 41 ms for 1 / 5 / 10 / 20 / 50
+obstacle slots: evaluating the exact Lagrangian Hessian of the barrier rows (CasADi's SX virtual
+machine) dominates and grows linearly with the slots, active or not. FATROP reads only the
+primal warm start through CasADi's interface; IPOPT and sqpmethod also use the shifted duals.
 """
 
 from __future__ import annotations
