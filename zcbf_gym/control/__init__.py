@@ -1,0 +1,53 @@
+"""Control: ellipse barriers, buffer zones, the CBF safety QP, the MPC backup, the filter."""
+
+from zcbf_gym.control.barriers import (
+    DISTANCE_MODELS,
+    BarrierValues,
+    CBFRows,
+    barrier,
+    cbf_rows,
+    closest_points,
+    exact_barrier,
+    lookahead_point,
+    polar_radius,
+    radial_barrier,
+)
+from zcbf_gym.control.config import FilterConfig
+from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
+from zcbf_gym.control.mpc import MPCConfig, MPCSolution, SafeMPC
+from zcbf_gym.control.safety_qp import QPResult, SafetyQP, project_to_input_set
+from zcbf_gym.control.zones import (
+    BLEND_PROFILES,
+    StuckDetector,
+    ZoneActivation,
+    activate_zones,
+    blend_weight,
+)
+
+__all__ = [
+    "BLEND_PROFILES",
+    "DISTANCE_MODELS",
+    "FILTER_METHODS",
+    "BarrierValues",
+    "CBFRows",
+    "FilterConfig",
+    "FilterDiagnostics",
+    "MPCConfig",
+    "MPCSolution",
+    "QPResult",
+    "SafeMPC",
+    "SafetyFilter",
+    "SafetyQP",
+    "StuckDetector",
+    "ZoneActivation",
+    "activate_zones",
+    "barrier",
+    "blend_weight",
+    "cbf_rows",
+    "closest_points",
+    "exact_barrier",
+    "lookahead_point",
+    "polar_radius",
+    "project_to_input_set",
+    "radial_barrier",
+]

@@ -164,7 +164,8 @@ class StuckDetector:
         self._last_time = time
         in_zone = h_hat_active.size > 0
         if self._engaged_since is not None:
-            if in_zone and time - self._engaged_since < self.hold_time:
+            # The 1e-9 s slack keeps float sums of the control period from adding a step.
+            if in_zone and time - self._engaged_since < self.hold_time - 1e-9:
                 return True
             self._engaged_since = None
             self._positions.fill(np.nan)

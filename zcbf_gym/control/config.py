@@ -1,0 +1,131 @@
+"""Parameters of the zone-activated safety filter, in one frozen, validated config."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from zcbf_gym.control.barriers import DISTANCE_MODELS
+from zcbf_gym.control.mpc import MPCConfig
+from zcbf_gym.control.zones import BLEND_PROFILES
+from zcbf_gym.perception.config import PerceptionConfig
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """All parameters of :class:`~zcbf_gym.control.filter.SafetyFilter`.
+
+    Args:
+        perception: parameters of the local perception.
+        buffer_margin: ``c_k`` [m] (>= 0): the QP keeps ``h_hat = h - c_k >= 0``, so ``c_k``
+            is the slack left for discrete-time and perception errors. The paper's 0.1 m.
+        buffer_width: ``d_k`` [m] (> 0): zones reach ``c_k + d_k`` beyond the clearance;
+            inside, the blend weight rises from 0 to 1. The paper's 0.2 m.
+        blend_profile: ``"smoothstep"`` or ``"linear"`` (see :func:`zones.blend_weight`).
+        safe_distance: ``R_safe`` [m] (>= 0), added to the robot radius.
+        lookahead: ``L`` [m] (> 0): barriers sit on ``z = p + L (cos th, sin th)`` so both
+            ``v`` and ``w`` enter ``Lg h``; the clearance grows by ``L``.
+        gamma: gain of the linear class-K function ``alpha(h) = gamma h`` [1/s] (> 0).
+            Larger lets the robot approach faster; ``gamma dt`` well below 1 keeps the
+            discrete-time behaviour close to the continuous one.
+        distance_model: ``"radial"`` (the paper) or ``"exact"`` (signed point-to-ellipse).
+        max_active: padded CBF rows in the QP (>= 1); beyond it the most critical obstacles
+            (smallest ``h_hat``) are kept.
+        input_weights: weights of ``(v, w)`` in the QP objective (> 0), physical units.
+        qp_eps_abs: OSQP absolute tolerance (> 0). OSQP's default 1e-3 violated the CBF
+            condition by up to 2.4e-3 here; with 1e-6 and polishing it holds to 1e-6.
+        qp_eps_rel: OSQP relative tolerance (> 0).
+        qp_max_iter: OSQP iteration limit (>= 1).
+        qp_polish: OSQP solution polishing.
+        feasibility_tolerance: largest accepted constraint violation of a QP answer (> 0);
+            larger sends the step to the fallback LP.
+        stuck_distance: ``d_bf`` [m] (> 0): a return this close to a logged blocked
+            position means the robot is stuck (see :class:`zones.StuckDetector`).
+        stuck_tolerance: ``|h_hat|`` below this counts as "on the zone boundary" [m] (> 0).
+        stuck_skip_time: log entries younger than this are not compared [s] (>= 0).
+        backup_hold_time: longest backup period per trigger [s] (> 0); the backup is also
+            released when the robot leaves every zone.
+        override_tolerance: ``||u_s - u_nom||`` above this means the safety controller
+            overrides the nominal input (for stuck logging) (> 0).
+        mpc: parameters of the backup MPC; defaults to ``MPCConfig(lookahead=lookahead)``.
+        mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the nearest tracks go in.
+    """
+
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    buffer_margin: float = 0.1
+    buffer_width: float = 0.2
+    blend_profile: str = "smoothstep"
+    safe_distance: float = 0.05
+    lookahead: float = 0.05
+    gamma: float = 2.0
+    distance_model: str = "radial"
+    max_active: int = 16
+    input_weights: tuple[float, float] = (1.0, 1.0)
+    qp_eps_abs: float = 1e-6
+    qp_eps_rel: float = 1e-6
+    qp_max_iter: int = 4000
+    qp_polish: bool = True
+    feasibility_tolerance: float = 1e-6
+    stuck_distance: float = 0.1
+    stuck_tolerance: float = 0.02
+    stuck_skip_time: float = 1.0
+    backup_hold_time: float = 2.0
+    override_tolerance: float = 1e-3
+    mpc: MPCConfig | None = None
+    mpc_max_obstacles: int = 8
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.perception, PerceptionConfig):
+            raise TypeError("FilterConfig.perception must be a PerceptionConfig")
+        if self.mpc is None:
+            object.__setattr__(self, "mpc", MPCConfig(lookahead=self.lookahead))
+        if not isinstance(self.mpc, MPCConfig):
+            raise TypeError("FilterConfig.mpc must be an MPCConfig or None")
+        rules = {
+            "buffer_margin": (0.0, True),
+            "buffer_width": (0.0, False),
+            "safe_distance": (0.0, True),
+            "lookahead": (0.0, False),
+            "gamma": (0.0, False),
+            "qp_eps_abs": (0.0, False),
+            "qp_eps_rel": (0.0, False),
+            "feasibility_tolerance": (0.0, False),
+            "stuck_distance": (0.0, False),
+            "stuck_tolerance": (0.0, False),
+            "stuck_skip_time": (0.0, True),
+            "backup_hold_time": (0.0, False),
+            "override_tolerance": (0.0, False),
+        }
+        for name, (low, inclusive) in rules.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError(f"FilterConfig.{name} must be a float, got {value!r}")
+            ok = math.isfinite(value) and (value >= low if inclusive else value > low)
+            if not ok:
+                bound = ">=" if inclusive else ">"
+                raise ValueError(
+                    f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
+                )
+            object.__setattr__(self, name, float(value))
+        for name in ("max_active", "qp_max_iter", "mpc_max_obstacles"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"FilterConfig.{name} must be an int >= 1, got {value!r}")
+        if self.blend_profile not in BLEND_PROFILES:
+            raise ValueError(
+                f"FilterConfig.blend_profile must be one of {BLEND_PROFILES}, "
+                f"got {self.blend_profile!r}"
+            )
+        if self.distance_model not in DISTANCE_MODELS:
+            raise ValueError(
+                f"FilterConfig.distance_model must be one of {DISTANCE_MODELS}, "
+                f"got {self.distance_model!r}"
+            )
+        weights = tuple(self.input_weights)
+        if len(weights) != 2 or not all(math.isfinite(w) and w > 0 for w in weights):
+            raise ValueError(
+                f"FilterConfig.input_weights must be two finite values > 0, got {weights}"
+            )
+        object.__setattr__(self, "input_weights", (float(weights[0]), float(weights[1])))
+        if not isinstance(self.qp_polish, bool):
+            raise TypeError("FilterConfig.qp_polish must be a bool")

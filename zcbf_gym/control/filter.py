@@ -1,0 +1,439 @@
+"""The zone-activated safety filter (Algorithm 2 of the paper), framework-free.
+
+``SafetyFilter.filter(u_nom, scan, pose, time)`` runs the local perception on the scan,
+builds one barrier per tracked ellipse on the look-ahead point, activates the buffer zones
+that hold the robot, and returns ``u* = (1 - rho_bar) u_s + rho_bar u_nom``: ``u_s`` from the
+CBF-QP, or from the backup MPC when the robot is stuck. Variants (``FILTER_METHODS``):
+
+- ``"cbf-zone"``: the full method (paper: MPC-CBF-Zone): QP in the zones, backup when stuck.
+- ``"mpc-zone"``: the backup MPC whenever the robot is in a zone (paper: MPC-Zone).
+- ``"cbf-all"``: the classic CBF-QP, every track active on ``h`` itself (no margin, no
+  zones, ``rho = 0``).
+- ``"mpc-all"``: the D-CBF MPC with the nearest tracks at every step (paper: MPC-All).
+- ``"none"``: pass-through; perception and barriers still run for the diagnostics.
+
+Failure handling inside an episode (never raises, the status says what happened):
+
+- QP infeasible or inaccurate: the max-min-margin LP of :mod:`safety_qp`, else braking.
+- Backup MPC failed (or raised): the CBF-QP answer for the same constraints
+  (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it.
+- Non-finite barrier data (a broken track): braking, ``u = 0`` (``"invalid-track-data-brake"``).
+- Anything else unexpected: braking (``"internal-error-brake"``), logged with the traceback.
+"""
+
+from __future__ import annotations
+
+import logging
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.control.barriers import cbf_rows
+from zcbf_gym.control.config import FilterConfig
+from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
+from zcbf_gym.control.zones import StuckDetector, activate_zones
+from zcbf_gym.perception.types import PerceptionResult
+
+logger = logging.getLogger(__name__)
+
+FILTER_METHODS = ("cbf-zone", "mpc-zone", "cbf-all", "mpc-all", "none")
+_USES_BACKUP = ("cbf-zone", "mpc-zone", "mpc-all")
+_INTERVENTION_THRESHOLD = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class FilterDiagnostics:
+    """What the filter did at one step (for logging, metrics and rendering).
+
+    Attributes:
+        mode: ``"goal-seeking"`` (no zone holds the robot: ``u* = u_nom``),
+            ``"exploration"`` (the CBF-QP is in charge) or ``"backup"`` (the MPC is).
+        method: the filter variant.
+        status: ``"ok"`` or what went wrong and which fallback acted (module docstring).
+        n_tracks: tracked obstacles.
+        n_active: obstacles whose constraint was enforced.
+        n_dropped: active obstacles left out beyond ``max_active`` / MPC slots.
+        intervened: ``||u* - u_nom|| > 1e-9``.
+        u_nominal: the nominal input as given ``(v, w)``.
+        u_safe: the applied input ``u*``.
+        h_min: smallest barrier value [m] (``nan`` without tracks).
+        rho: the blend weight ``rho_bar`` (1: nominal only, 0: safety controller only).
+        solve_time: QP + MPC + fallback wall time [s].
+        total_time: the whole step including perception [s].
+        h: barrier per track [m], ``(n_tracks,)``.
+        active: enforced tracks, ``(n_tracks,)`` bool.
+        perception: the perception output of this step.
+    """
+
+    mode: str
+    method: str
+    status: str
+    n_tracks: int
+    n_active: int
+    n_dropped: int
+    intervened: bool
+    u_nominal: np.ndarray
+    u_safe: np.ndarray
+    h_min: float
+    rho: float
+    solve_time: float
+    total_time: float
+    h: np.ndarray
+    active: np.ndarray
+    perception: PerceptionResult | None
+
+
+def _as_vector(value: object, size: int, name: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a float array of shape ({size},)") from error
+    if array.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array}")
+    return array
+
+
+class SafetyFilter:
+    """Safety filter for a unicycle with a planar LiDAR: nominal input in, safe input out.
+
+    Args:
+        robot: footprint radius and input set ``U``.
+        config: the parameters; ``FilterConfig()`` when ``None``.
+        method: one of ``FILTER_METHODS``.
+        perception: an object with ``update(scan, pose, time) -> PerceptionResult``,
+            ``predict(steps, dt) -> (n, steps, 5)`` and ``reset()``; defaults to
+            ``LocalPerception(config.perception)``.
+        backup: an object with ``solve(pose, goal, u_reference, obstacles, clearance,
+            u_previous) -> MPCSolution`` and ``reset()``; defaults to
+            ``SafeMPC(robot, config.mpc, config.mpc_max_obstacles)`` for the methods that
+            use it (built once here: it compiles a CasADi solver).
+    """
+
+    def __init__(
+        self,
+        robot: RobotSpec,
+        config: FilterConfig | None = None,
+        method: str = "cbf-zone",
+        *,
+        perception: object | None = None,
+        backup: object | None = None,
+    ) -> None:
+        if not isinstance(robot, RobotSpec):
+            raise TypeError(f"robot must be a RobotSpec, got {type(robot).__name__}")
+        config = FilterConfig() if config is None else config
+        if not isinstance(config, FilterConfig):
+            raise TypeError(f"config must be a FilterConfig, got {type(config).__name__}")
+        if method not in FILTER_METHODS:
+            raise ValueError(f"method must be one of {FILTER_METHODS}, got {method!r}")
+        self.robot, self.config, self.method = robot, config, method
+        if perception is None:
+            from zcbf_gym.perception.pipeline import LocalPerception
+
+            perception = LocalPerception(config.perception)
+        self._perception = perception
+        if backup is None and method in _USES_BACKUP:
+            from zcbf_gym.control.mpc import SafeMPC
+
+            backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles)
+        self._backup = backup
+        self._A, self._b = robot.input_set
+        self._qp = SafetyQP(
+            self._A,
+            self._b,
+            config.max_active,
+            input_weights=config.input_weights,
+            eps_abs=config.qp_eps_abs,
+            eps_rel=config.qp_eps_rel,
+            max_iter=config.qp_max_iter,
+            polish=config.qp_polish,
+            feasibility_tolerance=config.feasibility_tolerance,
+        )
+        self._stuck = StuckDetector(
+            config.stuck_distance,
+            config.stuck_tolerance,
+            config.stuck_skip_time,
+            config.backup_hold_time,
+        )
+        self._clearance = robot.radius + config.safe_distance + config.lookahead
+        self._last_time: float | None = None
+        self._last_u = np.zeros(2)
+
+    def reset(self) -> None:
+        """Forget tracks, stuck log and warm starts (call at the start of an episode)."""
+        self._perception.reset()
+        if self._backup is not None:
+            self._backup.reset()
+        self._stuck.reset()
+        self._last_time = None
+        self._last_u = np.zeros(2)
+
+    def filter(
+        self,
+        u_nom: np.ndarray,
+        scan: LaserScan,
+        pose: np.ndarray,
+        time: float,
+        goal: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
+        """One control step: perceive, then filter ``u_nom``.
+
+        Args:
+            u_nom: nominal input ``(v [m/s], w [rad/s])``; projected into U if outside.
+            scan: this step's LiDAR sweep (sensor frame = robot frame).
+            pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
+            time: time [s], finite, not earlier than the previous call's (else ``reset()``).
+            goal: world-frame goal ``(x, y)`` [m] for the goal-seeking backup MPC, or None
+                to make the backup track ``u_nom`` (a predictive safety filter).
+
+        Raises:
+            TypeError: ``scan`` is not a LaserScan.
+            ValueError: bad shapes, non-finite values, or time going backwards.
+        """
+        start = _time.perf_counter()
+        if not isinstance(scan, LaserScan):
+            raise TypeError(f"scan must be a LaserScan, got {type(scan).__name__}")
+        u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
+        try:
+            tracks = self._perception.update(scan, pose, time)
+        except Exception:
+            logger.exception("perception failed inside the control loop; braking")
+            return self._brake(u_nom, None, "perception-failed-brake", start)
+        return self._control(u_nom, tracks, pose, time, goal, self._perception.predict, start)
+
+    def filter_tracks(
+        self,
+        u_nom: np.ndarray,
+        tracks: PerceptionResult,
+        pose: np.ndarray,
+        time: float,
+        goal: np.ndarray | None = None,
+        predict: Callable[[int, float], np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
+        """Filter ``u_nom`` against given tracks (bypassing the scan perception).
+
+        For callers with their own perception (and for tests). ``predict(steps, dt)`` gives
+        the ``(n, steps, 5)`` ellipses k = 1..steps ahead for the backup MPC; by default the
+        tracks are extrapolated at constant velocity (static tracks stay put).
+        """
+        start = _time.perf_counter()
+        if not isinstance(tracks, PerceptionResult):
+            raise TypeError(f"tracks must be a PerceptionResult, got {type(tracks).__name__}")
+        u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
+        if predict is None:
+            predict = _constant_velocity_predictor(tracks)
+        return self._control(u_nom, tracks, pose, time, goal, predict, start)
+
+    def _validate(
+        self, u_nom: object, pose: object, time: object, goal: object
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
+        u_nom = _as_vector(u_nom, 2, "u_nom")
+        pose = _as_vector(pose, 3, "pose")
+        if isinstance(time, bool) or not isinstance(time, (int, float, np.integer, np.floating)):
+            raise ValueError(f"time must be a real number [s], got {time!r}")
+        if not np.isfinite(time):
+            raise ValueError(f"time must be finite, got {time}")
+        if self._last_time is not None and time < self._last_time:
+            raise ValueError(
+                f"time must not go backwards ({time} < {self._last_time}); call reset() first"
+            )
+        self._last_time = float(time)
+        goal = None if goal is None else _as_vector(goal, 2, "goal")
+        return u_nom, pose, float(time), goal
+
+    def _control(
+        self,
+        u_given: np.ndarray,
+        tracks: PerceptionResult,
+        pose: np.ndarray,
+        time: float,
+        goal: np.ndarray | None,
+        predict: Callable[[int, float], np.ndarray],
+        start: float,
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
+        try:
+            return self._control_unguarded(u_given, tracks, pose, time, goal, predict, start)
+        except Exception:
+            logger.exception("safety filter failed inside the control loop; braking")
+            return self._brake(u_given, tracks, "internal-error-brake", start)
+
+    def _control_unguarded(
+        self,
+        u_given: np.ndarray,
+        tracks: PerceptionResult,
+        pose: np.ndarray,
+        time: float,
+        goal: np.ndarray | None,
+        predict: Callable[[int, float], np.ndarray],
+        start: float,
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
+        cfg, method = self.config, self.method
+        u_nom = project_to_input_set(np.clip(u_given, self.robot.u_low, self.robot.u_high),
+                                     self._A, self._b)  # fmt: skip
+        n = tracks.num_tracks
+        rates = np.zeros((n, 5))
+        rates[:, :2] = np.where(tracks.is_dynamic[:, None], tracks.velocities, 0.0)
+        with np.errstate(all="ignore"):  # broken tracks give NaN: handled just below
+            rows = cbf_rows(
+                pose, tracks.ellipses, rates, self._clearance, cfg.lookahead, cfg.distance_model
+            )
+        if not (np.all(np.isfinite(rows.value)) and np.all(np.isfinite(rows.lg))
+                and np.all(np.isfinite(rows.eps))):  # fmt: skip
+            return self._brake(u_given, tracks, "invalid-track-data-brake", start)
+        if method in ("cbf-all", "mpc-all"):
+            h_q, active, rho_bar = rows.value, np.ones(n, dtype=bool), 0.0
+        else:
+            zones = activate_zones(rows.value, cfg.buffer_margin, cfg.buffer_width,
+                                   cfg.blend_profile)  # fmt: skip
+            h_q, active, rho_bar = zones.h_hat, zones.active, zones.rho_bar
+        order = np.flatnonzero(active)
+        order = order[np.argsort(h_q[order], kind="stable")]
+        lg, rhs = rows.lg[order], -(rows.eps[order] + cfg.gamma * h_q[order])
+        mode = "exploration" if order.size else "goal-seeking"
+        status, u_s, solve_time, n_dropped = STATUS_OK, u_nom, 0.0, 0
+
+        def qp() -> np.ndarray:
+            nonlocal status, solve_time, n_dropped
+            result = self._qp.solve(u_nom, lg, rhs)
+            solve_time += result.solve_time
+            n_dropped = result.n_dropped
+            if result.status != STATUS_OK:
+                status = result.status
+            return result.u
+
+        use_backup = False
+        if method == "none":
+            u_s, rho_bar = u_nom, 1.0
+        elif method == "mpc-all":
+            use_backup = True
+        elif order.size:
+            if method == "mpc-zone":
+                use_backup = True
+            else:
+                u_s = qp()
+                overriding = float(np.linalg.norm(u_s - u_nom)) > cfg.override_tolerance
+                use_backup = method == "cbf-zone" and self._stuck.update(
+                    pose[:2], time, h_q[order], overriding
+                )
+        elif method == "cbf-zone":
+            self._stuck.update(pose[:2], time, h_q[order], False)
+        if use_backup:
+            margin = cfg.buffer_margin if method != "mpc-all" else 0.0
+            u_b, ok, backup_time = self._solve_backup(pose, goal, u_nom, tracks, rows.value,
+                                                      margin, predict)  # fmt: skip
+            solve_time += backup_time
+            if ok:  # the QP (if it ran) only served the stuck test: its status is moot
+                u_s, mode, status = u_b, "backup", STATUS_OK
+            else:
+                u_s = qp()
+                status = "backup-failed-fallback" if status == STATUS_OK else status
+        if method == "mpc-all":
+            rho_bar = 0.0
+        u_star = project_to_input_set((1.0 - rho_bar) * u_s + rho_bar * u_nom, self._A, self._b)
+        return u_star, self._diagnostics(
+            mode, status, tracks, order.size, n_dropped, u_given, u_star, rows.value, rho_bar,
+            solve_time, start, active,
+        )  # fmt: skip
+
+    def _solve_backup(
+        self,
+        pose: np.ndarray,
+        goal: np.ndarray | None,
+        u_nom: np.ndarray,
+        tracks: PerceptionResult,
+        h: np.ndarray,
+        margin: float,
+        predict: Callable[[int, float], np.ndarray],
+    ) -> tuple[np.ndarray, bool, float]:
+        """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time)``."""
+        start = _time.perf_counter()
+        try:
+            mpc_cfg = self.config.mpc
+            horizon = mpc_cfg.horizon
+            nearest = np.argsort(h, kind="stable")[: self.config.mpc_max_obstacles]
+            obstacles = np.empty((nearest.size, horizon + 1, 5))
+            obstacles[:, 0] = tracks.ellipses[nearest]
+            if nearest.size:
+                predicted = np.asarray(predict(horizon, mpc_cfg.dt), dtype=np.float64)
+                if predicted.shape != (tracks.num_tracks, horizon, 5):
+                    raise ValueError(f"predictions have shape {predicted.shape}")
+                obstacles[:, 1:] = predicted[nearest]
+            clearance = self.robot.radius + self.config.safe_distance + margin
+            solution = self._backup.solve(pose, goal, u_nom, obstacles, clearance, self._last_u)
+            u = np.asarray(solution.u, dtype=np.float64)
+            ok = bool(solution.success) and u.shape == (2,) and bool(np.all(np.isfinite(u)))
+        except Exception:
+            logger.exception("backup MPC raised inside the control loop")
+            u, ok = np.zeros(2), False
+        if ok:
+            u = project_to_input_set(np.clip(u, self.robot.u_low, self.robot.u_high),
+                                     self._A, self._b)  # fmt: skip
+        return u, ok, _time.perf_counter() - start
+
+    def _brake(
+        self, u_given: np.ndarray, tracks: PerceptionResult | None, status: str, start: float
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
+        n = 0 if tracks is None else tracks.num_tracks
+        h = np.full(n, np.nan)
+        u = np.zeros(2)
+        return u, self._diagnostics(
+            "exploration", status, tracks, 0, 0, u_given, u, h, 0.0, 0.0, start,
+            np.zeros(n, dtype=bool),
+        )  # fmt: skip
+
+    def _diagnostics(
+        self,
+        mode: str,
+        status: str,
+        tracks: PerceptionResult | None,
+        n_active: int,
+        n_dropped: int,
+        u_given: np.ndarray,
+        u_star: np.ndarray,
+        h: np.ndarray,
+        rho: float,
+        solve_time: float,
+        start: float,
+        active: np.ndarray,
+    ) -> FilterDiagnostics:
+        self._last_u = u_star.copy()
+        finite = h[np.isfinite(h)]
+        return FilterDiagnostics(
+            mode=mode,
+            method=self.method,
+            status=status,
+            n_tracks=0 if tracks is None else tracks.num_tracks,
+            n_active=int(n_active),
+            n_dropped=int(n_dropped),
+            intervened=bool(np.linalg.norm(u_star - u_given) > _INTERVENTION_THRESHOLD),
+            u_nominal=u_given.copy(),
+            u_safe=u_star.copy(),
+            h_min=float(finite.min()) if finite.size else float("nan"),
+            rho=float(rho),
+            solve_time=float(solve_time),
+            total_time=_time.perf_counter() - start,
+            h=h.copy(),
+            active=active.copy(),
+            perception=tracks,
+        )
+
+
+def _constant_velocity_predictor(
+    tracks: PerceptionResult,
+) -> Callable[[int, float], np.ndarray]:
+    """``predict(steps, dt)`` extrapolating dynamic tracks at their estimated velocity."""
+
+    def predict(steps: int, dt: float) -> np.ndarray:
+        ellipses = tracks.ellipses
+        velocity = np.where(tracks.is_dynamic[:, None], tracks.velocities, 0.0)
+        k = dt * np.arange(1, steps + 1)
+        out = np.repeat(ellipses[:, None, :], steps, axis=1)
+        out[:, :, :2] += velocity[:, None, :] * k[None, :, None]
+        return out
+
+    return predict
