@@ -15,6 +15,7 @@ import pytest
 
 import zcbf_gym  # noqa: F401  (registers the ids)
 from zcbf_gym.common import ROBOT_PRESETS, LaserScan, RobotSpec
+from zcbf_gym.envs.generator import GeneratorConfig
 from zcbf_gym.envs.lidar import LidarConfig
 from zcbf_gym.envs.navigation import NavigationEnv, RewardConfig
 from zcbf_gym.envs.scenario import Arena, Bounce, Circle, Obstacle, Scenario
@@ -354,6 +355,25 @@ def test_generator_settings_reach_the_generator() -> None:
     assert truth["obstacle_is_moving"].sum() == 1 and len(truth["obstacle_is_moving"]) == 4
 
 
+def test_random_scenarios_are_cleared_for_the_env_robot() -> None:
+    env = NavigationEnv("random", robot="turtlebot3_waffle", n_static=4)
+    env.reset(seed=1)
+    assert env.scenario.robot_radius == ROBOT_PRESETS["turtlebot3_waffle"].radius
+    explicit = NavigationEnv("random", generator={"robot_radius": 0.3, "n_static": 4})
+    explicit.reset(seed=1)
+    assert explicit.scenario.robot_radius == 0.3
+
+
+def test_generator_config_spec_draws_with_its_settings() -> None:
+    config = GeneratorConfig(n_static=2, n_dynamic=0, arena_size=(6.0, 6.0))
+    env = NavigationEnv(config)
+    env.reset(seed=0)
+    first = env.scenario
+    assert len(first.obstacles) == 2 and first.arena.x_max == 3.0
+    env.reset()
+    assert env.scenario != first and len(env.scenario.obstacles) == 2
+
+
 # ------------------------------------------------------------------ argument validation
 @pytest.mark.parametrize(
     ("kwargs", "named"),
@@ -370,6 +390,8 @@ def test_generator_settings_reach_the_generator() -> None:
         ({"reward": {"bonus": 1.0}}, "bonus"),
         ({"render_mode": "ascii"}, "render_mode"),
         ({"scenario": "no-such-layout"}, "no-such-layout"),
+        ({"n_static": -1}, "n_static"),
+        ({"generator": {"n_statics": 3}}, "n_statics"),
     ],
 )
 def test_bad_arguments_raise_value_error_naming_them(kwargs: dict, named: str) -> None:

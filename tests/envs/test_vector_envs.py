@@ -33,17 +33,16 @@ def test_make_vec_steps_and_matches_single_envs(mode: str) -> None:
     np.testing.assert_array_equal(obs[1], expected)
 
 
-def test_stable_baselines3_subproc_vec_env() -> None:
+def check_subproc_vec_env(env_id: str, start_method: str) -> None:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    # SubprocVecEnv starts fresh interpreters (forkserver), which have not imported
-    # zcbf_gym: the "module:id" form makes gym.make import it there first.
     venv = make_vec_env(
-        f"zcbf_gym:{ENV_ID}",
+        env_id,
         n_envs=2,
         seed=0,
         vec_env_cls=SubprocVecEnv,
+        vec_env_kwargs={"start_method": start_method},
         env_kwargs={"goal_tolerance": 0.2},
     )
     try:
@@ -56,3 +55,15 @@ def test_stable_baselines3_subproc_vec_env() -> None:
         assert venv.get_attr("goal_tolerance") == [0.2, 0.2]
     finally:
         venv.close()
+
+
+def test_stable_baselines3_subproc_vec_env_forked() -> None:
+    # Forked workers inherit the registry filled by ``import zcbf_gym``.
+    check_subproc_vec_env(ENV_ID, "fork")
+
+
+@pytest.mark.slow
+def test_stable_baselines3_subproc_vec_env_forkserver() -> None:
+    # SB3's default start method runs fresh interpreters that have not imported zcbf_gym:
+    # the "module:id" form makes gym.make import it there first.
+    check_subproc_vec_env(f"zcbf_gym:{ENV_ID}", "forkserver")

@@ -284,9 +284,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"NavigationEnv generator: unknown settings {unknown}; known: {sorted(known)}"
             )
         settings = {**(generator or {}), **extra}
-        if "robot_radius" in known:
-            # Random scenarios keep the start and goals clear of THIS robot's footprint.
-            settings.setdefault("robot_radius", self._robot.radius)
+        # Random scenarios keep the start and goals clear of THIS robot's footprint.
+        settings.setdefault("robot_radius", self._robot.radius)
         GeneratorConfig(**settings)  # validates the values now, not at the first reset
         return settings
 
@@ -299,7 +298,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         else:
             random_spec = None
         # Resolve before assigning: a bad spec leaves the previous one in place.
-        fixed = None if random_spec else resolve_scenario(spec, np.random.default_rng(0))
+        fixed = None if random_spec else resolve_scenario(spec)
         self._random_spec, self._fixed_scenario = random_spec, fixed
 
     # ------------------------------------------------------------ gymnasium API
