@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-CLUSTERING_METHODS = ("fast", "sklearn")
-ELLIPSE_METHODS = ("fast", "khachiyan")
+from zcbf_gym.perception.clustering import CLUSTERING_METHODS
+from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,8 @@ class PerceptionConfig:
             (``sklearn.cluster.DBSCAN``, the reference).
         ellipse_method: ``"fast"`` (warm-started minimum bounding ellipse) or
             ``"khachiyan"`` (the textbook Khachiyan iteration, the reference).
+        ellipse_warm_start: start each cluster's ellipse iteration from the previous ellipse
+            of the nearest track (fewer iterations on a slowly changing scene).
         ellipse_tolerance: convergence tolerance of the minimum bounding ellipse (> 0).
         min_semi_axis: smallest semi-axis [m] of an ellipse (> 0); a cluster of collinear
             points gets this thickness instead of a degenerate ellipse.
@@ -44,6 +46,12 @@ class PerceptionConfig:
             becomes dynamic (>= 1) (hysteresis against shape jitter).
         static_confirm_scans: consecutive scans of "not moving" evidence before a dynamic
             track becomes static again (>= 1).
+        surface_tolerance: distance [m] (> 0) within which a point counts as lying on the
+            surface an obstacle showed ``W`` scans earlier (~4 sigma of the range noise).
+        surface_moved_fraction: share of a cluster's points (in [0, 1)) that must have left
+            that surface for "moving" evidence. The surface test is what keeps a partially
+            seen static obstacle static: its ellipse centre drifts as the robot moves and
+            other faces come into view, but its points stay where they were.
         shape_jump: a change of a semi-axis larger than this [m] between consecutive
             detections of a track is a re-segmentation (the obstacle got occluded, or split
             or merged with a neighbour), not motion: the classification window restarts.
@@ -71,6 +79,7 @@ class PerceptionConfig:
     min_points: int = 3
     clustering_method: str = "fast"
     ellipse_method: str = "fast"
+    ellipse_warm_start: bool = True
     ellipse_tolerance: float = 1e-3
     min_semi_axis: float = 0.03
     association_gate: float = 0.5
@@ -78,13 +87,15 @@ class PerceptionConfig:
     classification_window: int = 6
     dynamic_confirm_scans: int = 2
     static_confirm_scans: int = 5
+    surface_tolerance: float = 0.04
+    surface_moved_fraction: float = 0.5
     shape_jump: float = 0.15
     max_missed: int = 5
     scan_period: float = 0.1
-    jerk_noise: float = 2.0
+    jerk_noise: float = 0.05
     shape_noise: float = 0.01
     angle_noise: float = 0.5
-    center_measurement_std: float = 0.02
+    center_measurement_std: float = 0.04
     shape_measurement_std: float = 0.03
     angle_measurement_std: float = 0.1
     initial_velocity_std: float = 0.3
@@ -93,7 +104,10 @@ class PerceptionConfig:
     def __post_init__(self) -> None:
         for item in fields(self):
             value = getattr(self, item.name)
-            if item.type == "int":
+            if item.type == "bool":
+                if not isinstance(value, bool):
+                    raise TypeError(f"PerceptionConfig.{item.name} must be a bool, got {value!r}")
+            elif item.type == "int":
                 if not isinstance(value, int) or isinstance(value, bool):
                     raise TypeError(f"PerceptionConfig.{item.name} must be an int, got {value!r}")
             elif item.type == "float":
@@ -109,6 +123,7 @@ class PerceptionConfig:
             "association_gate",
             "static_displacement",
             "shape_jump",
+            "surface_tolerance",
             "scan_period",
             "jerk_noise",
             "center_measurement_std",
@@ -135,6 +150,11 @@ class PerceptionConfig:
                 raise ValueError(
                     f"PerceptionConfig.{name} must be >= {lowest}, got {getattr(self, name)}"
                 )
+        if not 0.0 <= self.surface_moved_fraction < 1.0:
+            raise ValueError(
+                "PerceptionConfig.surface_moved_fraction must be in [0, 1), "
+                f"got {self.surface_moved_fraction}"
+            )
         if self.clustering_method not in CLUSTERING_METHODS:
             raise ValueError(
                 f"PerceptionConfig.clustering_method must be one of {CLUSTERING_METHODS}, "

@@ -51,6 +51,8 @@ class PerceptionResult:
     ``points (m, 2)`` are this scan's valid points in the world frame and ``labels (m,)``
     their cluster labels (-1 for noise). ``diagnostics`` holds counts (``n_beams``,
     ``n_dropped``, ``n_clusters``, ...) and per-stage timings [s].
+    ``cluster_track_ids (k,) int64``: the id of the track that cluster ``j`` (label ``j``)
+    was assigned to (every cluster continues or starts a track).
     """
 
     ids: np.ndarray
@@ -67,6 +69,7 @@ class PerceptionResult:
     labels: np.ndarray
     time: float
     diagnostics: dict[str, float] = field(default_factory=dict)
+    cluster_track_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def num_tracks(self) -> int:

@@ -1,0 +1,168 @@
+"""Association, surface-motion test, classification and lifecycle of TrackTable."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.tracking import ScanSurface, TrackTable, associate, surface_motion
+
+DT = 0.1
+
+
+def _brute_force(track: np.ndarray, det: np.ndarray, gate: float) -> tuple[int, float]:
+    """Most admissible pairs, then least total distance, by enumeration."""
+    n, m = len(track), len(det)
+    distance = np.hypot(*(track[:, None] - det[None]).transpose(2, 0, 1))
+    best = (0, 0.0)
+    small, large = (n, m) if n <= m else (m, n)
+    for perm in itertools.permutations(range(large), small):
+        pairs = [(i, j) if n <= m else (j, i) for i, j in zip(range(small), perm, strict=True)]
+        ok = [distance[i, j] for i, j in pairs if distance[i, j] <= gate]
+        if (len(ok), -sum(ok)) > (best[0], -best[1]):
+            best = (len(ok), sum(ok))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_associate_matches_brute_force_gated_optimum(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    track = rng.uniform(0, 2, size=(rng.integers(0, 5), 2))
+    det = rng.uniform(0, 2, size=(rng.integers(0, 5), 2))
+    rows, cols = associate(track, det, gate=0.6)
+    distance = np.hypot(*(track[rows] - det[cols]).T)
+    assert np.all(distance <= 0.6)
+    assert len(set(rows)) == len(rows) and len(set(cols)) == len(cols)
+    count, total = _brute_force(track, det, 0.6)
+    assert len(rows) == count
+    assert distance.sum() == pytest.approx(total, abs=1e-12)
+
+
+def test_associate_follows_permutation_and_rejects_far_pairs() -> None:
+    track = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 5.0]])
+    det = np.array([[1.05, 0.0], [0.0, 0.05], [9.0, 9.0]])
+    rows, cols = associate(track, det, gate=0.5)
+    assert dict(zip(rows.tolist(), cols.tolist(), strict=True)) == {0: 1, 1: 0}
+
+
+def _arc(center: np.ndarray, radius: float, viewer: np.ndarray, n: int = 15) -> np.ndarray:
+    """Points on the half of a circle that faces ``viewer``, in angular order."""
+    facing = np.arctan2(*(viewer - center)[::-1])
+    phi = facing + np.linspace(-1.2, 1.2, n)
+    return center + radius * np.column_stack((np.cos(phi), np.sin(phi)))
+
+
+def test_surface_motion_separates_static_from_moved_points() -> None:
+    viewer = np.zeros(2)
+    ref_points = np.concatenate(
+        (_arc(np.array([2.0, 0.0]), 0.3, viewer), _arc(np.array([0, 2.0]), 0.3, viewer))
+    )
+    ref_labels = np.repeat([0, 1], 15)
+    reference = ScanSurface(ref_points, ref_labels, 2)
+    # Cluster 0: the same surface seen from elsewhere (other beams); cluster 1: moved 0.1 m.
+    now = np.concatenate(
+        (
+            _arc(np.array([2.0, 0.0]), 0.3, np.array([0.5, -0.5]), 11),
+            _arc(np.array([0.1, 2.0]), 0.3, viewer),
+        )
+    )
+    labels = np.repeat([0, 1], [11, 15])
+    off = surface_motion(now, labels, 2, reference, tolerance=0.03)
+    assert off[0] < 0.3
+    assert off[1] > 0.6
+    assert np.all(
+        surface_motion(now, labels, 2, ScanSurface(np.zeros((0, 2)), np.zeros(0, int), 0), 0.03)
+        == 1
+    )
+
+
+def _step_circle(
+    table: TrackTable, center: np.ndarray, t: float, radius: float = 0.2
+) -> np.ndarray:
+    points = _arc(center, radius, np.zeros(2))
+    detection = np.array([[*center, radius, radius * 0.9, 0.3]])
+    return table.step(detection, t, points, np.zeros(len(points), dtype=np.int64))
+
+
+def test_jittered_static_obstacle_stays_static_with_one_id() -> None:
+    rng = np.random.default_rng(0)
+    table = TrackTable(PerceptionConfig())
+    for k in range(100):
+        ids = _step_circle(table, np.array([2.0, 1.0]) + rng.normal(scale=0.008, size=2), k * DT)
+        assert ids.tolist() == [0]
+        assert not table.is_dynamic[0]
+    assert table.ages[0] == 99
+
+
+def test_moving_obstacle_turns_dynamic_quickly_and_estimates_velocity() -> None:
+    rng = np.random.default_rng(1)
+    table = TrackTable(PerceptionConfig())
+    velocity = np.array([0.4, -0.2])
+    turned = None
+    for k in range(40):
+        center = np.array([1.0, 1.0]) + velocity * k * DT + rng.normal(scale=0.005, size=2)
+        _step_circle(table, center, k * DT)
+        if turned is None and table.is_dynamic[0]:
+            turned = k * DT
+    assert turned is not None and turned <= 1.0
+    np.testing.assert_allclose(table.velocities()[0], velocity, atol=0.05)
+    assert table.covariances()[0].trace() > 0
+
+
+def test_missed_dynamic_track_coasts_then_is_dropped() -> None:
+    config = PerceptionConfig(max_missed=3)
+    table = TrackTable(config)
+    velocity = np.array([0.5, 0.0])
+    for k in range(30):
+        _step_circle(table, np.array([0.0, 1.0]) + velocity * k * DT, k * DT)
+    assert table.is_dynamic[0]
+    last = table.ellipses[0, :2].copy()
+    empty = np.zeros((0, 5)), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    for miss in range(1, 4):
+        table.step(empty[0], (29 + miss) * DT, empty[1], empty[2])
+        assert table.missed.tolist() == [miss]
+        np.testing.assert_allclose(table.ellipses[0, :2], last + velocity * miss * DT, atol=0.03)
+    table.step(empty[0], 33 * DT, empty[1], empty[2])
+    assert table.num_tracks == 0
+
+
+def test_new_detections_get_new_monotonic_ids() -> None:
+    table = TrackTable(PerceptionConfig())
+    _step_circle(table, np.array([1.0, 0.0]), 0.0)
+    points = np.concatenate(
+        (_arc(np.array([1.0, 0.0]), 0.2, np.zeros(2)), _arc(np.array([3.0, 0]), 0.2, np.zeros(2)))
+    )
+    detections = np.array([[1.0, 0.0, 0.2, 0.18, 0.3], [3.0, 0.0, 0.2, 0.18, 0.3]])
+    ids = table.step(detections, DT, points, np.repeat([0, 1], 15))
+    assert ids.tolist() == [0, 1]
+    assert table.ids.tolist() == [0, 1]
+
+
+def test_predict_extrapolates_dynamic_and_holds_static_without_changing_state() -> None:
+    table = TrackTable(PerceptionConfig())
+    velocity = np.array([0.3, 0.1])
+
+    def points(c: np.ndarray) -> np.ndarray:
+        return np.concatenate(
+            (_arc(c, 0.2, np.zeros(2)), _arc(np.array([-2.0, 0]), 0.3, np.zeros(2)))
+        )
+
+    for k in range(30):
+        c = np.array([1.0, 1.0]) + velocity * k * DT
+        detections = np.array([[*c, 0.2, 0.18, 0.3], [-2.0, 0.0, 0.3, 0.29, 0.0]])
+        table.step(detections, k * DT, points(c), np.repeat([0, 1], 15))
+    assert table.is_dynamic.tolist() == [True, False]
+    before = (table.ellipses.copy(), table.velocities().copy(), table.covariances().copy())
+    horizon = table.predict(10, DT)
+    assert horizon.shape == (2, 10, 5)
+    for k in range(10):
+        np.testing.assert_allclose(
+            horizon[0, k, :2], table.ellipses[0, :2] + velocity * (k + 1) * DT, atol=0.02
+        )
+    np.testing.assert_array_equal(horizon[1], np.repeat(table.ellipses[1:2], 10, axis=0))
+    np.testing.assert_array_equal(table.predict(10, DT), horizon)
+    for a, b in zip(before, (table.ellipses, table.velocities(), table.covariances()), strict=True):
+        np.testing.assert_array_equal(a, b)

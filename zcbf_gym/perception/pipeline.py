@@ -1,0 +1,192 @@
+"""Local perception (Algorithm 1): scan + pose -> clusters -> ellipses -> tracks."""
+
+from __future__ import annotations
+
+import math
+from time import perf_counter
+
+import numpy as np
+
+from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.perception import clustering, ellipse
+from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.tracking import TrackTable
+from zcbf_gym.perception.types import PerceptionResult
+
+
+class LocalPerception:
+    """Turns each LiDAR scan and robot pose into tracked obstacle ellipses.
+
+    The scan points are put in the world frame with the pose first, so that static
+    obstacles stay put while the robot moves; then DBSCAN clusters, one minimum bounding
+    ellipse per cluster, gated Hungarian association with the existing tracks,
+    static/dynamic classification, and a Kalman filter per dynamic track
+    (see :mod:`zcbf_gym.perception.tracking`).
+
+    Args:
+        config: the parameters; ``PerceptionConfig()`` when ``None``.
+    """
+
+    def __init__(self, config: PerceptionConfig | None = None) -> None:
+        if config is None:
+            config = PerceptionConfig()
+        if not isinstance(config, PerceptionConfig):
+            raise TypeError(f"config must be a PerceptionConfig, got {type(config).__name__}")
+        self.config = config
+        self._tracks = TrackTable(config)
+        self._time: float | None = None
+
+    def reset(self) -> None:
+        """Forget all tracks (start of an episode); ids restart at 0."""
+        self._tracks.reset()
+        self._time = None
+
+    def update(self, scan: LaserScan, pose: np.ndarray, time: float) -> PerceptionResult:
+        """Process one scan.
+
+        Readings that are NaN, +-inf or outside ``[range_min, range_max]`` are dropped (as
+        ROS specifies) and counted in the diagnostics. An empty or all-invalid scan is
+        valid: every track misses a detection.
+
+        Args:
+            scan: the LiDAR sweep, in the sensor frame.
+            pose: sensor pose ``(x [m], y [m], theta [rad])`` in the world frame, shape (3,).
+            time: acquisition time [s]; must be finite and not earlier than the last one.
+
+        Raises:
+            TypeError: ``scan`` is not a LaserScan.
+            ValueError: malformed ``pose`` or ``time``.
+        """
+        start = perf_counter()
+        pose = self._validate(scan, pose, time)
+        ranges = scan.ranges
+        n_nan = int(np.count_nonzero(np.isnan(ranges)))
+        n_inf = int(np.count_nonzero(np.isinf(ranges)))
+        points = scan.to_points(pose)
+        n_dropped = scan.num_beams - points.shape[0]
+        t_points = perf_counter()
+
+        c = self.config
+        labels = clustering.cluster_points(
+            points, c.neighbour_distance, c.min_points, method=c.clustering_method
+        )
+        n_clusters = int(labels.max()) + 1 if labels.size else 0
+        t_cluster = perf_counter()
+
+        ellipses = ellipse.minimum_bounding_ellipses(
+            points,
+            labels,
+            n_clusters,
+            tolerance=c.ellipse_tolerance,
+            min_semi_axis=c.min_semi_axis,
+            warm_start=self._warm_start(points, labels, n_clusters),
+            method=c.ellipse_method,
+        )
+        t_ellipse = perf_counter()
+
+        detection_ids = self._tracks.step(ellipses, float(time), points, labels)
+        self._time = float(time)
+        result = self._result(points, labels, detection_ids)
+        end = perf_counter()
+        result.diagnostics.update(
+            n_beams=scan.num_beams,
+            n_dropped=n_dropped,
+            n_nan=n_nan,
+            n_inf=n_inf,
+            n_out_of_range=n_dropped - n_nan - n_inf,
+            n_points=points.shape[0],
+            n_clusters=n_clusters,
+            n_tracks=result.num_tracks,
+            n_dynamic=int(result.is_dynamic.sum()),
+            n_to_dynamic=self._tracks.n_to_dynamic,
+            n_to_static=self._tracks.n_to_static,
+            time_points=t_points - start,
+            time_clustering=t_cluster - t_points,
+            time_ellipses=t_ellipse - t_cluster,
+            time_tracking=end - t_ellipse,
+            time_total=end - start,
+        )
+        return result
+
+    def predict(self, steps: int, dt: float | None = None) -> np.ndarray:
+        """Ellipses ``(n_tracks, steps, 5)`` ``[x, y, a, b, theta]`` for k = 1..steps ahead.
+
+        Rows follow the last result. Dynamic tracks are extrapolated with their Kalman
+        model from the last update; static tracks stay constant. The filters are not
+        changed.
+
+        Args:
+            steps: horizon length (>= 0).
+            dt: step length [s] (> 0); ``config.scan_period`` when ``None``.
+        """
+        if not isinstance(steps, (int, np.integer)) or isinstance(steps, bool) or steps < 0:
+            raise ValueError(f"steps must be an int >= 0, got {steps!r}")
+        if dt is None:
+            dt = self.config.scan_period
+        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite number > 0 [s], got {dt!r}")
+        return self._tracks.predict(int(steps), float(dt))
+
+    def _validate(self, scan: LaserScan, pose: np.ndarray, time: float) -> np.ndarray:
+        if not isinstance(scan, LaserScan):
+            raise TypeError(f"scan must be a LaserScan, got {type(scan).__name__}")
+        pose = np.asarray(pose, dtype=np.float64)
+        if pose.shape != (3,):
+            raise ValueError(f"pose must have shape (3,) (x, y, theta), got {pose.shape}")
+        if not np.isfinite(pose).all():
+            raise ValueError(f"pose must be finite, got {pose}")
+        if isinstance(time, bool) or not isinstance(time, (int, float, np.integer, np.floating)):
+            raise ValueError(f"time must be a real number [s], got {time!r}")
+        if not math.isfinite(time):
+            raise ValueError(f"time must be finite, got {time}")
+        if self._time is not None and time < self._time:
+            raise ValueError(f"time must not go backwards: {time} < last time {self._time}")
+        return pose
+
+    def _warm_start(
+        self, points: np.ndarray, labels: np.ndarray, n_clusters: int
+    ) -> np.ndarray | None:
+        """Previous ellipse of the track nearest to each cluster's centroid (NaN if none)."""
+        warm = np.full((n_clusters, 5), np.nan)
+        tracks = self._tracks.ellipses
+        if not self.config.ellipse_warm_start:
+            return None
+        if n_clusters == 0 or tracks.shape[0] == 0:
+            return warm
+        clustered = labels >= 0
+        counts = np.bincount(labels[clustered], minlength=n_clusters)
+        centroids = (
+            np.column_stack(
+                [np.bincount(labels[clustered], points[clustered, i], n_clusters) for i in (0, 1)]
+            )
+            / np.maximum(counts, 1)[:, None]
+        )
+        distance = np.hypot(
+            centroids[:, None, 0] - tracks[None, :, 0], centroids[:, None, 1] - tracks[None, :, 1]
+        )
+        nearest = np.argmin(distance, axis=1)
+        close = distance[np.arange(n_clusters), nearest] <= self.config.association_gate
+        warm[close] = tracks[nearest[close]]
+        return warm
+
+    def _result(
+        self, points: np.ndarray, labels: np.ndarray, detection_ids: np.ndarray
+    ) -> PerceptionResult:
+        tracks = self._tracks
+        ellipses = tracks.ellipses.copy()
+        return PerceptionResult(
+            ids=tracks.ids.copy(),
+            centers=ellipses[:, :2],
+            semi_axes=ellipses[:, 2:4],
+            angles=ellipses[:, 4],
+            is_dynamic=tracks.is_dynamic.copy(),
+            velocities=tracks.velocities(),
+            accelerations=tracks.accelerations(),
+            covariances=tracks.covariances(),
+            ages=tracks.ages.copy(),
+            missed=tracks.missed.copy(),
+            points=points,
+            labels=labels,
+            time=self._time,
+            cluster_track_ids=detection_ids,
+        )
