@@ -126,7 +126,12 @@ class GeneratorConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "arena_size", _range("arena_size", self.arena_size))
+        width, height = (float(v) for v in self.arena_size)
+        if not (math.isfinite(width) and math.isfinite(height) and width > 0 and height > 0):
+            raise ValueError(
+                f"GeneratorConfig.arena_size must be (width, height) > 0 [m], got {self.arena_size}"
+            )
+        set_(self, "arena_size", (width, height))
         set_(self, "shape_mix", _weights("shape_mix", self.shape_mix, SHAPE_KINDS))
         set_(self, "motion_mix", _weights("motion_mix", self.motion_mix, MOTION_KINDS))
         for name in ("size_range", "speed_range", "motion_extent"):
