@@ -81,13 +81,18 @@ class ObservationLayout:
         """Build the observation vector (a fresh float32 array unless ``out`` is given)."""
         obs = np.empty(self.size, dtype=np.float32) if out is None else out
         scan = obs[self.scan_slice]
+        # Divide everything, then overwrite the invalid beams: a masked divide into an
+        # uninitialised buffer would read whatever bytes were there (even signalling NaNs).
         with np.errstate(invalid="ignore"):
-            valid = (ranges >= range_min) & (ranges <= self.range_max)
-        np.divide(ranges, self.range_max, out=scan, where=valid, casting="unsafe")
-        scan[~valid] = 1.0
-        obs[self.goal_slice] = np.clip(np.asarray(goal_in_robot_frame) / self.goal_range, -1, 1)
-        scale = np.array([self.v_max, self.w_max])
-        obs[self.velocity_slice] = np.clip(np.asarray(velocity) / scale, -1, 1)
+            np.divide(ranges, self.range_max, out=scan, casting="unsafe")
+            invalid = ~((ranges >= range_min) & (ranges <= self.range_max))
+        scan[invalid] = 1.0
+        gx, gy = goal_in_robot_frame
+        v, w = velocity
+        obs[self.num_beams] = min(1.0, max(-1.0, gx / self.goal_range))
+        obs[self.num_beams + 1] = min(1.0, max(-1.0, gy / self.goal_range))
+        obs[self.num_beams + 2] = min(1.0, max(-1.0, v / self.v_max))
+        obs[self.num_beams + 3] = min(1.0, max(-1.0, w / self.w_max))
         return obs
 
     def decode_goal(self, obs: np.ndarray) -> np.ndarray:

@@ -414,14 +414,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         dx, dy = goal[0] - pose[0], goal[1] - pose[1]
         c, s = math.cos(pose[2]), math.sin(pose[2])
         goal_local = np.array((c * dx + s * dy, c * dy - s * dx))
-        # A zeroed (not empty) buffer: encode() reads the output where a beam is invalid,
-        # and stale memory there can hold a signalling NaN that raises a RuntimeWarning.
         return self._layout.encode(
-            self._scan.ranges,
-            self._scan.range_min,
-            goal_local,
-            self._last_input,
-            out=np.zeros(self._layout.size, dtype=np.float32),
+            self._scan.ranges, self._scan.range_min, goal_local, self._last_input
         )
 
     def _info(self, collision: bool, goal_reached: bool, min_clearance: float) -> dict[str, Any]:
