@@ -2,29 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from support.world_cases import grid_scenario
 
 from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
-from zcbf_gym.envs.lidar import Lidar, LidarConfig, PymunkLidar
+from zcbf_gym.envs.lidar import Lidar, LidarConfig, PymunkLidar, make_lidar
 from zcbf_gym.envs.scenario import Arena, Box, Circle, Obstacle, Polygon, Scenario
 from zcbf_gym.envs.world import World
 
 BURGER = ROBOT_PRESETS["turtlebot3_burger"]
 TINY = RobotSpec("tiny", radius=0.01, v_max=1.0, w_max=1.0)
-
-# The random valid scenarios of the world tests (loaded by path: tests/ is not a package).
-_spec = importlib.util.spec_from_file_location(
-    "_world_cases", Path(__file__).with_name("test_world.py")
-)
-assert _spec is not None and _spec.loader is not None
-_world_cases = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_world_cases)
-grid_scenario = _world_cases.grid_scenario
 
 
 def world_with(obstacles=(), arena=(0.0, 0.0, 4.0, 4.0), start=(2.0, 2.0, 0.0), robot=TINY):
@@ -307,3 +297,13 @@ def test_scan_is_a_fresh_value() -> None:
     np.testing.assert_array_equal(first.ranges, kept)
     with pytest.raises(TypeError, match="LidarConfig"):
         Lidar({"num_beams": 3}, world)  # type: ignore[arg-type]
+
+
+def test_backend_selects_the_implementation_and_rejects_unknown_names():
+    world = World(grid_scenario(3), BURGER, np.random.default_rng(4))
+    fast = make_lidar(LidarConfig(), world)
+    slow = make_lidar(LidarConfig(backend="pymunk"), world)
+    assert isinstance(fast, Lidar) and isinstance(slow, PymunkLidar)
+    np.testing.assert_allclose(fast.scan().ranges, slow.scan().ranges, atol=1e-9)
+    with pytest.raises(ValueError, match="backend"):
+        LidarConfig(backend="gpu")

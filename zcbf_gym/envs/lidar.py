@@ -23,6 +23,7 @@ from zcbf_gym.common import LaserScan
 from zcbf_gym.envs.world import OBSTACLE_FILTER, World
 
 TWO_PI = 2.0 * math.pi
+LIDAR_BACKENDS = ("vectorized", "pymunk")
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,9 @@ class LidarConfig:
             readings are clipped to ``[range_min, range_max]``.
         dropout_prob: probability in ``[0, 1]`` that a reading is replaced by ``NaN``.
         clockwise: scan clockwise (negative ``angle_increment``).
+        backend: ``"vectorized"`` (numpy over all beams, the default) or ``"pymunk"`` (one
+            ``segment_query_first`` per beam: the same scan, ~10x slower; for checks and
+            benchmarks).
     """
 
     num_beams: int = 360
@@ -55,8 +59,13 @@ class LidarConfig:
     noise_std: float = 0.0
     dropout_prob: float = 0.0
     clockwise: bool = False
+    backend: str = "vectorized"
 
     def __post_init__(self) -> None:
+        if self.backend not in LIDAR_BACKENDS:
+            raise ValueError(
+                f"LidarConfig.backend must be one of {LIDAR_BACKENDS}, got {self.backend!r}"
+            )
         if isinstance(self.num_beams, bool) or not isinstance(self.num_beams, (int, np.integer)):
             raise TypeError(f"LidarConfig.num_beams must be an int >= 1, got {self.num_beams!r}")
         if self.num_beams < 1:
@@ -419,3 +428,8 @@ class PymunkLidar:
             if hit is not None:
                 ranges[i] = hit.alpha * reach
         return self._output.finish(ranges, rng)
+
+
+def make_lidar(config: LidarConfig, world: World) -> Lidar | PymunkLidar:
+    """The LiDAR that ``config.backend`` names, observing ``world``."""
+    return PymunkLidar(config, world) if config.backend == "pymunk" else Lidar(config, world)

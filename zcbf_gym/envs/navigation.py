@@ -13,7 +13,7 @@ import numpy as np
 
 from zcbf_gym.common import ROBOT_PRESETS, LaserScan, ObservationLayout, RobotSpec
 from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
-from zcbf_gym.envs.lidar import Lidar, LidarConfig
+from zcbf_gym.envs.lidar import LidarConfig, make_lidar
 from zcbf_gym.envs.rendering import (
     OverlayItem,
     Renderer,
@@ -333,7 +333,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"starts in collision in scenario {scenario.name!r}; the scenario was checked "
                 f"for a robot radius of {scenario.robot_radius} m"
             )
-        self._lidar = Lidar(self._lidar_config, self._world)
+        self._lidar = make_lidar(self._lidar_config, self._world)
         self._lidar_rng = lidar_rng
         goals = np.array(scenario.goals, dtype=np.float64).reshape(-1, 2)
         goals.flags.writeable = False
