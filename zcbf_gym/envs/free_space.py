@@ -27,6 +27,7 @@ from zcbf_gym.envs.scenario import (
     RandomWalk,
     Scenario,
     Waypoints,
+    body_half_extents,
 )
 
 
@@ -132,54 +133,82 @@ def rasterize_obstacle(
     ``ORBIT_CHORDS`` capsules); the tests check it against :func:`rasterize_shape`.
     Arguments as for :func:`rasterize_shape`.
     """
+    low, high = swept_bounds(obstacle)
+    window = _window(xs, ys, (low[0] - pad, low[1] - pad), (high[0] + pad, high[1] + pad))
+    if window is not None:
+        (r0, r1, c0, c1), x, y = window
+        lower, _ = distance_bounds(obstacle, x, y)
+        mask[r0:r1, c0:c1] |= lower <= pad
+
+
+def swept_bounds(obstacle: Obstacle) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``((x_min, y_min), (x_max, y_max))`` [m] around the obstacle's swept area (for an
+    orbit, around the annulus of :func:`distance_bounds`)."""
+    motion = obstacle.motion
+    px, py = obstacle.position
+    if motion is None:
+        hx, hy = body_half_extents(obstacle.shape, obstacle.angle)
+        return (px - hx, py - hy), (px + hx, py + hy)
+    if isinstance(motion, (Bounce, RandomWalk)):
+        x0, y0, x1, y1 = motion.region
+        return (x0, y0), (x1, y1)
+    rho = bounding_radius(obstacle.shape)
+    if isinstance(motion, Waypoints):
+        path = np.array([obstacle.position, *motion.points])
+        return tuple(path.min(axis=0) - rho), tuple(path.max(axis=0) + rho)  # type: ignore[return-value]
+    cx, cy = motion.center
+    outer = _orbit_radius(obstacle, motion) + rho + 2.0 * _orbit_sagitta(obstacle, motion)
+    return (cx - outer, cy - outer), (cx + outer, cy + outer)
+
+
+def distance_bounds(
+    obstacle: Obstacle, x: np.ndarray, y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds [m] on the distance from the points ``(x, y)`` (broadcast)
+    to the obstacle's swept area, 0 inside. Exact (the same array twice) for static
+    obstacles, bounce and random-walk regions and waypoint capsules. For an orbit the
+    chord capsules of :func:`~zcbf_gym.envs.geometry.swept_shapes` lie between the annuli
+    of half-width ``rho`` and ``rho + 2 s`` about the orbit circle (``rho`` the body's
+    bounding radius, ``s`` the chord sagitta): the distances to those bound it.
+    """
     motion = obstacle.motion
     px, py = obstacle.position
     if motion is None:
         shape = obstacle.shape
         if isinstance(shape, Circle):
-            _fill_box(mask, xs, ys, (px, py), 0.0, (0.0, 0.0), shape.radius + pad)
+            d = np.maximum(np.hypot(x - px, y - py) - shape.radius, 0.0)
         elif isinstance(shape, Box):
-            half = (0.5 * shape.width, 0.5 * shape.height)
-            _fill_box(mask, xs, ys, (px, py), obstacle.angle, half, pad)
+            d = _box_distance(x - px, y - py, obstacle.angle, 0.5 * shape.width, 0.5 * shape.height)
         else:
-            vertices = world_vertices(obstacle)
-            low, high = vertices.min(axis=0) - pad, vertices.max(axis=0) + pad
-            window = _window(xs, ys, low, high)
-            if window is not None:
-                (r0, r1, c0, c1), x, y = window
-                mask[r0:r1, c0:c1] |= _polygon_within(x, y, vertices, pad)
-    elif isinstance(motion, (Bounce, RandomWalk)):
+            d = _polygon_distance(x, y, world_vertices(obstacle))
+        return d, d
+    if isinstance(motion, (Bounce, RandomWalk)):
         x0, y0, x1, y1 = motion.region
-        centre = (0.5 * (x0 + x1), 0.5 * (y0 + y1))
-        _fill_box(mask, xs, ys, centre, 0.0, (0.5 * (x1 - x0), 0.5 * (y1 - y0)), pad)
-    elif isinstance(motion, Waypoints):
-        reach = bounding_radius(obstacle.shape) + pad
+        cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        d = _box_distance(x - cx, y - cy, 0.0, 0.5 * (x1 - x0), 0.5 * (y1 - y0))
+        return d, d
+    rho = bounding_radius(obstacle.shape)
+    if isinstance(motion, Waypoints):
         path = [obstacle.position, *motion.points]
-        for (ax, ay), (bx, by) in itertools.pairwise(path):
-            window = _window(
-                xs,
-                ys,
-                (min(ax, bx) - reach, min(ay, by) - reach),
-                (max(ax, bx) + reach, max(ay, by) + reach),
-            )
-            if window is not None:
-                (r0, r1, c0, c1), x, y = window
-                mask[r0:r1, c0:c1] |= _capsule(x, y, ax, ay, bx, by, reach)
-    elif isinstance(motion, Orbit):
+        d = np.min([_segment_distance(x, y, a, b) for a, b in itertools.pairwise(path)], axis=0)
+        d = np.maximum(d - rho, 0.0)
+        return d, d
+    if isinstance(motion, Orbit):
         cx, cy = motion.center
-        radius = math.hypot(px - cx, py - cy)
-        # Chord capsules of radius rho + s (s = sagitta) around chords that stay within
-        # s inside the circle: all within rho + 2 s of the circle.
-        sagitta = radius * (1.0 - math.cos(math.pi / ORBIT_CHORDS))
-        half_width = bounding_radius(obstacle.shape) + 2.0 * sagitta + pad
-        outer = radius + half_width
-        window = _window(xs, ys, (cx - outer, cy - outer), (cx + outer, cy + outer))
-        if window is not None:
-            (r0, r1, c0, c1), x, y = window
-            distance = np.sqrt((x - cx) ** 2 + (y - cy) ** 2)
-            mask[r0:r1, c0:c1] |= np.abs(distance - radius) <= half_width
-    else:
-        raise TypeError(f"cannot rasterize motion {type(motion).__name__}")
+        off_circle = np.abs(np.hypot(x - cx, y - cy) - _orbit_radius(obstacle, motion))
+        lower = np.maximum(off_circle - rho - 2.0 * _orbit_sagitta(obstacle, motion), 0.0)
+        return lower, np.maximum(off_circle - rho, 0.0)
+    raise TypeError(f"unknown motion {type(motion).__name__}")
+
+
+def _orbit_radius(obstacle: Obstacle, motion: Orbit) -> float:
+    return math.dist(obstacle.position, motion.center)
+
+
+def _orbit_sagitta(obstacle: Obstacle, motion: Orbit) -> float:
+    # geometry.swept_shapes covers the orbit with ORBIT_CHORDS chords of capsule radius
+    # rho + s; the chords lie within s inside the circle, so all within rho + 2 s of it.
+    return _orbit_radius(obstacle, motion) * (1.0 - math.cos(math.pi / ORBIT_CHORDS))
 
 
 def _window(
@@ -193,38 +222,42 @@ def _window(
     return (int(r0), int(r1), int(c0), int(c1)), xs[None, c0:c1], ys[r0:r1, None]
 
 
-def _fill_box(
-    mask: np.ndarray,
-    xs: np.ndarray,
-    ys: np.ndarray,
-    centre: tuple[float, float],
-    angle: float,
-    half: tuple[float, float],
-    pad: float,
-) -> None:
-    """Cells within ``pad`` of a rotated rectangle (a disc for ``half = (0, 0)``)."""
-    c, s = math.cos(angle), math.sin(angle)
-    extent_x = abs(c) * half[0] + abs(s) * half[1] + pad
-    extent_y = abs(s) * half[0] + abs(c) * half[1] + pad
-    window = _window(
-        xs,
-        ys,
-        (centre[0] - extent_x, centre[1] - extent_y),
-        (centre[0] + extent_x, centre[1] + extent_y),
-    )
-    if window is None:
-        return
-    (r0, r1, c0, c1), x, y = window
-    x = x - centre[0]
-    y = y - centre[1]
-    if angle == 0.0:
-        # Separable: 1-D distances outside the box along each axis.
-        du = np.maximum(np.abs(x) - half[0], 0.0)
-        dv = np.maximum(np.abs(y) - half[1], 0.0)
-    else:
-        du = np.maximum(np.abs(c * x + s * y) - half[0], 0.0)
-        dv = np.maximum(np.abs(c * y - s * x) - half[1], 0.0)
-    mask[r0:r1, c0:c1] |= du * du + dv * dv <= pad * pad
+def _box_distance(
+    x: np.ndarray, y: np.ndarray, angle: float, half_width: float, half_height: float
+) -> np.ndarray:
+    """Distance to a centred rectangle turned by ``angle`` (0 inside): separable."""
+    if angle != 0.0:
+        c, s = math.cos(angle), math.sin(angle)
+        x, y = c * x + s * y, c * y - s * x
+    du = np.maximum(np.abs(x) - half_width, 0.0)
+    dv = np.maximum(np.abs(y) - half_height, 0.0)
+    return np.sqrt(du * du + dv * dv)
+
+
+def _segment_distance(
+    x: np.ndarray, y: np.ndarray, a: Sequence[float], b: Sequence[float]
+) -> np.ndarray:
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    px, py = x - a[0], y - a[1]
+    length2 = ex * ex + ey * ey
+    if length2 == 0.0:
+        return np.hypot(px, py)
+    t = np.clip((px * ex + py * ey) * (1.0 / length2), 0.0, 1.0)
+    return np.hypot(px - t * ex, py - t * ey)
+
+
+def _polygon_distance(x: np.ndarray, y: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance to a convex polygon (0 inside), vectorized over its edges."""
+    a = vertices[:, :, None, None]
+    e = (np.roll(vertices, -1, axis=0) - vertices)[:, :, None, None]
+    px, py = x[None] - a[:, 0], y[None] - a[:, 1]
+    ex, ey = e[:, 0], e[:, 1]
+    cross = ex * py - ey * px
+    area2 = float(np.sum(vertices[:, 0] * e[:, 1, 0, 0] - vertices[:, 1] * e[:, 0, 0, 0]))
+    inside = np.all(cross >= 0.0, axis=0) if area2 > 0.0 else np.all(cross <= 0.0, axis=0)
+    t = np.clip((px * ex + py * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+    edge = np.min(np.hypot(px - t * ex, py - t * ey), axis=0)
+    return np.where(inside, 0.0, edge)
 
 
 def rasterize_shape(
@@ -252,47 +285,14 @@ def rasterize_shape(
     reach = shape.radius + pad
     if isinstance(shape, pymunk.Circle):
         cx, cy = body.local_to_world(shape.offset)
-        inside = (x - cx) ** 2 + (y - cy) ** 2 <= reach * reach
+        distance = np.hypot(x - cx, y - cy)
     elif isinstance(shape, pymunk.Segment):
-        a, b = body.local_to_world(shape.a), body.local_to_world(shape.b)
-        inside = _capsule(x, y, a[0], a[1], b[0], b[1], reach)
+        distance = _segment_distance(
+            x, y, body.local_to_world(shape.a), body.local_to_world(shape.b)
+        )
     elif isinstance(shape, pymunk.Poly):
         vertices = np.array([tuple(body.local_to_world(v)) for v in shape.get_vertices()])
-        inside = _polygon_within(x, y, vertices, reach)
+        distance = _polygon_distance(x, y, vertices)
     else:
         raise TypeError(f"cannot rasterize a {type(shape).__name__}")
-    mask[r0:r1, c0:c1] |= inside
-
-
-def _capsule(
-    x: np.ndarray, y: np.ndarray, ax: float, ay: float, bx: float, by: float, reach: float
-) -> np.ndarray:
-    """Cells within ``reach`` of the segment a-b."""
-    ex, ey = bx - ax, by - ay
-    length2 = ex * ex + ey * ey
-    px, py = x - ax, y - ay
-    if length2 == 0.0:
-        return px * px + py * py <= reach * reach
-    t = np.clip((px * ex + py * ey) * (1.0 / length2), 0.0, 1.0)
-    return (px - t * ex) ** 2 + (py - t * ey) ** 2 <= reach * reach
-
-
-def _polygon_within(x: np.ndarray, y: np.ndarray, vertices: np.ndarray, reach: float) -> np.ndarray:
-    """Cells inside a convex polygon (either winding) or within ``reach`` of its boundary.
-
-    Vectorized over the edges (arrays ``(edges, rows, cols)``): a few numpy calls per
-    polygon instead of a few per edge.
-    """
-    a = vertices[:, :, None, None]
-    e = (np.roll(vertices, -1, axis=0) - vertices)[:, :, None, None]
-    px, py = x[None] - a[:, 0], y[None] - a[:, 1]
-    ex, ey = e[:, 0], e[:, 1]
-    cross = ex * py - ey * px
-    area2 = float(np.sum(vertices[:, 0] * e[:, 1, 0, 0] - vertices[:, 1] * e[:, 0, 0, 0]))
-    inside = np.all(cross >= 0.0, axis=0) if area2 > 0.0 else np.all(cross <= 0.0, axis=0)
-    if reach <= 0.0:
-        return inside
-    length2 = ex * ex + ey * ey
-    t = np.clip((px * ex + py * ey) / length2, 0.0, 1.0)
-    near = np.any((px - t * ex) ** 2 + (py - t * ey) ** 2 <= reach * reach, axis=0)
-    return inside | near
+    mask[r0:r1, c0:c1] |= distance <= reach

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 import pymunk
 
-from zcbf_gym.envs.free_space import FreeSpaceGrid
-from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes
+from zcbf_gym.envs.free_space import FreeSpaceGrid, distance_bounds, swept_bounds
+from zcbf_gym.envs.geometry import bounding_radius, shapes_overlap, swept_shapes
 from zcbf_gym.envs.scenario import (
     Arena,
     Bounce,
@@ -206,23 +206,37 @@ def _try_generate(config: GeneratorConfig, rng: np.random.Generator) -> Scenario
     obstacles: list[Obstacle] = []
     footprints: list[list[pymunk.Shape]] = []
     bbs = np.empty((config.n_static + config.n_dynamic, 4))
-    centres = _CentreSampler(inner)
+    largest = 0.5 * config.size_range[1] * math.sqrt(2.0)  # bounding radius of any draw
+    field = _GapField(inner, config.min_gap + largest)
     for index in range(config.n_dynamic + config.n_static):
         moving = index < config.n_dynamic
         for _ in range(config.placement_attempts):
-            obstacle = _draw_obstacle(config, inner, moving, index, rng, centres)
-            if obstacle is None:
-                continue
-            shapes = swept_shapes(obstacle, body)
-            bb = _union_bb(shapes)
-            if bb[0] < inner[0] or bb[1] < inner[1] or bb[2] > inner[2] or bb[3] > inner[3]:
-                continue
-            if _overlaps_placed(shapes, bb, footprints, bbs[: len(footprints)], config.min_gap):
-                continue
+            if moving:
+                obstacle = _draw_moving(config, inner, index, rng)
+                if obstacle is None:
+                    continue
+                # Cheap bounds first (a little loose for orbits): most rejections are here.
+                (x0, y0), (x1, y1) = swept_bounds(obstacle)
+                if x0 < inner[0] or y0 < inner[1] or x1 > inner[2] or y1 > inner[3]:
+                    continue
+                shapes = swept_shapes(obstacle, body)
+                bb = _union_bb(shapes)
+                certain = False
+            else:
+                drawn = _draw_static(config, inner, index, rng, field)
+                if drawn is None:
+                    continue
+                obstacle, bb, certain = drawn
+                shapes = swept_shapes(obstacle, body)
+            if not certain:
+                near = _near(bb, bbs[: len(footprints)], config.min_gap)
+                neighbours = [shape for j in near for shape in footprints[j]]
+                if neighbours and shapes_overlap(shapes, neighbours, config.min_gap):
+                    continue
             bbs[len(footprints)] = bb
             obstacles.append(obstacle)
             footprints.append(shapes)
-            centres.forbid(obstacle, config.min_gap)
+            field.add(obstacle)
             break
         else:
             return None
@@ -245,59 +259,63 @@ def _try_generate(config: GeneratorConfig, rng: np.random.Generator) -> Scenario
     )
 
 
-class _CentreSampler:
-    """Draws static obstacle centres only where they can still fit.
+class _GapField:
+    """Distance bounds to the placed obstacles on a 0.1 m grid, to skip pymunk tests.
 
-    Cells (``resolution`` [m]) whose every point is within ``min_gap`` of a placed
-    footprint cannot hold a new centre (the centre is part of the new body: circles,
-    boxes and the generated polygons contain their origin), so they are never drawn;
-    the exact pymunk test still decides. This is rejection sampling with the certain
-    rejections removed: it keeps crowded layouts fast without changing what is accepted.
+    ``lower``/``upper`` bound the distance [m] from each cell centre to the nearest
+    placed footprint (:func:`~zcbf_gym.envs.free_space.distance_bounds`, exact except
+    for orbits), kept within ``reach`` of each footprint (farther cells stay ``inf``,
+    meaning "at least ``reach``"). A new centre ``p`` lies within ``h`` (half a cell
+    diagonal) of its cell centre, so a candidate with inscribed radius ``r`` and
+    bounding radius ``R`` about its origin (which it contains)
+
+    - certainly violates the gap if ``upper + h < gap + r``: such cells are never drawn;
+    - certainly keeps it if ``lower - h > gap + R``: accepted without pymunk.
+
+    Only candidates between the two go to ``shapes_overlap``. This is rejection
+    sampling with the certain outcomes decided early: what is accepted does not change.
     """
 
-    def __init__(self, inner: tuple[float, float, float, float], resolution: float = 0.1) -> None:
+    def __init__(self, inner: tuple[float, float, float, float], reach: float) -> None:
         x0, y0, x1, y1 = inner
-        nx = max(1, math.ceil((x1 - x0) / resolution))
-        ny = max(1, math.ceil((y1 - y0) / resolution))
+        nx = max(1, math.ceil((x1 - x0) / 0.1))
+        ny = max(1, math.ceil((y1 - y0) / 0.1))
         self.dx, self.dy = (x1 - x0) / nx, (y1 - y0) / ny
         self.xs = x0 + (np.arange(nx) + 0.5) * self.dx
         self.ys = y0 + (np.arange(ny) + 0.5) * self.dy
-        self.blocked = np.zeros((ny, nx), dtype=bool)
+        self.lower = np.full((ny, nx), np.inf)
+        self.upper = np.full((ny, nx), np.inf)
         self.half_diagonal = 0.5 * math.hypot(self.dx, self.dy)
-        self.open_cells = np.arange(nx * ny)
+        self.reach = reach + self.half_diagonal
 
-    def forbid(self, obstacle: Obstacle, gap: float) -> None:
-        """Block the cells certainly too close to ``obstacle`` (a subset of the true set:
-        its inscribed disc if static, its region if it bounces or walks, nothing else)."""
-        pad = gap - self.half_diagonal
-        if pad < 0.0:
+    def add(self, obstacle: Obstacle) -> None:
+        (lx, ly), (hx, hy) = swept_bounds(obstacle)
+        reach = self.reach
+        c0, c1 = np.searchsorted(self.xs, (lx - reach, hx + reach))
+        r0, r1 = np.searchsorted(self.ys, (ly - reach, hy + reach))
+        if c0 >= c1 or r0 >= r1:
             return
-        motion = obstacle.motion
-        if motion is None:
-            reach = _inscribed_radius(obstacle.shape) + pad
-            x, y = obstacle.position
-            c0, c1 = np.searchsorted(self.xs, (x - reach, x + reach))
-            r0, r1 = np.searchsorted(self.ys, (y - reach, y + reach))
-            window = (self.xs[None, c0:c1] - x) ** 2 + (self.ys[r0:r1, None] - y) ** 2
-            self.blocked[r0:r1, c0:c1] |= window <= reach * reach
-        elif isinstance(motion, (Bounce, RandomWalk)):
-            x0, y0, x1, y1 = motion.region
-            # The region grown by pad, without its rounded corners: a cross of two boxes.
-            for gx, gy in ((pad, 0.0), (0.0, pad)):
-                c0, c1 = np.searchsorted(self.xs, (x0 - gx, x1 + gx))
-                r0, r1 = np.searchsorted(self.ys, (y0 - gy, y1 + gy))
-                self.blocked[r0:r1, c0:c1] = True
-        else:
-            return
-        self.open_cells = np.flatnonzero(~self.blocked)
+        lower, upper = distance_bounds(obstacle, self.xs[None, c0:c1], self.ys[r0:r1, None])
+        np.minimum(self.lower[r0:r1, c0:c1], lower, out=self.lower[r0:r1, c0:c1])
+        np.minimum(self.upper[r0:r1, c0:c1], upper, out=self.upper[r0:r1, c0:c1])
 
-    def sample(self, rng: np.random.Generator) -> tuple[float, float] | None:
-        open_cells = self.open_cells
+    def sample(self, rng: np.random.Generator, threshold: float) -> tuple[int, float, float] | None:
+        """A cell (flat index) and a uniform point in it, among cells with
+        ``upper + h >= threshold``."""
+        open_cells = np.flatnonzero(self.upper >= threshold - self.half_diagonal)
         if open_cells.size == 0:
             return None
-        row, col = divmod(int(open_cells[int(rng.integers(open_cells.size))]), self.xs.size)
+        cell = int(open_cells[int(rng.integers(open_cells.size))])
+        row, col = divmod(cell, self.xs.size)
         jitter_x, jitter_y = rng.uniform(-0.5, 0.5, 2).tolist()
-        return (float(self.xs[col] + jitter_x * self.dx), float(self.ys[row] + jitter_y * self.dy))
+        return (
+            cell,
+            float(self.xs[col] + jitter_x * self.dx),
+            float(self.ys[row] + jitter_y * self.dy),
+        )
+
+    def certainly_clear(self, cell: int, threshold: float) -> bool:
+        return bool(self.lower.flat[cell] - self.half_diagonal > threshold)
 
 
 def _union_bb(shapes: Sequence[pymunk.Shape]) -> tuple[float, float, float, float]:
@@ -310,39 +328,14 @@ def _union_bb(shapes: Sequence[pymunk.Shape]) -> tuple[float, float, float, floa
     )
 
 
-def _overlaps_placed(
-    shapes: list[pymunk.Shape],
-    bb: tuple[float, float, float, float],
-    footprints: list[list[pymunk.Shape]],
-    bbs: np.ndarray,
-    gap: float,
-) -> bool:
-    near = np.flatnonzero(
+def _near(bb: tuple[float, float, float, float], bbs: np.ndarray, gap: float) -> list[int]:
+    """Indices of the placed bounding boxes within ``gap`` of ``bb``."""
+    return np.flatnonzero(
         (bbs[:, 0] <= bb[2] + gap)
         & (bbs[:, 2] >= bb[0] - gap)
         & (bbs[:, 1] <= bb[3] + gap)
         & (bbs[:, 3] >= bb[1] - gap)
-    )
-    if near.size == 0:
-        return False
-    # One call: shapes_overlap inflates the candidate once, not once per neighbour.
-    return shapes_overlap(shapes, [s for j in near.tolist() for s in footprints[j]], gap)
-
-
-def _inscribed_radius(shape: Shape) -> float:
-    """Radius [m] of the largest disc about the body origin inside the shape."""
-    if isinstance(shape, Circle):
-        return shape.radius
-    if isinstance(shape, Box):
-        return 0.5 * min(shape.width, shape.height)
-    vertices = shape.vertices
-    return max(
-        0.0,
-        min(
-            ((bx - ax) * -ay - (by - ay) * -ax) / math.hypot(bx - ax, by - ay)
-            for (ax, ay), (bx, by) in zip(vertices, vertices[1:] + vertices[:1], strict=True)
-        ),
-    )
+    ).tolist()
 
 
 def _pick(kinds: tuple[str, ...], weights: tuple[float, ...], rng: np.random.Generator) -> str:
@@ -375,24 +368,51 @@ def _draw_shape(config: GeneratorConfig, rng: np.random.Generator) -> tuple[Shap
     return Polygon(vertices=vertices), angle
 
 
-def _draw_obstacle(
+def _draw_static(
     config: GeneratorConfig,
     inner: tuple[float, float, float, float],
-    moving: bool,
     index: int,
     rng: np.random.Generator,
-    centres: _CentreSampler,
+    field: _GapField,
+) -> tuple[Obstacle, tuple[float, float, float, float], bool] | None:
+    """A static candidate, its bounding box, and whether it is certainly clear."""
+    shape, angle = _draw_shape(config, rng)
+    drawn = field.sample(rng, config.min_gap + _inscribed_radius(shape))
+    if drawn is None:
+        return None
+    cell, x, y = drawn
+    hx, hy = body_half_extents(shape, angle)
+    if x - hx < inner[0] or x + hx > inner[2] or y - hy < inner[1] or y + hy > inner[3]:
+        return None
+    obstacle = Obstacle(shape, (x, y), angle, name=f"static{index - config.n_dynamic}")
+    certain = field.certainly_clear(cell, config.min_gap + bounding_radius(shape))
+    return obstacle, (x - hx, y - hy, x + hx, y + hy), certain
+
+
+def _inscribed_radius(shape: Shape) -> float:
+    """Radius [m] of the largest disc about the body origin inside the shape."""
+    if isinstance(shape, Circle):
+        return shape.radius
+    if isinstance(shape, Box):
+        return 0.5 * min(shape.width, shape.height)
+    vertices = shape.vertices
+    return max(
+        0.0,
+        min(
+            (ay * (bx - ax) - ax * (by - ay)) / -math.hypot(bx - ax, by - ay)
+            for (ax, ay), (bx, by) in zip(vertices, vertices[1:] + vertices[:1], strict=True)
+        ),
+    )
+
+
+def _draw_moving(
+    config: GeneratorConfig,
+    inner: tuple[float, float, float, float],
+    index: int,
+    rng: np.random.Generator,
 ) -> Obstacle | None:
     shape, angle = _draw_shape(config, rng)
     hx, hy = body_half_extents(shape, angle)
-    if not moving:
-        centre = centres.sample(rng)
-        if centre is None:
-            return None
-        x, y = centre
-        if x - hx < inner[0] or x + hx > inner[2] or y - hy < inner[1] or y + hy > inner[3]:
-            return None
-        return Obstacle(shape, (x, y), angle, name=f"static{index - config.n_dynamic}")
     kind = _pick(MOTION_KINDS, config.motion_mix, rng)
     speed = float(rng.uniform(*config.speed_range))
     extent = float(rng.uniform(*config.motion_extent))
