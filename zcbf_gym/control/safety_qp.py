@@ -127,7 +127,7 @@ class SafetyQP:
             eps_abs=eps_abs,
             eps_rel=eps_rel,
             max_iter=max_iter,
-            polish=polish,
+            polishing=polish,
             warm_starting=True,
         )
 
@@ -164,7 +164,7 @@ class SafetyQP:
             )
         try:
             self._solver.update(q=self._q, l=self._lower, u=self._upper, Ax=self._A.T.ravel())
-            result = self._solver.solve()
+            result = self._solver.solve(raise_error=False)
             osqp_status = str(result.info.status)
             u = np.asarray(result.x, dtype=np.float64)
             solved = result.info.status_val == osqp.SolverStatus.OSQP_SOLVED
