@@ -23,6 +23,7 @@ from zcbf_gym.envs.scenario import (
     Bounce,
     Box,
     Circle,
+    Obstacle,
     Orbit,
     Polygon,
     RandomWalk,
@@ -217,3 +218,35 @@ def test_resolve_errors_are_explicit():
         resolve_scenario("random")
     with pytest.raises(ValueError, match=r"GeneratorConfig.n_goals"):
         resolve_scenario("random", rng, n_goals=0)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_gap_field_shortcuts_agree_with_pymunk(seed):
+    """Certain accepts never overlap; cells the sampler skips always would."""
+    from zcbf_gym.envs.geometry import bounding_radius
+    from zcbf_gym.envs.obstacle_draws import GapField, _inscribed_radius
+
+    rng = np.random.default_rng(seed)
+    placed = generate_scenario(GeneratorConfig(n_static=8, n_dynamic=3), rng)
+    gap = 0.6
+    field = GapField((-5.0, -5.0, 5.0, 5.0), gap + 0.5)
+    for obstacle in placed.obstacles:
+        field.add(obstacle)
+    body = pymunk.Body(body_type=pymunk.Body.STATIC)
+    placed_shapes = [s for o in placed.obstacles for s in swept_shapes(o, body)]
+    shape = Box(0.4, 0.25)
+    accepted = rejected = 0
+    for _ in range(300):
+        x, y = rng.uniform(-5.0, 5.0, 2)
+        col = min(int((x + 5.0) / field.dx), field.xs.size - 1)
+        row = min(int((y + 5.0) / field.dy), field.ys.size - 1)
+        cell = row * field.xs.size + col
+        candidate = swept_shapes(Obstacle(shape, (x, y), float(rng.uniform(-3, 3))), body)
+        overlap = shapes_overlap(candidate, placed_shapes, gap)
+        if field.certainly_clear(cell, gap + bounding_radius(shape)):
+            assert not overlap
+            accepted += 1
+        if field.upper.flat[cell] < gap + _inscribed_radius(shape) - field.half_diagonal:
+            assert overlap
+            rejected += 1
+    assert accepted > 20 and rejected > 20
