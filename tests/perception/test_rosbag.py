@@ -64,6 +64,7 @@ def replay(stamped_scans: list) -> list:
     return [perception.update(scan, pose, t) for t, scan in stamped_scans]
 
 
+@pytest.mark.slow  # replays 1265 scans (~5-8 s)
 def test_pipeline_runs_over_all_scans_and_counts_dropped_readings(replay: list) -> None:
     assert len(replay) == 1265
     dropped = np.array([r.diagnostics["n_dropped"] for r in replay])
@@ -77,6 +78,7 @@ def test_pipeline_runs_over_all_scans_and_counts_dropped_readings(replay: list) 
     assert ids.min() >= 0
 
 
+@pytest.mark.slow  # replays 1265 scans (~5-8 s)
 def test_walls_stay_static(replay: list) -> None:
     # Wall segments are the long ellipses; people are < 0.5 m across.
     frames = static = 0
@@ -88,6 +90,7 @@ def test_walls_stay_static(replay: list) -> None:
     assert static / frames >= 0.98
 
 
+@pytest.mark.slow  # replays 1265 scans (~5-8 s)
 def test_people_are_tracked_as_dynamic_at_walking_speed(replay: list) -> None:
     speeds: dict[int, list[float]] = {}
     for r in replay:

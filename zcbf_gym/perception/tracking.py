@@ -188,7 +188,8 @@ class TrackTable:
         return np.where(self.is_dynamic[:, None, None], self._P, 0.0)
 
     def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        if dt != self._model_dt:
+        # Stamps like 0.1 * k differ in the last bits: reuse the matrices for those too.
+        if self._model_dt is None or abs(dt - self._model_dt) > 1e-9 * max(dt, 1e-9):
             c = self.config
             self._F = kalman.transition_matrix(dt)
             self._Q = kalman.process_noise(dt, c.jerk_noise, c.shape_noise, c.angle_noise)
