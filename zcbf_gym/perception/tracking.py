@@ -7,12 +7,17 @@ Classification (the paper's step 4, made robust). The paper calls an ellipse sta
 centre moved less than ``d_min`` since the last frame. Frame-to-frame, the centre of a
 minimum bounding ellipse jitters by about a centimetre (beams enter and leave the
 obstacle's edges) and drifts when the robot moves round a partially seen obstacle, so a
-single-frame test flips static obstacles to dynamic all the time. Here the displacement is
-measured over a window of ``W`` scans against ``d_min`` per scan (``|c_t - c_{t-W}| >
-d_min * W``), the verdict needs ``dynamic_confirm_scans`` consecutive "moving" windows to
-turn a track dynamic and ``static_confirm_scans`` "still" windows to turn it back, and a
-jump of the ellipse shape (occlusion, split, merge) restarts the window instead of counting
-as motion. New tracks start static, as in the paper.
+single-frame test flips static obstacles to dynamic all the time. Here a matched track
+is judged against the scan ``W`` scans ago (``classification_window``): it shows "moving"
+evidence only if (a) its centre moved more than ``d_min`` per scan over that span and (b)
+most of its points left the surface it showed then (:func:`surface_motion`, both
+directions). (b) is what keeps a partially seen static obstacle static while faces appear
+and vanish and its centre drifts. ``dynamic_confirm_scans`` consecutive "moving" verdicts
+turn a track dynamic (its filter starts with the least-squares velocity of the window),
+``static_confirm_scans`` "still" verdicts turn it back, and a jump of the ellipse shape
+(occlusion, split, merge) restarts the window. Known blind spot: a flat face sliding
+along itself keeps its points on the old surface, so it reads as static.
+New tracks start static, as in the paper.
 """
 
 from __future__ import annotations
