@@ -27,6 +27,7 @@ import logging
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -163,6 +164,11 @@ class SafetyFilter:
         self._clearance = robot.radius + config.safe_distance + config.lookahead
         self._last_time: float | None = None
         self._last_u = np.zeros(2)
+
+    @property
+    def perception(self) -> Any:
+        """The perception in use (``LocalPerception`` unless one was injected)."""
+        return self._perception
 
     def reset(self) -> None:
         """Forget tracks, stuck log and warm starts (call at the start of an episode)."""

@@ -1,0 +1,117 @@
+"""SafetyFilterWrapper: spaces, info keys, reset semantics, vector envs, overlays."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import zcbf_gym
+from zcbf_gym.envs.scenario import Arena, Circle, Obstacle, Scenario
+from zcbf_gym.wrappers import FILTER_INFO_KEYS, SafetyFilterWrapper
+
+gym.register_envs(zcbf_gym)
+
+# One disc straight ahead of the start: driving full speed ahead must be filtered. The
+# walls stay beyond the LiDAR's 3.5 m range so that only the disc is perceived.
+DISC_AHEAD = Scenario(
+    arena=Arena(-4.0, -4.0, 9.0, 4.0),
+    obstacles=(Obstacle(Circle(0.3), (1.5, 0.0)),),
+    start=(0.0, 0.0, 0.0),
+    goals=((5.0, 0.0),),
+    name="disc-ahead",
+)
+
+
+def make(method: str = "cbf-zone", **kwargs) -> SafetyFilterWrapper:
+    env = gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD, **kwargs)
+    return SafetyFilterWrapper(env, method=method)
+
+
+def test_spaces_unchanged_and_info_keys_fixed():
+    env = make()
+    assert env.observation_space == env.env.observation_space
+    assert env.action_space == env.env.action_space
+    _, info = env.reset(seed=0)
+    reset_shapes = {k: np.shape(info[k]) for k in FILTER_INFO_KEYS}
+    _, _, _, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+    assert {k: np.shape(info[k]) for k in FILTER_INFO_KEYS} == reset_shapes
+    assert info["filter_action_nominal"].dtype == np.float32
+    assert info["filter_mode"] in ("goal-seeking", "exploration", "backup")
+    assert info["filter_n_tracks"] >= 1  # the disc (and walls) are seen
+
+
+def test_straight_at_a_disc_never_collides_and_the_filter_intervenes():
+    env = make()
+    env.reset(seed=0)
+    intervened = False
+    for _ in range(150):
+        _, _, terminated, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        assert not info["collision"] and info["min_clearance"] > 0.0
+        intervened |= info["filter_intervened"]
+        assert terminated is False or info["is_success"]
+    assert intervened
+    np.testing.assert_array_less(np.abs(info["filter_action_safe"]), 1.0 + 1e-6)
+
+
+def test_reset_forgets_tracks():
+    env = make()
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.zeros(2, dtype=np.float32))
+    assert env.last_diagnostics is not None
+    _, info = env.reset(seed=1)
+    assert env.last_diagnostics is None and info["filter_status"] == "reset"
+    _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    assert info["filter_status"] == "ok"
+
+
+@pytest.mark.parametrize("bad", [np.array([np.nan, 0.0]), np.zeros(3)])
+def test_bad_actions_raise(bad):
+    env = make()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+
+
+def test_rejects_unknown_method_and_foreign_envs():
+    with pytest.raises(ValueError, match="method"):
+        make(method="magic")
+    with pytest.raises(TypeError, match="navigation env"):
+        SafetyFilterWrapper(gym.make("CartPole-v1"))
+
+
+def test_none_method_passes_the_action_through():
+    env = make(method="none")
+    env.reset(seed=0)
+    action = np.array([0.5, -0.25], dtype=np.float32)
+    _, _, _, _, info = env.step(action)
+    np.testing.assert_allclose(info["filter_action_safe"], action, atol=1e-7)
+    assert not info["filter_intervened"]
+
+
+def test_overlays_are_drawn_when_rendering():
+    env = make(render_mode="rgb_array")
+    env.reset(seed=0)
+    plain = env.render()
+    env.step(np.zeros(2, dtype=np.float32))
+    base = env.unwrapped
+    assert "safety_filter" in base._overlays
+    with_overlay = env.render()
+    assert with_overlay.shape == plain.shape
+    assert np.any(with_overlay != plain)
+
+
+def test_make_vec_with_the_wrapper_stacks_filter_info():
+    envs = gym.make_vec(
+        "zcbf_gym/Navigation-v0",
+        num_envs=2,
+        vectorization_mode="sync",
+        wrappers=[SafetyFilterWrapper],
+        scenario=DISC_AHEAD,
+    )
+    envs.reset(seed=0)
+    _, _, _, _, info = envs.step(np.zeros((2, 2), dtype=np.float32))
+    assert info["filter_action_safe"].shape == (2, 2)
+    assert info["filter_n_tracks"].shape == (2,)
+    envs.close()

@@ -1,0 +1,98 @@
+"""Render overlays of the safety filter: tracked and predicted ellipses, zones, mode."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from zcbf_gym.control.barriers import polar_radius
+from zcbf_gym.control.filter import FilterDiagnostics
+from zcbf_gym.envs.rendering import EllipseOverlay, OverlayItem, PolylineOverlay, TextOverlay
+
+if TYPE_CHECKING:
+    from zcbf_gym.wrappers.safety_filter import SafetyFilterWrapper
+
+STATIC_COLOR = (30, 160, 60)
+DYNAMIC_COLOR = (210, 40, 40)
+PREDICTION_COLOR = (150, 150, 150)
+ZONE_INNER_COLOR = (235, 140, 20)  # h_hat = 0: the QP's boundary
+ZONE_OUTER_COLOR = (150, 90, 200)  # h_hat = d_k: where the zone starts
+PREDICTION_STEPS = 10
+_ZONE_SAMPLES = 48
+_ZONE_ANGLES = np.linspace(0.0, 2.0 * np.pi, _ZONE_SAMPLES, endpoint=False)
+
+
+def filter_overlays(
+    wrapper: SafetyFilterWrapper, diagnostics: FilterDiagnostics
+) -> list[OverlayItem]:
+    """Everything the filter knows at this step, as overlay items in world coordinates.
+
+    Zone outlines are level sets of the radial barrier for the look-ahead point: the
+    inner one is ``h_hat = 0`` (``h = c_k``), the outer one ``h_hat = d_k``; for the
+    ``-all`` methods and ``none`` only ``h = 0`` is drawn.
+    """
+    items: list[OverlayItem] = []
+    tracks = diagnostics.perception
+    if tracks is not None and tracks.num_tracks:
+        items += _track_ellipses(tracks.ellipses, tracks.is_dynamic)
+        items += _predictions(wrapper, tracks.is_dynamic)
+        items += _zones(wrapper, tracks.ellipses)
+    pose = wrapper.env.unwrapped.odometry_pose
+    label = f"{diagnostics.mode} | {diagnostics.method} | active {diagnostics.n_active}"
+    items.append(TextOverlay(position=(float(pose[0]), float(pose[1]) + 0.4), text=label))
+    return items
+
+
+def _track_ellipses(ellipses: np.ndarray, dynamic: np.ndarray) -> list[OverlayItem]:
+    return [
+        EllipseOverlay(
+            center=(float(e[0]), float(e[1])),
+            semi_axes=(float(e[2]), float(e[3])),
+            angle=float(e[4]),
+            color=DYNAMIC_COLOR if moving else STATIC_COLOR,
+            width=2,
+        )
+        for e, moving in zip(ellipses, dynamic, strict=True)
+    ]
+
+
+def _predictions(wrapper: SafetyFilterWrapper, dynamic: np.ndarray) -> list[OverlayItem]:
+    if not np.any(dynamic):
+        return []
+    predicted = wrapper.safety_filter.perception.predict(PREDICTION_STEPS)[dynamic]
+    return [
+        EllipseOverlay(
+            center=(float(e[0]), float(e[1])),
+            semi_axes=(float(e[2]), float(e[3])),
+            angle=float(e[4]),
+            color=PREDICTION_COLOR,
+            width=1,
+        )
+        for e in predicted[:, PREDICTION_STEPS // 2 - 1 :: PREDICTION_STEPS // 2].reshape(-1, 5)
+    ]
+
+
+def _zones(wrapper: SafetyFilterWrapper, ellipses: np.ndarray) -> list[OverlayItem]:
+    config = wrapper.safety_filter.config
+    clearance = wrapper.safety_filter.robot.radius + config.safe_distance + config.lookahead
+    if wrapper.method.endswith("-zone"):
+        offsets = {
+            ZONE_INNER_COLOR: clearance + config.buffer_margin,
+            ZONE_OUTER_COLOR: clearance + config.buffer_margin + config.buffer_width,
+        }
+    else:
+        offsets = {ZONE_INNER_COLOR: clearance}
+    items: list[OverlayItem] = []
+    for color, offset in offsets.items():
+        for outline in _radial_level_sets(ellipses, offset):
+            items.append(PolylineOverlay(points=tuple(map(tuple, outline)), color=color, width=1))
+    return items
+
+
+def _radial_level_sets(ellipses: np.ndarray, offset: float) -> np.ndarray:
+    """``(n, samples, 2)`` points where the radial barrier equals ``offset`` beyond l(Theta)."""
+    x, y, a, b, theta = (ellipses[:, i : i + 1] for i in range(5))
+    radius = polar_radius(a, b, _ZONE_ANGLES[None, :]) + offset
+    direction = theta + _ZONE_ANGLES[None, :]
+    return np.stack((x + radius * np.cos(direction), y + radius * np.sin(direction)), axis=-1)

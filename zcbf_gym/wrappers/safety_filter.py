@@ -1,0 +1,146 @@
+"""SafetyFilterWrapper: make any policy's action safe inside a zcbf_gym env."""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from zcbf_gym.control.config import FilterConfig
+from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
+from zcbf_gym.wrappers.overlays import filter_overlays
+
+#: The ``info`` keys the wrapper adds (flat, fixed shapes, so vector envs stack them).
+FILTER_INFO_KEYS = (
+    "filter_mode",
+    "filter_n_active",
+    "filter_n_tracks",
+    "filter_intervened",
+    "filter_action_nominal",
+    "filter_action_safe",
+    "filter_h_min",
+    "filter_status",
+    "filter_solve_time",
+)
+
+
+class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Filter the policy's action with the zone-activated CBF safety filter.
+
+    Each step the wrapper maps the policy's normalized action onto ``(v, w)``, runs the
+    :class:`~zcbf_gym.control.filter.SafetyFilter` on the env's latest LiDAR scan and
+    odometry pose (never the simulator's ground truth: the filter sees what a real robot
+    would), and steps the env with the safe action. Observation and action spaces are
+    unchanged, so it drops into any training or evaluation loop; the tracker, stuck log and
+    MPC warm starts are reset with the env.
+
+    ``info`` gains flat keys (``FILTER_INFO_KEYS``): ``filter_mode`` (``"goal-seeking"``,
+    ``"exploration"`` or ``"backup"``), ``filter_n_active``, ``filter_n_tracks``,
+    ``filter_intervened``, ``filter_action_nominal`` and ``filter_action_safe`` (normalized
+    actions, float32 ``(2,)``), ``filter_h_min`` [m] (``nan`` without tracks),
+    ``filter_status`` (``"ok"`` or the fallback that acted) and ``filter_solve_time`` [s].
+    The last :class:`~zcbf_gym.control.filter.FilterDiagnostics` is kept in
+    :attr:`last_diagnostics`. With a render mode set, the tracked ellipses (static green,
+    dynamic red), their predictions, the buffer zones and the mode are drawn on the frames.
+
+    Args:
+        env: a zcbf_gym navigation env (possibly wrapped); its ``unwrapped`` must expose
+            ``scan``, ``odometry_pose``, ``robot``, ``sim_time`` and ``current_goal``.
+        config: filter parameters; ``FilterConfig()`` when ``None``.
+        method: one of ``FILTER_METHODS`` (``"cbf-zone"`` is the paper's full method).
+        use_goal: give the backup MPC the env's current goal (the paper's goal-seeking
+            backup). ``False`` makes the backup track the policy's action instead (a purely
+            predictive safety filter that needs no task knowledge).
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        config: FilterConfig | None = None,
+        method: str = "cbf-zone",
+        use_goal: bool = True,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self, config=config, method=method, use_goal=use_goal
+        )
+        gym.Wrapper.__init__(self, env)
+        base = env.unwrapped
+        missing = [
+            name
+            for name in ("scan", "odometry_pose", "robot", "sim_time", "current_goal")
+            if not hasattr(type(base), name)
+        ]
+        if missing:
+            raise TypeError(
+                f"SafetyFilterWrapper needs a zcbf_gym navigation env; "
+                f"{type(base).__name__} lacks {missing}"
+            )
+        if method not in FILTER_METHODS:
+            raise ValueError(f"method must be one of {FILTER_METHODS}, got {method!r}")
+        if not isinstance(use_goal, bool):
+            raise TypeError(f"use_goal must be a bool, got {use_goal!r}")
+        self._robot = base.robot
+        self.method, self.use_goal = method, use_goal
+        self.safety_filter = SafetyFilter(self._robot, config, method)
+        self.last_diagnostics: FilterDiagnostics | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        observation, info = self.env.reset(seed=seed, options=options)
+        self.safety_filter.reset()
+        self.last_diagnostics = None
+        info.update(_idle_info())
+        return observation, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        nominal_action = np.asarray(action, dtype=np.float64)
+        if nominal_action.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {nominal_action.shape}")
+        if not np.all(np.isfinite(nominal_action)):
+            raise ValueError(f"action must be finite, got {nominal_action}")
+        base = self.env.unwrapped
+        u_nom = self._robot.action_to_input(nominal_action)
+        goal = base.current_goal if self.use_goal else None
+        u_safe, diagnostics = self.safety_filter.filter(
+            u_nom, base.scan, base.odometry_pose, base.sim_time, goal
+        )
+        self.last_diagnostics = diagnostics
+        safe_action = self._robot.input_to_action(u_safe)
+        if base.render_mode is not None:
+            base.set_render_overlay("safety_filter", filter_overlays(self, diagnostics))
+        observation, reward, terminated, truncated, info = self.env.step(safe_action)
+        info.update(_step_info(diagnostics, np.clip(nominal_action, -1, 1), safe_action))
+        return observation, reward, terminated, truncated, info
+
+
+def _idle_info() -> dict[str, Any]:
+    """The filter keys before the first step (same keys and shapes as a step's)."""
+    return {
+        "filter_mode": "goal-seeking",
+        "filter_n_active": 0,
+        "filter_n_tracks": 0,
+        "filter_intervened": False,
+        "filter_action_nominal": np.zeros(2, dtype=np.float32),
+        "filter_action_safe": np.zeros(2, dtype=np.float32),
+        "filter_h_min": float("nan"),
+        "filter_status": "reset",
+        "filter_solve_time": 0.0,
+    }
+
+
+def _step_info(
+    diagnostics: FilterDiagnostics, nominal_action: np.ndarray, safe_action: np.ndarray
+) -> dict[str, Any]:
+    return {
+        "filter_mode": diagnostics.mode,
+        "filter_n_active": int(diagnostics.n_active),
+        "filter_n_tracks": int(diagnostics.n_tracks),
+        "filter_intervened": bool(diagnostics.intervened),
+        "filter_action_nominal": nominal_action.astype(np.float32),
+        "filter_action_safe": safe_action.astype(np.float32),
+        "filter_h_min": float(diagnostics.h_min),
+        "filter_status": diagnostics.status,
+        "filter_solve_time": float(diagnostics.solve_time),
+    }
