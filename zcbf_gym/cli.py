@@ -1,10 +1,14 @@
 """The ``zcbf-gym`` command: run one episode and save pictures and a summary.
 
-``zcbf-gym run --scenario paper-dynamic --out out/ --gif`` drives the robot with a policy
-from :data:`POLICIES` (built-in: ``go-to-goal``, which ignores obstacles: it shows the
-scenario and what an unfiltered controller does) and writes ``out/<scenario>.png`` (the
-last frame with the driven path), ``out/<scenario>.gif`` with ``--gif``, and
-``out/summary.json``. Other modules add policies with :func:`register_policy`.
+``zcbf-gym run --scenario paper-dynamic --out out/ --gif`` drives the robot with a nominal
+policy from :data:`zcbf_gym.evaluation.POLICIES` (default ``mpc``, the paper's goal-seeking
+MPC, which ignores obstacles) through the safety filter (``--filter``, default
+``cbf-zone``, the paper's full method; ``none`` passes the policy's action through) and
+writes, in ``out/``: ``<scenario>.png`` (the last rendered frame with the driven path and
+the filter's overlays), ``<scenario>_trajectory.png``, ``<scenario>_inputs.png`` (v and w
+over time), ``<scenario>_solve_time.png`` (computation per step), ``<scenario>.gif`` with
+``--gif``, and ``summary.json``. ``zcbf-gym list`` names the scenarios, policies and
+filters.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import json
 import logging
 import math
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,43 +30,7 @@ from zcbf_gym.registration import MAX_EPISODE_STEPS
 
 logger = logging.getLogger(__name__)
 
-Policy = Callable[[np.ndarray, dict[str, Any]], np.ndarray]
-"""Maps ``(observation, info)`` to an action in ``[-1, 1]^2``."""
-PolicyFactory = Callable[[gym.Env], Policy]
-"""Builds a policy for an env; it may read ``env.unwrapped.scan`` and ``odometry_pose``."""
-
 MAX_GIF_FRAMES = 400
-
-
-def go_to_goal_policy(env: gym.Env) -> Policy:
-    """Turn toward the current goal and drive at it, slowing down when pointing away.
-
-    Uses only the observation (decoded with the env's :class:`ObservationLayout`):
-    ``w = clip(2 * heading_error)`` and ``v = v_max * max(cos(heading_error), 0)``,
-    reduced within 0.3 m of the goal. It knows nothing about obstacles.
-    """
-    layout = env.unwrapped.observation_layout
-    robot = env.unwrapped.robot
-
-    def policy(observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        dx, dy = layout.decode_goal(observation)
-        heading_error = math.atan2(dy, dx)
-        distance = math.hypot(dx, dy)
-        w = float(np.clip(2.0 * heading_error, -robot.w_max, robot.w_max))
-        v = robot.v_max * max(math.cos(heading_error), 0.0) * min(1.0, distance / 0.3)
-        return robot.input_to_action(np.array([v, w])).astype(np.float32)
-
-    return policy
-
-
-POLICIES: dict[str, PolicyFactory] = {"go-to-goal": go_to_goal_policy}
-
-
-def register_policy(name: str, factory: PolicyFactory) -> None:
-    """Make ``factory`` selectable as ``zcbf-gym run --policy NAME``."""
-    if not name or not isinstance(name, str):
-        raise ValueError(f"policy name must be a non-empty str, got {name!r}")
-    POLICIES[name] = factory
 
 
 def _output_stem(scenario: str) -> str:
@@ -70,52 +38,6 @@ def _output_stem(scenario: str) -> str:
     path = Path(scenario)
     stem = path.stem if path.suffix.lower() in (".yaml", ".yml", ".json") else scenario
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", stem) or "scenario"
-
-
-def run_episode(
-    env: gym.Env,
-    policy: Policy,
-    *,
-    seed: int | None,
-    gif_stride: int = 0,
-) -> tuple[dict[str, Any], np.ndarray, list[np.ndarray]]:
-    """Run one episode until it ends (``env`` should carry a ``TimeLimit``).
-
-    Returns the summary, the driven path ``(steps + 1, 2)`` [m] and the frames rendered
-    every ``gif_stride`` steps (none when 0).
-    """
-    observation, info = env.reset(seed=seed)
-    unwrapped = env.unwrapped
-    path = [unwrapped.odometry_pose[:2]]
-    frames = [env.render()] if gif_stride else []
-    steps, total_reward, collisions = 0, 0.0, 0
-    min_clearance = float(info["min_clearance"])
-    terminated = truncated = False
-    while not (terminated or truncated):
-        action = policy(observation, info)
-        observation, reward, terminated, truncated, info = env.step(action)
-        steps += 1
-        total_reward += float(reward)
-        collisions += int(info["collision"])
-        min_clearance = min(min_clearance, float(info["min_clearance"]))
-        path.append(unwrapped.odometry_pose[:2])
-        if gif_stride and (steps % gif_stride == 0 or terminated or truncated):
-            frames.append(env.render())
-    summary = {
-        "scenario": unwrapped.scenario.name,
-        "seed": seed,
-        "steps": steps,
-        "time": float(info["time"]),
-        "goals_reached": int(info["goal_index"]),
-        "num_goals": len(unwrapped.goals),
-        "success": bool(info["is_success"]),
-        "collisions": collisions,
-        "min_clearance": min_clearance,
-        "return": total_reward,
-        "terminated": bool(terminated),
-        "truncated": bool(truncated),
-    }
-    return summary, np.asarray(path), frames
 
 
 def _save_picture(env: gym.Env, path: np.ndarray, target: Path) -> None:
@@ -147,12 +69,47 @@ def _save_gif(frames: list[np.ndarray], frame_period: float, target: Path) -> No
 
 
 def _run(args: argparse.Namespace) -> int:
+    from zcbf_gym.control.filter import FILTER_METHODS
+    from zcbf_gym.evaluation import POLICIES, make_policy, run_episode
+
     if args.policy not in POLICIES:
         raise SystemExit(f"unknown policy {args.policy!r}; known: {sorted(POLICIES)}")
+    if args.filter not in FILTER_METHODS:
+        raise SystemExit(f"unknown filter {args.filter!r}; known: {list(FILTER_METHODS)}")
     if args.max_steps < 1:
         raise SystemExit(f"--max-steps must be >= 1, got {args.max_steps}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    env = _make_env(args)
+    try:
+        policy = make_policy(args.policy, env)
+        gif_stride = max(1, math.ceil(args.max_steps / MAX_GIF_FRAMES)) if args.gif else 0
+        record = run_episode(
+            env, policy, seed=args.seed, frame_every=gif_stride, progress=not args.quiet
+        )
+        stem = _output_stem(args.scenario)
+        summary = record.summary()
+        summary.update(scenario=summary["scenario"] or stem, policy=args.policy)
+        summary["filter"] = args.filter
+        files = _write_outputs(env, record, out, stem, gif_stride)
+        summary["files"] = {name: str(file) for name, file in files.items()}
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        logger.info("wrote %s", ", ".join(summary["files"].values()))
+    finally:
+        env.close()
+    solve = summary["filter_solve_time"] or {"mean": float("nan")}
+    print(  # noqa: T201 - the command's one line of output
+        f"{summary['scenario']} ({args.policy} + {args.filter}): {summary['steps']} steps, "
+        f"{summary['time']:.1f} s, goals {summary['goals_reached']}/{summary['num_goals']}, "
+        f"collisions {summary['collisions']}, min clearance {summary['min_clearance']:.3f} m, "
+        f"mean filter solve {solve['mean'] * 1e3:.2f} ms"
+    )
+    return 0
+
+
+def _make_env(args: argparse.Namespace) -> gym.Env:
+    from zcbf_gym.wrappers import SafetyFilterWrapper
+
     env = gym.make(
         "zcbf_gym/Navigation-v0",
         scenario=args.scenario,
@@ -160,37 +117,40 @@ def _run(args: argparse.Namespace) -> int:
         render_mode="rgb_array",
         max_episode_steps=args.max_steps,
     )
+    return SafetyFilterWrapper(env, method=args.filter)
+
+
+def _write_outputs(
+    env: gym.Env, record: Any, out: Path, stem: str, gif_stride: int
+) -> dict[str, Path]:
+    files = {"picture": out / f"{stem}.png", "summary": out / "summary.json"}
+    _save_picture(env, record.poses[:, :2], files["picture"])
+    if gif_stride:
+        files["gif"] = out / f"{stem}.gif"
+        _save_gif(record.frames, env.unwrapped.control_period * gif_stride, files["gif"])
     try:
-        policy = POLICIES[args.policy](env)
-        gif_stride = max(1, math.ceil(args.max_steps / MAX_GIF_FRAMES)) if args.gif else 0
-        summary, path, frames = run_episode(env, policy, seed=args.seed, gif_stride=gif_stride)
-        stem = _output_stem(args.scenario)
-        summary["scenario"] = summary["scenario"] or stem
-        summary["policy"] = args.policy
-        files = {"picture": out / f"{stem}.png", "summary": out / "summary.json"}
-        _save_picture(env, path, files["picture"])
-        if args.gif:
-            files["gif"] = out / f"{stem}.gif"
-            period = env.unwrapped.control_period * gif_stride
-            _save_gif(frames, period, files["gif"])
-        summary["files"] = {name: str(file) for name, file in files.items()}
-        files["summary"].write_text(json.dumps(summary, indent=2) + "\n")
-        logger.info("wrote %s", ", ".join(summary["files"].values()))
-    finally:
-        env.close()
-    print(  # noqa: T201 - the command's one line of output
-        f"{summary['scenario']}: {summary['steps']} steps, {summary['time']:.1f} s, "
-        f"goals {summary['goals_reached']}/{summary['num_goals']}, "
-        f"collisions {summary['collisions']}, min clearance {summary['min_clearance']:.3f} m"
-    )
-    return 0
+        from zcbf_gym.evaluation import plots
+    except ImportError:  # pragma: no cover - depends on the extra
+        logger.warning("matplotlib is missing: no plots (pip install 'zcbf_gym[plot]')")
+        return files
+    files["trajectory"] = out / f"{stem}_trajectory.png"
+    files["inputs"] = out / f"{stem}_inputs.png"
+    files["solve_time"] = out / f"{stem}_solve_time.png"
+    plots.save_trajectory(record, files["trajectory"])
+    plots.save_inputs(record, env.unwrapped.robot, files["inputs"])
+    plots.save_solve_times(record, files["solve_time"])
+    return files
 
 
 def _list(args: argparse.Namespace) -> int:
     from zcbf_gym.envs.layouts import LAYOUT_NAMES
 
     print("scenarios:", ", ".join([*LAYOUT_NAMES, "random", "<file.yaml|json>"]))  # noqa: T201
+    from zcbf_gym.control.filter import FILTER_METHODS
+    from zcbf_gym.evaluation import POLICIES
+
     print("policies:", ", ".join(sorted(POLICIES)))  # noqa: T201
+    print("filters:", ", ".join(FILTER_METHODS))  # noqa: T201
     return 0
 
 
@@ -211,7 +171,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--max-steps", type=int, default=MAX_EPISODE_STEPS, help="time limit in control steps"
     )
-    run.add_argument("--policy", default="go-to-goal", help="policy name (see 'list')")
+    run.add_argument("--policy", default="mpc", help="nominal policy name (see 'list')")
+    run.add_argument(
+        "--filter", default="cbf-zone", help="safety filter method (see 'list'); 'none' passes"
+    )
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
     run.set_defaults(handler=_run)
     listing = commands.add_parser("list", help="list scenarios and policies")

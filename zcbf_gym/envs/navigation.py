@@ -560,7 +560,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         it, never to feed it. Keys: ``robot_pose`` (3,), ``robot_input`` (2,) [m/s,
         rad/s], ``obstacle_positions`` (n, 2), ``obstacle_angles`` (n,),
         ``obstacle_velocities`` (n, 2), ``obstacle_is_moving`` (n,),
-        ``obstacle_bounding_radii`` (n,), ``min_clearance`` [m], ``in_collision``,
+        ``obstacle_bounding_radii`` (n,), ``obstacle_outlines`` (a list of ``(k, 2)``
+        polygons or ``(cx, cy, r)`` circles [m]), ``min_clearance`` [m], ``in_collision``,
         ``time`` [s].
         """
         world = self._require_world("ground_truth")
@@ -570,6 +571,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         for name, value in world.obstacle_states().items():
             truth[f"obstacle_{name}"] = np.array(value, copy=True)
+        truth["obstacle_outlines"] = world.obstacle_outlines()
         truth["min_clearance"] = float(world.min_clearance())
         truth["in_collision"] = bool(world.in_collision())
         truth["time"] = float(world.time)
