@@ -78,8 +78,16 @@ class RobotSpec:
         are clipped. Extra half-planes are then enforced by scaling ``u`` toward 0 (which
         is in ``U``) just enough to satisfy them.
         """
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        u = self.u_low + 0.5 * (a + 1.0) * (self.u_high - self.u_low)
+        # Python floats, not numpy: this runs every env step and is 5x cheaper for a 2-vector.
+        a_v, a_w = np.asarray(action, dtype=np.float64).tolist()
+        a_v, a_w = min(1.0, max(-1.0, a_v)), min(1.0, max(-1.0, a_w))
+        v_min = float(self.v_min)
+        u = np.array(
+            (
+                v_min + 0.5 * (a_v + 1.0) * (self.v_max - v_min),
+                -self.w_max + 0.5 * (a_w + 1.0) * (2.0 * self.w_max),
+            )
+        )
         return self.scale_into_input_set(u)
 
     def input_to_action(self, u: np.ndarray) -> np.ndarray:

@@ -5,13 +5,19 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 
-from zcbf_gym.common import ROBOT_PRESETS, LaserScan, ObservationLayout, RobotSpec
+from zcbf_gym.common import LaserScan, ObservationLayout, RobotSpec
+from zcbf_gym.envs.env_config import (
+    RewardConfig,
+    dataclass_arg,
+    generator_settings_arg,
+    positive_arg,
+    robot_arg,
+)
 from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
 from zcbf_gym.envs.lidar import LidarConfig, make_lidar
 from zcbf_gym.envs.rendering import (
@@ -24,91 +30,6 @@ from zcbf_gym.envs.scenario import Scenario
 from zcbf_gym.envs.world import World
 
 ScenarioSpec = str | os.PathLike | Scenario | GeneratorConfig
-
-ENV_ARGUMENTS = frozenset(
-    {
-        "scenario",
-        "robot",
-        "lidar",
-        "control_period",
-        "substeps",
-        "goal_tolerance",
-        "goal_range",
-        "reward",
-        "render_mode",
-        "generator",
-    }
-)
-"""Keyword arguments of :class:`NavigationEnv` other than the generator settings."""
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """Weights of the navigation reward (all finite and >= 0).
-
-    ``reward = progress_weight * (d_before - d_after) + goal_bonus * [goal reached]
-    - collision_penalty * [collision] - time_cost``, where ``d`` is the distance [m] from the
-    robot centre to the current goal, measured before and after the step.
-
-    Args:
-        progress_weight: reward per metre of approach to the current goal [1/m]. The
-            progress terms of an episode telescope, so they sum to ``progress_weight``
-            times the net approach and cannot be farmed by moving back and forth.
-        goal_bonus: reward for reaching a goal (each goal, once).
-        collision_penalty: subtracted on the step the robot collides.
-        time_cost: subtracted on every step, so that dawdling costs.
-    """
-
-    progress_weight: float = 10.0
-    goal_bonus: float = 10.0
-    collision_penalty: float = 10.0
-    time_cost: float = 0.01
-
-    def __post_init__(self) -> None:
-        for item in fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise TypeError(f"RewardConfig.{item.name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"RewardConfig.{item.name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, item.name, float(value))
-
-
-def _positive(name: str, value: Any, upper: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-        raise TypeError(f"NavigationEnv {name} must be a number, got {value!r}")
-    value = float(value)
-    if not (0.0 < value <= upper):
-        raise ValueError(f"NavigationEnv {name} must be in (0, {upper}], got {value}")
-    return value
-
-
-def _dataclass_arg(name: str, value: Any, cls: type) -> Any:
-    """Accept ``cls`` itself, a dict of its fields, or ``None`` (the defaults)."""
-    if value is None:
-        return cls()
-    if isinstance(value, cls):
-        return value
-    if isinstance(value, Mapping):
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(value) - known)
-        if unknown:
-            raise ValueError(
-                f"NavigationEnv {name}: unknown {cls.__name__} fields {unknown}; "
-                f"known: {sorted(known)}"
-            )
-        return cls(**value)
-    raise TypeError(f"NavigationEnv {name} must be a {cls.__name__}, a dict or None, got {value!r}")
-
-
-def _robot_arg(robot: Any) -> RobotSpec:
-    if isinstance(robot, RobotSpec):
-        return robot
-    if isinstance(robot, str) and robot in ROBOT_PRESETS:
-        return ROBOT_PRESETS[robot]
-    raise ValueError(
-        f"NavigationEnv robot must be a RobotSpec or one of {sorted(ROBOT_PRESETS)}, got {robot!r}"
-    )
 
 
 class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -237,19 +158,19 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         if not 1 <= substeps <= 100:
             raise ValueError(f"NavigationEnv substeps must be in [1, 100], got {substeps}")
         self.render_mode = render_mode
-        self._robot = _robot_arg(robot)
-        self._input_low = tuple(self._robot.u_low.tolist())
-        self._input_span = tuple((self._robot.u_high - self._robot.u_low).tolist())
-        self._lidar_config: LidarConfig = _dataclass_arg("lidar", lidar, LidarConfig)
-        self._reward: RewardConfig = _dataclass_arg("reward", reward, RewardConfig)
-        self._control_period = _positive("control_period", control_period, 1.0)
+        self._robot = robot_arg(robot)
+        self._lidar_config: LidarConfig = dataclass_arg("lidar", lidar, LidarConfig)
+        self._reward: RewardConfig = dataclass_arg("reward", reward, RewardConfig)
+        self._control_period = positive_arg("control_period", control_period, 1.0)
         self._substeps = int(substeps)
-        self._goal_tolerance = _positive("goal_tolerance", goal_tolerance, 10.0)
-        self._generator_settings = self._check_generator_settings(generator, generator_settings)
+        self._goal_tolerance = positive_arg("goal_tolerance", goal_tolerance, 10.0)
+        self._generator_settings = generator_settings_arg(
+            generator, generator_settings, self._robot.radius
+        )
         self._layout = ObservationLayout(
             num_beams=int(self._lidar_config.num_beams),
             range_max=float(self._lidar_config.range_max),
-            goal_range=_positive("goal_range", goal_range, 1000.0),
+            goal_range=positive_arg("goal_range", goal_range, 1000.0),
             v_max=self._robot.v_max,
             w_max=self._robot.w_max,
         )
@@ -265,30 +186,6 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._world: World | None = None
 
     # ------------------------------------------------------------ configuration
-    def _check_generator_settings(
-        self, generator: Mapping[str, Any] | None, extra: Mapping[str, Any]
-    ) -> dict[str, Any]:
-        """Merge ``generator`` and the extra keywords into checked generator settings."""
-        if generator is not None and not isinstance(generator, Mapping):
-            raise TypeError(f"NavigationEnv generator must be a dict or None, got {generator!r}")
-        known = {item.name for item in fields(GeneratorConfig)}
-        unknown = sorted(set(extra) - known)
-        if unknown:
-            raise ValueError(
-                f"NavigationEnv got unknown keyword arguments {unknown}; it takes "
-                f"{sorted(ENV_ARGUMENTS)} and the generator settings {sorted(known)}"
-            )
-        unknown = sorted(set(generator or {}) - known)
-        if unknown:
-            raise ValueError(
-                f"NavigationEnv generator: unknown settings {unknown}; known: {sorted(known)}"
-            )
-        settings = {**(generator or {}), **extra}
-        # Random scenarios keep the start and goals clear of THIS robot's footprint.
-        settings.setdefault("robot_radius", self._robot.radius)
-        GeneratorConfig(**settings)  # validates the values now, not at the first reset
-        return settings
-
     def _set_scenario_spec(self, spec: ScenarioSpec) -> None:
         """Resolve a fixed scenario once; random specs are drawn on every reset."""
         if isinstance(spec, GeneratorConfig):
@@ -387,23 +284,13 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         return observation, float(reward), bool(terminated), False, info
 
     def _action_to_input(self, action: Any) -> np.ndarray:
-        """:meth:`RobotSpec.action_to_input` with validation, on Python floats.
-
-        The same operations in the same order as the numpy version (bit-identical; a test
-        compares them), at a fifth of the cost for a 2-vector: this runs every step.
-        """
+        """Validate the action and map it onto ``(v, w)`` (:meth:`RobotSpec.action_to_input`)."""
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"NavigationEnv action must have shape (2,), got {a.shape}")
-        a_v, a_w = a.tolist()
-        if not (math.isfinite(a_v) and math.isfinite(a_w)):
+        if not (math.isfinite(a[0]) and math.isfinite(a[1])):
             raise ValueError(f"NavigationEnv action must be finite, got {a}")
-        if self._robot.extra_matrix:
-            return self._robot.action_to_input(a)
-        (low_v, low_w), (span_v, span_w) = self._input_low, self._input_span
-        a_v = min(1.0, max(-1.0, a_v))
-        a_w = min(1.0, max(-1.0, a_w))
-        return np.array((low_v + 0.5 * (a_v + 1.0) * span_v, low_w + 0.5 * (a_w + 1.0) * span_w))
+        return self._robot.action_to_input(a)
 
     def _goal_distance(self, pose: np.ndarray) -> float:
         goal = self._goals[min(self._goal_index, len(self._goals) - 1)]

@@ -1,0 +1,123 @@
+"""Arguments of :class:`~zcbf_gym.envs.navigation.NavigationEnv`: reward weights and checks."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
+from zcbf_gym.envs.generator import GeneratorConfig
+
+ENV_ARGUMENTS = frozenset(
+    {
+        "scenario",
+        "robot",
+        "lidar",
+        "control_period",
+        "substeps",
+        "goal_tolerance",
+        "goal_range",
+        "reward",
+        "render_mode",
+        "generator",
+    }
+)
+"""Keyword arguments of :class:`NavigationEnv` other than the generator settings."""
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights of the navigation reward (all finite and >= 0).
+
+    ``reward = progress_weight * (d_before - d_after) + goal_bonus * [goal reached]
+    - collision_penalty * [collision] - time_cost``, where ``d`` is the distance [m] from the
+    robot centre to the current goal, measured before and after the step.
+
+    Args:
+        progress_weight: reward per metre of approach to the current goal [1/m]. The
+            progress terms of an episode telescope, so they sum to ``progress_weight``
+            times the net approach and cannot be farmed by moving back and forth.
+        goal_bonus: reward for reaching a goal (each goal, once).
+        collision_penalty: subtracted on the step the robot collides.
+        time_cost: subtracted on every step, so that dawdling costs.
+    """
+
+    progress_weight: float = 10.0
+    goal_bonus: float = 10.0
+    collision_penalty: float = 10.0
+    time_cost: float = 0.01
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise TypeError(f"RewardConfig.{item.name} must be a number, got {value!r}")
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"RewardConfig.{item.name} must be finite and >= 0, got {value}")
+            object.__setattr__(self, item.name, float(value))
+
+
+def positive_arg(name: str, value: Any, upper: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+        raise TypeError(f"NavigationEnv {name} must be a number, got {value!r}")
+    value = float(value)
+    if not (0.0 < value <= upper):
+        raise ValueError(f"NavigationEnv {name} must be in (0, {upper}], got {value}")
+    return value
+
+
+def dataclass_arg(name: str, value: Any, cls: type) -> Any:
+    """Accept ``cls`` itself, a dict of its fields, or ``None`` (the defaults)."""
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, Mapping):
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(value) - known)
+        if unknown:
+            raise ValueError(
+                f"NavigationEnv {name}: unknown {cls.__name__} fields {unknown}; "
+                f"known: {sorted(known)}"
+            )
+        return cls(**value)
+    raise TypeError(f"NavigationEnv {name} must be a {cls.__name__}, a dict or None, got {value!r}")
+
+
+def robot_arg(robot: Any) -> RobotSpec:
+    if isinstance(robot, RobotSpec):
+        return robot
+    if isinstance(robot, str) and robot in ROBOT_PRESETS:
+        return ROBOT_PRESETS[robot]
+    raise ValueError(
+        f"NavigationEnv robot must be a RobotSpec or one of {sorted(ROBOT_PRESETS)}, got {robot!r}"
+    )
+
+
+def generator_settings_arg(
+    generator: Mapping[str, Any] | None, extra: Mapping[str, Any], robot_radius: float
+) -> dict[str, Any]:
+    """Merge ``generator`` and the env's extra keywords into checked generator settings."""
+    if generator is not None and not isinstance(generator, Mapping):
+        raise TypeError(f"NavigationEnv generator must be a dict or None, got {generator!r}")
+    known = {item.name for item in fields(GeneratorConfig)}
+    unknown = sorted(set(extra) - known)
+    if unknown:
+        raise ValueError(
+            f"NavigationEnv got unknown keyword arguments {unknown}; it takes "
+            f"{sorted(ENV_ARGUMENTS)} and the generator settings {sorted(known)}"
+        )
+    unknown = sorted(set(generator or {}) - known)
+    if unknown:
+        raise ValueError(
+            f"NavigationEnv generator: unknown settings {unknown}; known: {sorted(known)}"
+        )
+    settings = {**(generator or {}), **extra}
+    # Random scenarios keep the start and goals clear of THIS robot's footprint.
+    settings.setdefault("robot_radius", robot_radius)
+    GeneratorConfig(**settings)  # validates the values now, not at the first reset
+    return settings
