@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -26,7 +26,7 @@ import numpy as np
 import pymunk
 
 from zcbf_gym.envs.free_space import FreeSpaceGrid, swept_bounds
-from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes
+from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes, union_bounding_box
 from zcbf_gym.envs.obstacle_draws import (
     MOTION_KINDS,
     SHAPE_KINDS,
@@ -214,7 +214,7 @@ def _try_generate(config: GeneratorConfig, rng: np.random.Generator) -> Scenario
                 if x0 < inner[0] or y0 < inner[1] or x1 > inner[2] or y1 > inner[3]:
                     continue
                 shapes = swept_shapes(obstacle, body)
-                bb = _union_bb(shapes)
+                bb = union_bounding_box(shapes)
                 certain = False
             else:
                 drawn = draw_static(config, inner, index, rng, field)
@@ -250,16 +250,6 @@ def _try_generate(config: GeneratorConfig, rng: np.random.Generator) -> Scenario
         name="random",
         robot_radius=config.robot_radius,
         clearance_margin=config.clearance_margin,
-    )
-
-
-def _union_bb(shapes: Sequence[pymunk.Shape]) -> tuple[float, float, float, float]:
-    boxes = [shape.bb for shape in shapes]
-    return (
-        min(b.left for b in boxes),
-        min(b.bottom for b in boxes),
-        max(b.right for b in boxes),
-        max(b.top for b in boxes),
     )
 
 

@@ -258,3 +258,14 @@ def _inflate(shape: pymunk.Shape, gap: float) -> pymunk.Shape:
     _keep_body(inflated, shape.body)
     inflated.cache_bb()
     return inflated
+
+
+def union_bounding_box(shapes: Sequence[pymunk.Shape]) -> tuple[float, float, float, float]:
+    """``(x_min, y_min, x_max, y_max)`` [m] of the union of the shapes' bounding boxes."""
+    boxes = [shape.bb for shape in shapes]
+    return (
+        min(b.left for b in boxes),
+        min(b.bottom for b in boxes),
+        max(b.right for b in boxes),
+        max(b.top for b in boxes),
+    )
