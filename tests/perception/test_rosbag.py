@@ -80,10 +80,11 @@ def test_pipeline_runs_over_all_scans_and_counts_dropped_readings(replay: list) 
 
 @pytest.mark.slow  # replays 1265 scans (~5-8 s)
 def test_walls_stay_static(replay: list) -> None:
-    # Wall segments are the long ellipses; people are < 0.5 m across.
+    # Wall chunks are the long ellipses (a >= 0.3 m: chunks are 0.5-1 m of wall, see
+    # PerceptionConfig.max_segment_length); a person's visible outline is shorter.
     frames = static = 0
     for r in replay:
-        wall = r.semi_axes[:, 0] >= 0.5
+        wall = r.semi_axes[:, 0] >= 0.3
         frames += int(wall.sum())
         static += int((wall & ~r.is_dynamic).sum())
     assert frames > 1000

@@ -26,6 +26,15 @@ class PerceptionConfig:
             isolated returns (dust, edge pixels) but keeps a 10 cm object at 3 m.
         clustering_method: ``"fast"`` (beam-order clustering) or ``"sklearn"``
             (``sklearn.cluster.DBSCAN``, the reference).
+        max_segment_length: largest path length [m] along consecutive scan points of one
+            cluster (> 0); longer clusters are cut into balanced chunks before the ellipses
+            are fitted (:mod:`zcbf_gym.perception.segmentation`). ``None`` or ``0`` keeps
+            whole clusters, as the paper does. Deviation from the paper, whose scenes have
+            no walls in range: DBSCAN joins arena walls through the corners into L- or
+            U-shaped clusters whose ellipse covers the open interior (often the robot). 1.0 m
+            keeps any obstacle up to ~1 m across whole (its visible outline is shorter
+            than that for a TurtleBot-scale scene) and bounds the bulge of a corner chunk
+            into the room to ~0.33 m.
         ellipse_method: ``"fast"`` (warm-started minimum bounding ellipse) or
             ``"khachiyan"`` (the textbook Khachiyan iteration, the reference).
         ellipse_warm_start: start each cluster's ellipse iteration from the previous ellipse
@@ -78,6 +87,7 @@ class PerceptionConfig:
     neighbour_distance: float = 0.15
     min_points: int = 3
     clustering_method: str = "fast"
+    max_segment_length: float | None = 1.0
     ellipse_method: str = "fast"
     ellipse_warm_start: bool = True
     ellipse_tolerance: float = 1e-3
@@ -155,6 +165,7 @@ class PerceptionConfig:
                 "PerceptionConfig.surface_moved_fraction must be in [0, 1), "
                 f"got {self.surface_moved_fraction}"
             )
+        self._validate_segment_length()
         if self.clustering_method not in CLUSTERING_METHODS:
             raise ValueError(
                 f"PerceptionConfig.clustering_method must be one of {CLUSTERING_METHODS}, "
@@ -165,3 +176,18 @@ class PerceptionConfig:
                 f"PerceptionConfig.ellipse_method must be one of {ELLIPSE_METHODS}, "
                 f"got {self.ellipse_method!r}"
             )
+
+    def _validate_segment_length(self) -> None:
+        value = self.max_segment_length
+        if value is None:
+            return
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise TypeError(
+                f"PerceptionConfig.max_segment_length must be a float or None, got {value!r}"
+            )
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(
+                "PerceptionConfig.max_segment_length must be finite and >= 0 (0 disables), "
+                f"got {value}"
+            )
+        object.__setattr__(self, "max_segment_length", float(value))

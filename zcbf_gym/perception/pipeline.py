@@ -8,7 +8,7 @@ from time import perf_counter
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.perception import clustering, ellipse
+from zcbf_gym.perception import clustering, ellipse, segmentation
 from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.tracking import TrackTable
 from zcbf_gym.perception.types import PerceptionResult
@@ -18,8 +18,10 @@ class LocalPerception:
     """Turns each LiDAR scan and robot pose into tracked obstacle ellipses.
 
     The scan points are put in the world frame with the pose first, so that static
-    obstacles stay put while the robot moves; then DBSCAN clusters, one minimum bounding
-    ellipse per cluster, gated Hungarian association with the existing tracks,
+    obstacles stay put while the robot moves; then DBSCAN clusters, cut into chunks of
+    bounded path length (:mod:`zcbf_gym.perception.segmentation`, a deviation from the
+    paper for walls), one minimum bounding ellipse per chunk, gated Hungarian association
+    with the existing tracks,
     static/dynamic classification, and a Kalman filter per dynamic track
     (see :mod:`zcbf_gym.perception.tracking`).
 
@@ -70,8 +72,15 @@ class LocalPerception:
         labels = clustering.cluster_points(
             points, c.neighbour_distance, c.min_points, method=c.clustering_method
         )
-        n_clusters = int(labels.max()) + 1 if labels.size else 0
+        n_dbscan_clusters = int(labels.max()) + 1 if labels.size else 0
         t_cluster = perf_counter()
+        n_clusters = n_dbscan_clusters
+        if c.max_segment_length and n_clusters:
+            bearings = segmentation.beam_bearings(scan.angles[scan.valid_mask()], pose[2])
+            labels, n_clusters = segmentation.split_clusters(
+                points, labels, bearings, c.max_segment_length, c.neighbour_distance
+            )
+        t_segment = perf_counter()
 
         ellipses = ellipse.minimum_bounding_ellipses(
             points,
@@ -95,6 +104,7 @@ class LocalPerception:
             n_inf=n_inf,
             n_out_of_range=n_dropped - n_nan - n_inf,
             n_points=points.shape[0],
+            n_dbscan_clusters=n_dbscan_clusters,
             n_clusters=n_clusters,
             n_tracks=result.num_tracks,
             n_dynamic=int(result.is_dynamic.sum()),
@@ -102,7 +112,8 @@ class LocalPerception:
             n_to_static=self._tracks.n_to_static,
             time_points=t_points - start,
             time_clustering=t_cluster - t_points,
-            time_ellipses=t_ellipse - t_cluster,
+            time_segmentation=t_segment - t_cluster,
+            time_ellipses=t_ellipse - t_segment,
             time_tracking=end - t_ellipse,
             time_total=end - start,
         )
