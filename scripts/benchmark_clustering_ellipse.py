@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "perception"))
-from conftest import random_scene, ray_cast
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from support.scan_cases import random_scene, ray_cast
 
 from zcbf_gym.perception.clustering import cluster_points
 from zcbf_gym.perception.ellipse import minimum_bounding_ellipses

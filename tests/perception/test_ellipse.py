@@ -106,7 +106,7 @@ def scan_clusters(scan_of, scene_of, seed: int, n_obstacles: int = 20) -> list[n
 
 
 def test_methods_listed() -> None:
-    assert ELLIPSE_METHODS == ("fast", "khachiyan")
+    assert ELLIPSE_METHODS == ("fast", "todd-yildirim", "khachiyan")
 
 
 @pytest.mark.parametrize("method", ELLIPSE_METHODS)

@@ -41,7 +41,9 @@ from __future__ import annotations
 
 import numpy as np
 
-ELLIPSE_METHODS = ("fast", "khachiyan")
+from zcbf_gym.perception import ellipse_solvers as solvers
+
+ELLIPSE_METHODS = ("fast", "todd-yildirim", "khachiyan")
 DEFAULT_TOLERANCE = 5e-3
 DEFAULT_MIN_SEMI_AXIS = 0.02
 DEFAULT_MAX_ITERATIONS = 1000
@@ -100,13 +102,24 @@ def minimum_bounding_ellipses(
             )
     if n_clusters == 0:
         return np.empty((0, 5))
-    clusters = _PaddedClusters.build(points, labels, n_clusters)
-    if method == "khachiyan":
-        weights = clusters.textbook_weights(tolerance, max_iterations)
+    clusters = _PaddedClusters(points, labels, n_clusters)
+    if method == "fast":
+        raw, _, _ = solvers.active_set_newton(
+            clusters.features,
+            clusters.lifted,
+            clusters.start,
+            clusters.start_weights,
+            tolerance,
+            max_iterations,
+        )
     else:
-        initial = clusters.initial_weights(warm_start)
-        weights, _ = _todd_yildirim(clusters.lifted, initial, tolerance, max_iterations)
-    return clusters.ellipses(weights, float(min_semi_axis))
+        if method == "khachiyan":
+            weights = clusters.textbook_weights(tolerance, max_iterations)
+        else:
+            initial = clusters.warm_weights(warm_start)
+            weights, _ = solvers.todd_yildirim(clusters.lifted, initial, tolerance, max_iterations)
+        raw = solvers.raw_moments(weights, clusters.features)
+    return clusters.ellipses(raw, float(min_semi_axis))
 
 
 def minimum_bounding_ellipse(
@@ -167,233 +180,167 @@ def ellipse_values(ellipses: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 class _PaddedClusters:
-    """Clusters padded to one ``(k, p_max + 2, 2)`` array in normalised coordinates.
+    """Clusters padded to ``(k, w)`` coordinate arrays, ``w = p_max + 2``, normalised.
 
     Each cluster is shifted to its bounding-box centre and divided by its half-size (the
-    iteration is affine invariant, so this only helps conditioning). Padding repeats a
-    real point, which changes neither the maximum of ``M`` nor the argmax (the first
-    occurrence wins); the two extra columns hold the virtual points of collinear clusters.
+    problem is affine invariant, so this only helps conditioning). Padding repeats the
+    last real point, which changes neither the maximum of ``V`` nor the argmax (the first
+    occurrence wins). The last two columns hold the virtual points of collinear clusters
+    (else copies of the first point); a single point gets a dummy triangle there.
     """
 
-    def __init__(
-        self,
-        normalised: np.ndarray,
-        lifted: np.ndarray,
-        counts: np.ndarray,
-        origin: np.ndarray,
-        scale: np.ndarray,
-        axes: np.ndarray,
-        is_point: np.ndarray,
-        point_radius: np.ndarray,
-    ) -> None:
-        self.normalised = normalised
-        self.lifted = lifted
-        self.counts = counts
-        self.origin = origin
-        self.scale = scale
-        self.axes = axes
-        self.is_point = is_point
-        self.point_radius = point_radius
-
-    @classmethod
-    def build(cls, points: np.ndarray, labels: np.ndarray, n_clusters: int) -> _PaddedClusters:
-        member = labels >= 0
+    def __init__(self, points: np.ndarray, labels: np.ndarray, n_clusters: int) -> None:
+        member = np.flatnonzero(labels >= 0)
         member_labels = labels[member]
-        order = np.argsort(member_labels, kind="stable")
-        sorted_points = points[member][order]
         counts = np.bincount(member_labels, minlength=n_clusters)
         if np.any(counts == 0):
             missing = int(np.flatnonzero(counts == 0)[0])
             raise ValueError(f"labels: cluster {missing} of n_clusters={n_clusters} has no points")
+        order = member[np.argsort(member_labels, kind="stable")]
         p_max = int(counts.max())
         starts = np.cumsum(counts) - counts
-        index = starts[:, None] + np.minimum(np.arange(p_max), counts[:, None] - 1)
-        raw = sorted_points[index]
+        index = starts[:, None] + np.minimum(np.arange(p_max + 2), counts[:, None] - 1)
+        index[:, p_max:] = starts[:, None]
+        gather = order[index]
+        self.raw_x, self.raw_y = points[:, 0][gather], points[:, 1][gather]
+        low_x, high_x = self.raw_x.min(axis=1), self.raw_x.max(axis=1)
+        low_y, high_y = self.raw_y.min(axis=1), self.raw_y.max(axis=1)
+        self.origin = np.column_stack((0.5 * (low_x + high_x), 0.5 * (low_y + high_y)))
+        half_size = 0.5 * np.maximum(high_x - low_x, high_y - low_y)
+        # All points (numerically) identical: a circle; the solver runs on a dummy triangle.
+        self.is_point = half_size <= 1e-9 * np.maximum(1.0, np.abs(self.origin).max(axis=1))
+        self.scale = np.where(self.is_point, 1.0, half_size)
+        inverse_scale = (1.0 / self.scale)[:, None]
+        self.x = (self.raw_x - self.origin[:, 0:1]) * inverse_scale
+        self.y = (self.raw_y - self.origin[:, 1:2]) * inverse_scale
+        self.counts = counts
+        self.features = solvers.quadratic_features(self.x, self.y)
+        self.start, self.start_weights = self._extreme_points(p_max)
+        self.lifted = np.stack((self.x, self.y, self.features[:, :, 5]), axis=2)
 
-        low, high = raw.min(axis=1), raw.max(axis=1)
-        origin = 0.5 * (low + high)
-        half_size = 0.5 * (high - low).max(axis=1)
-        point_radius = np.sqrt(((raw - origin[:, None]) ** 2).sum(axis=2).max(axis=1))
-        # All points (numerically) identical: a circle; the iteration runs on a dummy.
-        is_point = half_size <= 1e-9 * np.maximum(1.0, np.abs(origin).max(axis=1))
-        scale = np.where(is_point, 1.0, half_size)
-        normalised = (raw - origin[:, None]) / scale[:, None, None]
-        normalised[is_point] = np.array([[1.0, 0.0]])
-
-        real = np.arange(p_max) < counts[:, None]
-        axes = _principal_axes(normalised, real)
-        normalised = np.concatenate((normalised, normalised[:, [0, 0]]), axis=1)
-        normalised[is_point, :3] = np.array([[1.0, 0.0], [-1.0, 0.5], [-1.0, -0.5]])
-        across = normalised[:, :p_max] @ axes[:, :, 1:2]
-        along = normalised[:, :p_max] @ axes[:, :, 0:1]
-        thickness = across.max(axis=(1, 2)) - across.min(axis=(1, 2))
-        collinear = (thickness < COLLINEAR_THICKNESS) & ~is_point
+    def _extreme_points(self, p_max: int) -> tuple[np.ndarray, np.ndarray]:
+        """Start candidates: the extreme points along the principal axes of the real
+        points; for collinear clusters the two virtual points replace the minor-axis ones."""
+        x, y, k = self.x, self.y, self.x.shape[0]
+        real = (np.arange(p_max + 2) < self.counts[:, None]) / self.counts[:, None]
+        _, _, sxx, sxy, syy = solvers.scatter(solvers.raw_moments(real, self.features))
+        theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+        cos_t, sin_t = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        along = x * cos_t + y * sin_t
+        across = y * cos_t - x * sin_t
+        start = np.empty((k, solvers.SUPPORT_SLOTS), dtype=np.int64)
+        start[:, 0], start[:, 1] = along.argmax(axis=1), along.argmin(axis=1)
+        start[:, 2], start[:, 3] = across.argmax(axis=1), across.argmin(axis=1)
+        start[:, 4:] = start[:, :1]
+        weights = np.zeros((k, solvers.SUPPORT_SLOTS))
+        weights[:, :4] = 0.25
+        high, low = across[np.arange(k), start[:, 2]], across[np.arange(k), start[:, 3]]
+        collinear = (high - low < COLLINEAR_THICKNESS) | self.is_point
         if np.any(collinear):
-            # Two virtual points at the middle of the segment, 2x the threshold off it.
-            mid_along = 0.5 * (along.max(axis=(1, 2)) + along.min(axis=(1, 2)))
-            mid_across = 0.5 * (across.max(axis=(1, 2)) + across.min(axis=(1, 2)))
-            for column, sign in ((p_max, 1.0), (p_max + 1, -1.0)):
-                offset = mid_across + sign * 2.0 * COLLINEAR_THICKNESS
-                virtual = mid_along[:, None] * axes[:, :, 0] + offset[:, None] * axes[:, :, 1]
-                normalised[collinear, column] = virtual[collinear]
-        lifted = np.concatenate((normalised, np.ones((*normalised.shape[:2], 1))), axis=2)
-        return cls(normalised, lifted, counts, origin, scale, axes, is_point, point_radius)
+            self._add_virtual_points(collinear, along, high, low, cos_t[:, 0], sin_t[:, 0])
+            start[collinear, 2:4] = [p_max, p_max + 1]
+        return start, weights
 
-    def initial_weights(self, warm_start: np.ndarray | None) -> np.ndarray:
-        """Extreme points along the principal axes; near-boundary points of a warm start."""
-        k, p, _ = self.normalised.shape
-        rows = np.arange(k)
-        weights = np.zeros((k, p))
-        projections = self.normalised @ self.axes  # (k, p, 2)
-        for extreme in (projections.argmax(axis=1), projections.argmin(axis=1)):
-            for axis in (0, 1):
-                np.add.at(weights, (rows, extreme[:, axis]), 0.25)
+    def _add_virtual_points(
+        self,
+        collinear: np.ndarray,
+        along: np.ndarray,
+        high: np.ndarray,
+        low: np.ndarray,
+        cos_t: np.ndarray,
+        sin_t: np.ndarray,
+    ) -> None:
+        """Two points at the middle of each collinear segment, 2x the threshold off it (a
+        dummy triangle for single points), in the two extra columns."""
+        mid_along = 0.5 * (along.max(axis=1) + along.min(axis=1))
+        mid_across = 0.5 * (high + low)
+        for column, sign in ((-2, 1.0), (-1, -1.0)):
+            across = mid_across + sign * 2.0 * COLLINEAR_THICKNESS
+            self.x[collinear, column] = (mid_along * cos_t - across * sin_t)[collinear]
+            self.y[collinear, column] = (mid_along * sin_t + across * cos_t)[collinear]
+        if np.any(self.is_point):
+            self.x[self.is_point] = 1.0
+            self.y[self.is_point] = 0.0
+            self.x[self.is_point, -2:] = -1.0
+            self.y[self.is_point, -2:] = [0.5, -0.5]
+        self.features[collinear] = solvers.quadratic_features(self.x[collinear], self.y[collinear])
+
+    def warm_weights(self, warm_start: np.ndarray | None) -> np.ndarray:
+        """Todd-Yildirim start: the extreme points, mixed 50/50 with the points near the
+        boundary of the track's previous ellipse (if any)."""
+        k, width = self.x.shape
+        weights = np.zeros((k, width))
+        np.add.at(weights, (np.arange(k)[:, None], self.start[:, :4]), 0.25)
         if warm_start is None:
             return weights
         has_prior = ~np.isnan(warm_start).any(axis=1) & ~self.is_point
         if not np.any(has_prior):
             return weights
+        values = self._prior_values(warm_start, has_prior)
+        relative = values / values.max(axis=1, keepdims=True)
+        near = np.maximum(relative - (1.0 - WARM_BAND), 0.0)
+        weights[has_prior] = 0.5 * weights[has_prior] + 0.5 * near / near.sum(axis=1)[:, None]
+        return weights
+
+    def _prior_values(self, warm_start: np.ndarray, has_prior: np.ndarray) -> np.ndarray:
         prior = warm_start[has_prior].copy()
         prior[:, :2] = (prior[:, :2] - self.origin[has_prior]) / self.scale[has_prior, None]
         prior[:, 2:4] = np.maximum(prior[:, 2:4] / self.scale[has_prior, None], 1e-6)
-        values = ellipse_values(prior, self.normalised[has_prior])
-        relative = values / values.max(axis=1, keepdims=True)
-        near = np.maximum(relative - (1.0 - WARM_BAND), 0.0)
-        warm = near / near.sum(axis=1, keepdims=True)
-        # Keep half the extreme-point weights so X stays non-singular if the
-        # near-boundary points happen to be collinear.
-        weights[has_prior] = 0.5 * weights[has_prior] + 0.5 * warm
-        return weights
+        return _row_values(prior, self.x[has_prior], self.y[has_prior])
 
     def textbook_weights(self, tolerance: float, max_iterations: int) -> np.ndarray:
-        """Weights from :func:`_textbook_khachiyan`, one cluster after another."""
-        k, width, _ = self.lifted.shape
+        """Weights from :func:`solvers.textbook_khachiyan`, one cluster after another."""
+        lifted = self.lifted
+        k, width, _ = lifted.shape
         weights = np.zeros((k, width))
         for i in range(k):
             columns = np.r_[0 : self.counts[i], width - 2, width - 1]
-            if self.is_point[i]:  # the dummy triangle; the result is replaced anyway
-                columns = np.arange(width)
-            weights[i, columns] = _textbook_khachiyan(
-                self.lifted[i, columns], tolerance, max_iterations
+            weights[i, columns] = solvers.textbook_khachiyan(
+                lifted[i, columns], tolerance, max_iterations
             )
         return weights
 
-    def ellipses(self, weights: np.ndarray, min_semi_axis: float) -> np.ndarray:
-        """Ellipse rows in world coordinates from the weights, rescaled to enclose."""
-        centre = np.einsum("kp,kpi->ki", weights, self.normalised)
-        offset = self.normalised - centre[:, None]
-        spread = np.einsum("kp,kpi,kpj->kij", weights, offset, offset)
-        # Semi-axes^2 of the ellipse of u are the eigenvalues of 2 S.
-        a2, b2, theta = _eigen_2x2(2.0 * spread)
-        rows = np.column_stack((centre, np.sqrt(a2), np.sqrt(np.maximum(b2, 0.0)), theta))
-        rows[:, 3] = np.maximum(rows[:, 3], 1e-12 * rows[:, 2])
-        largest = ellipse_values(rows, self.normalised).max(axis=1)
+    def ellipses(self, raw: np.ndarray, min_semi_axis: float) -> np.ndarray:
+        """Ellipse rows in world coordinates from the raw moments, rescaled to enclose."""
+        cx, cy, sxx, sxy, syy = solvers.scatter(raw)
+        larger, smaller, theta = _eigen_2x2(sxx, sxy, syy)
+        rows = np.empty((cx.shape[0], 5))
+        rows[:, 0], rows[:, 1], rows[:, 4] = cx, cy, theta
+        rows[:, 2] = np.sqrt(larger)
+        rows[:, 3] = np.maximum(np.sqrt(np.maximum(smaller, 0.0)), 1e-12 * rows[:, 2])
+        # The stretch is measured on the rows as returned (angle and semi-axes rounded),
+        # not on S, so that enclosure holds in the representation the caller uses.
+        largest = _row_values(rows, self.x, self.y).max(axis=1)
         stretch = np.sqrt(largest) * (1.0 + ENCLOSURE_MARGIN)
         rows[:, 2:4] *= (stretch * self.scale)[:, None]
         rows[:, :2] = rows[:, :2] * self.scale[:, None] + self.origin
-        rows[self.is_point, :2] = self.origin[self.is_point]
-        rows[self.is_point, 2:4] = self.point_radius[self.is_point, None] * (1.0 + ENCLOSURE_MARGIN)
-        rows[self.is_point, 4] = 0.0
+        point = self.is_point
+        if np.any(point):
+            offset_x = self.raw_x[point] - self.origin[point, 0:1]
+            offset_y = self.raw_y[point] - self.origin[point, 1:2]
+            radius = np.sqrt((offset_x * offset_x + offset_y * offset_y).max(axis=1))
+            rows[point, :2] = self.origin[point]
+            rows[point, 2:4] = radius[:, None] * (1.0 + ENCLOSURE_MARGIN)
+            rows[point, 4] = 0.0
         rows[:, 2:4] = np.maximum(rows[:, 2:4], min_semi_axis)
         return rows
 
 
-def _todd_yildirim(
-    lifted: np.ndarray, weights: np.ndarray, tolerance: float, max_iterations: int
-) -> tuple[np.ndarray, int]:
-    """Batched Khachiyan iteration with away steps (Todd & Yildirim 2007, WA-TY).
-
-    Each iteration moves, per cluster, weight toward the point with the largest ``M``
-    (the textbook step) or away from the support point with the smallest ``M``, whichever
-    violates optimality more; both with the exact line search of ``log det X``. ``X^{-1}``
-    and all ``M_j`` follow from rank-one updates, so an iteration is ~25 small numpy
-    calls for all clusters together. Returns the weights and the iterations run.
-    """
-    k = lifted.shape[0]
-    rows = np.arange(k)
-    weights = weights.copy()
-    inverse, values = _inverse_and_values(lifted, weights)
-    threshold = _DIMENSION_PLUS_ONE + 2.0 * tolerance
-    iterations = 0
-    while iterations < max_iterations:
-        toward = values.argmax(axis=1)
-        value_toward = values[rows, toward]
-        if value_toward.max() <= threshold:
-            break
-        support_values = np.where(weights > 0.0, values, np.inf)
-        away = support_values.argmin(axis=1)
-        value_away = support_values[rows, away]
-        go_toward = value_toward - 3.0 >= 3.0 - value_away
-        index = np.where(go_toward, toward, away)
-        value = np.where(go_toward, value_toward, value_away)
-        weight = weights[rows, index]
-        # Toward: step (M-3)/(3(M-1)) > 0. Away: the same formula is negative, limited
-        # to -w/(1-w) where the point leaves the support (a drop step).
-        step = (value - 3.0) / (3.0 * np.maximum(value - 1.0, 1e-12))
-        drop_limit = -weight / np.maximum(1.0 - weight, 1e-12)
-        step = np.where(go_toward, step, np.maximum(step, drop_limit))
-        step[value_toward <= threshold] = 0.0
-
-        weights *= (1.0 - step)[:, None]
-        weights[rows, index] += step
-        dropped = ~go_toward & (step <= drop_limit)
-        weights[rows[dropped], index[dropped]] = 0.0
-
-        point = lifted[rows, index]
-        direction = np.einsum("kij,kj->ki", inverse, point)
-        coefficient = step / (1.0 - step + step * value)
-        shrink = 1.0 / (1.0 - step)
-        inverse -= coefficient[:, None, None] * direction[:, :, None] * direction[:, None, :]
-        inverse *= shrink[:, None, None]
-        projection = lifted @ direction[:, :, None]
-        values = (values - coefficient[:, None] * projection[:, :, 0] ** 2) * shrink[:, None]
-        iterations += 1
-        if iterations % 50 == 0:  # refresh against rounding drift of the rank-one updates
-            inverse, values = _inverse_and_values(lifted, weights)
-    return weights, iterations
+def _row_values(rows: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`ellipse_values` on coordinate arrays ``x, y`` ``(k, w)``."""
+    dx = x - rows[:, 0:1]
+    dy = y - rows[:, 1:2]
+    cos_t, sin_t = np.cos(rows[:, 4:5]), np.sin(rows[:, 4:5])
+    along = (dx * cos_t + dy * sin_t) / rows[:, 2:3]
+    across = (dy * cos_t - dx * sin_t) / rows[:, 3:4]
+    return along * along + across * across
 
 
-def _inverse_and_values(lifted: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    moment = np.einsum("kp,kpi,kpj->kij", weights, lifted, lifted)
-    inverse = np.linalg.inv(moment)
-    values = np.einsum("kpi,kij,kpj->kp", lifted, inverse, lifted)
-    return inverse, values
-
-
-def _textbook_khachiyan(lifted: np.ndarray, tolerance: float, max_iterations: int) -> np.ndarray:
-    """Khachiyan's original iteration on one cluster's lifted points ``(n, 3)``: uniform
-    start, toward steps only, ``X`` rebuilt and inverted every iteration."""
-    n = lifted.shape[0]
-    weights = np.full(n, 1.0 / n)
-    threshold = _DIMENSION_PLUS_ONE + 2.0 * tolerance
-    for _ in range(max_iterations):
-        moment = (lifted * weights[:, None]).T @ lifted
-        values = np.einsum("pi,ij,pj->p", lifted, np.linalg.inv(moment), lifted)
-        index = int(values.argmax())
-        if values[index] <= threshold:
-            break
-        step = (values[index] - 3.0) / (3.0 * (values[index] - 1.0))
-        weights *= 1.0 - step
-        weights[index] += step
-    return weights
-
-
-def _principal_axes(normalised: np.ndarray, real: np.ndarray) -> np.ndarray:
-    """``(k, 2, 2)`` unit eigenvectors (columns: major, minor) of each cluster's scatter,
-    over the real points only (``real`` masks the padding) so padding cannot change them."""
-    weights = real / real.sum(axis=1, keepdims=True)
-    mean = np.einsum("kp,kpi->ki", weights, normalised)
-    centred = normalised - mean[:, None]
-    scatter = np.einsum("kp,kpi,kpj->kij", weights, centred, centred)
-    _, _, theta = _eigen_2x2(scatter)
-    cos_t, sin_t = np.cos(theta), np.sin(theta)
-    return np.stack((np.stack((cos_t, sin_t), -1), np.stack((-sin_t, cos_t), -1)), axis=-1)
-
-
-def _eigen_2x2(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _eigen_2x2(
+    xx: np.ndarray, xy: np.ndarray, yy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues ``larger >= smaller`` and the angle in (-pi/2, pi/2] of the larger's
-    eigenvector, of symmetric 2x2 matrices ``(k, 2, 2)``."""
-    xx, yy, xy = matrix[:, 0, 0], matrix[:, 1, 1], matrix[:, 0, 1]
+    eigenvector, of the symmetric 2x2 matrices ``[[xx, xy], [xy, yy]]``."""
     mean = 0.5 * (xx + yy)
     radius = np.hypot(0.5 * (xx - yy), xy)
     larger = mean + radius
