@@ -1,0 +1,98 @@
+"""``zcbf-gym evaluate``: the paper's comparison (methods x scenarios x seeds) end to end.
+
+``zcbf-gym evaluate --out results/paper`` runs the five methods of the paper on its layouts,
+writes one JSON + CSV per episode and an index to ``results/paper``, the tables (Markdown
+and CSV) to ``results/paper/tables`` and the figures to ``results/paper/figures``. Finished
+episodes are not rerun, so an interrupted evaluation resumes where it stopped and adding
+seeds or methods only runs the new episodes. ``--suite random`` runs the random-scenario
+benchmark instead; ``--ray local`` or ``--ray ADDRESS`` runs the episodes as Ray tasks.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def _seeds(text: str) -> list[int]:
+    """``"0,1,2"`` or ``"0-4"`` (inclusive) -> seeds."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if "-" in part:
+            low, high = (int(v) for v in part.split("-", 1))
+            seeds += range(low, high + 1)
+        elif part:
+            seeds.append(int(part))
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"seeds must be ints >= 0 like '0,1' or '0-4': {text!r}")
+    return seeds
+
+
+def _names(text: str) -> list[str]:
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
+def evaluate_command(args: argparse.Namespace) -> int:
+    """Handler of ``zcbf-gym evaluate``."""
+    from zcbf_gym.evaluation.methods import METHODS, PAPER_METHODS
+    from zcbf_gym.evaluation.suites import PAPER_SCENARIOS, evaluate, paper_jobs, random_jobs
+
+    methods = list(PAPER_METHODS) if args.methods == "paper" else _names(args.methods)
+    if args.methods == "all":
+        methods = list(METHODS)
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise SystemExit(f"unknown methods {unknown}; known: {', '.join(METHODS)}")
+    if args.max_steps < 1:
+        raise SystemExit(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.suite == "random":
+        jobs = random_jobs(methods, args.count, args.max_steps)
+    else:
+        scenarios = _names(args.scenarios) if args.scenarios else list(PAPER_SCENARIOS)
+        jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios)
+    backend = "ray" if args.ray else ("serial" if args.workers == 1 else "process")
+    result = evaluate(jobs, args.out, backend=backend, workers=args.workers,
+                      ray_address=args.ray, figures=not args.no_figures,
+                      progress=not args.quiet)  # fmt: skip
+    report = result.report
+    print(  # noqa: T201 - the command's output
+        f"{len(report.index)} episodes ({len(report.ran)} run, {len(report.skipped)} resumed) "
+        f"-> {report.out}; tables: {', '.join(str(p) for p in result.tables.values()) or '-'}; "
+        f"{len(result.figures)} figures"
+    )
+    return 0
+
+
+def add_evaluate_parser(commands: Any) -> None:
+    """Register ``evaluate`` on the ``zcbf-gym`` sub-command parser."""
+    parser = commands.add_parser(
+        "evaluate", help="compare the methods of the paper: episodes, tables, figures"
+    )
+    parser.add_argument("--out", default="results/paper", help="results folder (resumable)")
+    parser.add_argument(
+        "--methods",
+        default="paper",
+        help="comma-separated method names, 'paper' (the five of the paper) or 'all'",
+    )
+    parser.add_argument("--suite", choices=["paper", "random"], default="paper")
+    parser.add_argument(
+        "--scenarios", default="", help="paper suite: comma-separated layouts/files (default all)"
+    )
+    parser.add_argument("--seeds", type=_seeds, default=[0], help="paper suite: '0,1' or '0-4'")
+    parser.add_argument(
+        "--count", type=int, default=100, help="random suite: scenarios per density"
+    )
+    parser.add_argument("--max-steps", type=int, default=3000, help="time limit per episode")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel episodes (default: CPU count; 1: serial)",
+    )
+    parser.add_argument(
+        "--ray", default=None, metavar="ADDRESS", help="run on Ray: 'local' or a cluster address"
+    )
+    parser.add_argument("--no-figures", action="store_true", help="tables only")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=evaluate_command)

@@ -1,0 +1,118 @@
+"""The compared methods of the paper (Table II/III) as named, buildable evaluation methods.
+
+Each method wraps a fresh navigation env with its safety layer and names the nominal
+policy that drives it:
+
+==============  =====================================================================
+``mpc-base``    MPC-Base: D-CBF MPC (the filter's ``mpc-all``) fed the TRUE obstacles and
+                walls (:mod:`~zcbf_gym.evaluation.baselines.ground_truth`), one slot each.
+``mpc-all``     MPC-All (Jian et al., ICRA 2023): LiDAR ellipses + Kalman prediction, a
+                D-CBF row for every perceived ellipse (slots: obstacles + ``WALL_SLOTS``;
+                beyond that the farthest are left out) at every horizon step.
+``nmpc-cbf``    NMPC-CBF (Keyumarsi et al., RA-L 2023): NMPC on a barrier learned online
+                from the scans (:mod:`zcbf_gym.control.learned_cbf`).
+``mpc-zone``    MPC-Zone: the backup MPC whenever a buffer zone holds the robot.
+``cbf-zone``    MPC-CBF-Zone (the paper's full method): CBF-QP in the zones, backup MPC
+                when stuck.
+``cbf-all``     the classic CLF/MPC + CBF-QP with every track (context).
+``none``        the unfiltered nominal MPC (context: what the filters add).
+==============  =====================================================================
+
+The nominal policy is the goal-seeking :class:`~zcbf_gym.control.policies.MPCPolicy` for
+the filters that blend or filter it. ``mpc-base``, ``mpc-all`` and ``nmpc-cbf`` plan toward
+the goal themselves and never use the nominal input, so they get the cheap go-to-goal
+policy and its time is not counted as controller time (``nominal_counts``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+
+#: Extra MPC slots of ``mpc-all`` for the wall segments the perception reports.
+WALL_SLOTS = 8
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One compared method.
+
+    Attributes:
+        name: the method's id (``--methods`` value, file names).
+        label: the paper's name for tables and legends.
+        policy: nominal policy name (:data:`zcbf_gym.evaluation.POLICIES`).
+        nominal_counts: the nominal policy is part of the controller (its time is added to
+            the filter's optimisation time in Table II).
+        wrap: ``wrap(env, n_obstacles) -> env`` adds the method's safety layer.
+    """
+
+    name: str
+    label: str
+    policy: str
+    nominal_counts: bool
+    wrap: Callable[[gym.Env, int], gym.Env]
+
+
+def _filter(method: str) -> Callable[[gym.Env, int], gym.Env]:
+    def wrap(env: gym.Env, n_obstacles: int) -> gym.Env:
+        from zcbf_gym.wrappers import SafetyFilterWrapper
+
+        return SafetyFilterWrapper(env, method=method)
+
+    return wrap
+
+
+def _mpc_all(env: gym.Env, n_obstacles: int) -> gym.Env:
+    from zcbf_gym.control.config import FilterConfig
+    from zcbf_gym.wrappers import SafetyFilterWrapper
+
+    config = FilterConfig(mpc_max_obstacles=n_obstacles + WALL_SLOTS)
+    return SafetyFilterWrapper(env, config=config, method="mpc-all")
+
+
+def _mpc_base(env: gym.Env, n_obstacles: int) -> gym.Env:
+    from zcbf_gym.control.config import FilterConfig
+    from zcbf_gym.control.filter import SafetyFilter
+    from zcbf_gym.evaluation.baselines.ground_truth import NUM_WALLS, GroundTruthPerception
+    from zcbf_gym.wrappers import SafetyFilterWrapper
+
+    # Built as a pass-through first (no MPC compiled), then given the ground-truth filter:
+    # SafetyFilterWrapper has no argument to inject a perception.
+    wrapper = SafetyFilterWrapper(env, method="none")
+    config = FilterConfig(mpc_max_obstacles=n_obstacles + NUM_WALLS)
+    wrapper.safety_filter = SafetyFilter(
+        env.unwrapped.robot, config, "mpc-all", perception=GroundTruthPerception(env)
+    )
+    wrapper.method = "mpc-all"
+    return wrapper
+
+
+def _nmpc_cbf(env: gym.Env, n_obstacles: int) -> gym.Env:
+    from zcbf_gym.evaluation.baselines.learned import LearnedCBFWrapper
+
+    return LearnedCBFWrapper(env)
+
+
+METHODS: dict[str, MethodSpec] = {
+    spec.name: spec
+    for spec in (
+        MethodSpec("mpc-base", "MPC-Base", "go-to-goal", False, _mpc_base),
+        MethodSpec("mpc-all", "MPC-All", "go-to-goal", False, _mpc_all),
+        MethodSpec("nmpc-cbf", "NMPC-CBF", "go-to-goal", False, _nmpc_cbf),
+        MethodSpec("mpc-zone", "MPC-Zone", "mpc", True, _filter("mpc-zone")),
+        MethodSpec("cbf-zone", "MPC-CBF-Zone", "mpc", True, _filter("cbf-zone")),
+        MethodSpec("cbf-all", "CBF-All", "mpc", True, _filter("cbf-all")),
+        MethodSpec("none", "Nominal (unfiltered)", "mpc", True, _filter("none")),
+    )
+}
+#: The five methods of the paper, in its table order.
+PAPER_METHODS = ("mpc-base", "mpc-all", "nmpc-cbf", "mpc-zone", "cbf-zone")
+
+
+def get_method(name: str) -> MethodSpec:
+    """The method called ``name``; ValueError listing the known ones otherwise."""
+    if name not in METHODS:
+        raise ValueError(f"unknown method {name!r}; known: {', '.join(METHODS)}")
+    return METHODS[name]

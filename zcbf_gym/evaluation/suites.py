@@ -1,0 +1,98 @@
+"""Which episodes an evaluation runs (the paper's layouts or the random suite), and the
+whole pipeline: run (resumable, parallel) -> tables -> figures.
+
+``paper``: the paper's layouts (``paper-static-1/5/10/20``, ``paper-dynamic``) for every
+method and seed. ``random``: for each density of :data:`RANDOM_DENSITIES` (5, 20, 40 static
+obstacles, each with 0 and 5 moving ones) ``count`` seeded random scenarios (seed ``i``
+draws scenario ``i``, the same for every method), labelled ``random-s<static>-d<moving>``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from zcbf_gym.evaluation.runner import Job, RunReport, episode_path, run_jobs
+
+logger = logging.getLogger(__name__)
+
+PAPER_SCENARIOS = ("paper-static-1", "paper-static-5", "paper-static-10", "paper-static-20",
+                   "paper-dynamic")  # fmt: skip
+RANDOM_DENSITIES = ((5, 0), (5, 5), (20, 0), (20, 5), (40, 0), (40, 5))
+RANDOM_SUITE_COUNT = 100
+SUITES = ("paper", "random")
+
+
+def paper_jobs(
+    methods: Sequence[str], seeds: Sequence[int], max_steps: int,
+    scenarios: Sequence[str] = PAPER_SCENARIOS,
+) -> list[Job]:  # fmt: skip
+    """Every method on every scenario with every seed."""
+    return [Job(m, s, int(seed), max_steps) for s in scenarios for m in methods for seed in seeds]
+
+
+def random_jobs(
+    methods: Sequence[str],
+    count: int,
+    max_steps: int,
+    densities: Sequence[tuple[int, int]] = RANDOM_DENSITIES,
+    first_seed: int = 0,
+) -> list[Job]:
+    """``count`` seeded random scenarios per density, every method on each.
+
+    The generator's arena is sized for the density (10 x 10 m up to 20 obstacles, 14 x 14 m
+    beyond) so the generator's gap rules stay satisfiable.
+    """
+    if count < 1:
+        raise ValueError(f"count must be >= 1, got {count}")
+    jobs = []
+    for n_static, n_dynamic in densities:
+        size = 10.0 if n_static + n_dynamic <= 25 else 14.0
+        generator = (("n_static", n_static), ("n_dynamic", n_dynamic),
+                     ("arena_size", (size, size)))  # fmt: skip
+        label = f"random-s{n_static}-d{n_dynamic}"
+        for seed in range(first_seed, first_seed + count):
+            jobs += [Job(m, label, seed, max_steps, generator) for m in methods]
+    return jobs
+
+
+@dataclass
+class EvaluationResult:
+    """Files an evaluation wrote, and the run report."""
+
+    report: RunReport
+    tables: dict[str, Path]
+    figures: list[Path]
+
+
+def evaluate(
+    jobs: Sequence[Job],
+    out: Path | str,
+    *,
+    backend: str = "process",
+    workers: int | None = None,
+    ray_address: str | None = None,
+    figures: bool = True,
+    progress: bool = True,
+) -> EvaluationResult:
+    """Run the jobs not yet in ``out``, then write ``out/tables`` and ``out/figures``."""
+    from zcbf_gym.evaluation.tables import write_tables
+
+    out = Path(out)
+    report = run_jobs(jobs, out, backend=backend, workers=workers, ray_address=ray_address,
+                      progress=progress)  # fmt: skip
+    tables = write_tables(report.index, out / "tables")
+    written: list[Path] = []
+    if figures:
+        try:
+            from zcbf_gym.evaluation.figures import write_figures
+        except ImportError:  # pragma: no cover - depends on the plot extra
+            logger.warning("matplotlib is missing: no figures (pip install 'zcbf_gym[plot]')")
+        else:
+            payloads = [json.loads(episode_path(out, row["key"]).read_text())
+                        for row in report.index if not row.get("generator")]  # fmt: skip
+            written = write_figures(payloads, out / "figures")
+    return EvaluationResult(report, tables, written)
