@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 import zcbf_gym
+from zcbf_gym.evaluation.command import add_evaluate_parser
 from zcbf_gym.registration import MAX_EPISODE_STEPS
 
 logger = logging.getLogger(__name__)
@@ -180,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
     listing = commands.add_parser("list", help="list scenarios and policies")
     listing.set_defaults(handler=_list)
+    add_evaluate_parser(commands)
     return parser
 
 
