@@ -4,12 +4,14 @@ Scenes of 1, 5, 10, 20 and 50 random circles/boxes (the test fixtures' ray caste
 from a random pose. Prints medians [us] of
 
 - clustering: ``"fast"`` vs ``"sklearn"`` (ratio = sklearn / fast),
-- minimum bounding ellipses of all clusters of the scan: batched cold start, batched warm
-  start (from the ellipses of the same obstacles in the previous scan, moved by ~1 cm and
-  re-noised), and the textbook Khachiyan iteration one cluster at a time (ratio =
-  textbook / batched cold), also per cluster.
+- minimum bounding ellipses of all clusters of the scan, all methods in the same run:
+  ``"fast"`` (active-set Newton) and ``"todd-yildirim"``, each cold and warm (from the
+  ellipses of the same obstacles in the previous scan, moved by ~1 cm and re-noised), and
+  the textbook Khachiyan iteration one cluster at a time; ratios = method / fast cold.
 
-Usage: python scripts/benchmark_clustering_ellipse.py [--repeats 30] [--tolerance 5e-3]
+The machine may be shared: compare the columns of one run, not runs.
+
+Usage: python scripts/benchmark_clustering_ellipse.py [--repeats 30] [--tolerance 1e-3]
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from support.scan_cases import random_scene, ray_cast
 
 from zcbf_gym.perception.clustering import cluster_points
+from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.ellipse import minimum_bounding_ellipses
 
 NEIGHBOUR_DISTANCE = 0.15
@@ -59,16 +62,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--scenes", type=int, default=5, help="random scenes per row")
-    parser.add_argument("--tolerance", type=float, default=5e-3)
+    parser.add_argument("--tolerance", type=float, default=PerceptionConfig().ellipse_tolerance)
     args = parser.parse_args()
     rng = np.random.default_rng(0)
 
     header = (
-        f"{'obst':>4} {'pts':>4} {'clus':>4} | {'fast':>7} {'sklearn':>8} {'ratio':>6} | "
-        f"{'cold':>7} {'warm':>7} {'textbk':>8} {'ratio':>6} | {'cold/c':>6} {'warm/c':>6} "
-        f"{'txt/c':>7}"
+        f"{'obst':>4} {'pts':>4} {'clus':>4} | {'fast':>5} {'sklrn':>6} {'ratio':>5} | "
+        f"{'cold':>6} {'warm':>6} {'TYcold':>7} {'TYwarm':>7} {'textbk':>8} | "
+        f"{'warm':>5} {'TYcold':>6} {'TYwarm':>6} {'textbk':>7} | {'cold/c':>6}"
     )
-    print("medians [us] per scan (ratio = baseline / fast); last 3 columns per cluster")
+    print(
+        f"medians [us] per scan, tolerance {args.tolerance:g}; ratios vs fast cold; "
+        "last column per cluster"
+    )
     print(header)
     print("-" * len(header))
     for n_obstacles in (1, 5, 10, 20, 50):
@@ -81,43 +87,46 @@ def main() -> None:
                 continue  # the move changed the segmentation: no one-to-one warm start
             previous = minimum_bounding_ellipses(points, labels, k, tolerance=args.tolerance)
 
-            def fast(p=next_points) -> object:
-                return cluster_points(p, NEIGHBOUR_DISTANCE, MIN_POINTS)
+            def clustering(p=next_points, method="fast") -> object:
+                return cluster_points(p, NEIGHBOUR_DISTANCE, MIN_POINTS, method=method)
 
-            def reference(p=next_points) -> object:
-                return cluster_points(p, NEIGHBOUR_DISTANCE, MIN_POINTS, method="sklearn")
-
-            def cold(p=next_points, lab=next_labels, k=k) -> object:
-                return minimum_bounding_ellipses(p, lab, k, tolerance=args.tolerance)
-
-            def warm(p=next_points, lab=next_labels, k=k, prior=previous) -> object:
+            def ellipses(method, prior=None, p=next_points, lab=next_labels, k=k) -> object:
                 return minimum_bounding_ellipses(
-                    p, lab, k, tolerance=args.tolerance, warm_start=prior
+                    p,
+                    lab,
+                    k,
+                    tolerance=args.tolerance,
+                    warm_start=prior,
+                    method=method,
+                    max_iterations=10**5,
                 )
 
-            def textbook(p=next_points, lab=next_labels, k=k) -> object:
-                return minimum_bounding_ellipses(
-                    p, lab, k, tolerance=args.tolerance, method="khachiyan", max_iterations=10**5
-                )
-
+            textbook_repeats = max(3, args.repeats // 10)
             rows.append(
                 [
                     len(next_points),
                     k,
-                    median_us(fast, args.repeats),
-                    median_us(reference, args.repeats),
-                    median_us(cold, args.repeats),
-                    median_us(warm, args.repeats),
-                    median_us(textbook, max(3, args.repeats // 10)),
+                    median_us(clustering, args.repeats),
+                    median_us(lambda: clustering(method="sklearn"), args.repeats),
+                    median_us(lambda: ellipses("fast"), args.repeats),
+                    median_us(lambda prior=previous: ellipses("fast", prior), args.repeats),
+                    median_us(lambda: ellipses("todd-yildirim"), args.repeats),
+                    median_us(
+                        lambda prior=previous: ellipses("todd-yildirim", prior), args.repeats
+                    ),
+                    median_us(lambda: ellipses("khachiyan"), textbook_repeats),
                 ]
             )
         if not rows:
             continue
-        n_points, k, t_fast, t_ref, t_cold, t_warm, t_text = np.median(np.array(rows), axis=0)
+        n_points, k, t_fast, t_ref, cold, warm, ty_cold, ty_warm, text = np.median(
+            np.array(rows), axis=0
+        )
         print(
-            f"{n_obstacles:>4} {n_points:>4.0f} {k:>4.0f} | {t_fast:>7.0f} {t_ref:>8.0f} "
-            f"{t_ref / t_fast:>6.1f} | {t_cold:>7.0f} {t_warm:>7.0f} {t_text:>8.0f} "
-            f"{t_text / t_cold:>6.1f} | {t_cold / k:>6.0f} {t_warm / k:>6.0f} {t_text / k:>7.0f}"
+            f"{n_obstacles:>4} {n_points:>4.0f} {k:>4.0f} | {t_fast:>5.0f} {t_ref:>6.0f} "
+            f"{t_ref / t_fast:>5.1f} | {cold:>6.0f} {warm:>6.0f} {ty_cold:>7.0f} {ty_warm:>7.0f} "
+            f"{text:>8.0f} | {warm / cold:>5.2f} {ty_cold / cold:>6.1f} {ty_warm / cold:>6.1f} "
+            f"{text / cold:>7.0f} | {cold / k:>6.0f}"
         )
 
 

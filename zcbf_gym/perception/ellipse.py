@@ -12,21 +12,21 @@ which passes through the farthest point, encloses every point with area
 from minimal the result is, so the iteration stops at ``max_j M_j <= 3 + 2 tolerance``:
 the area is then at most ``1 + tolerance`` times the minimum.
 
-Methods:
+Methods (solvers in :mod:`zcbf_gym.perception.ellipse_solvers`, all batched over clusters
+except the baseline, all stopped by the certificate above):
 
-- ``"fast"`` (default): the Wolfe-Atwood / Todd-Yildirim iteration (Khachiyan's
-  coordinate step plus away steps that take weight off the worst support point) on all
-  clusters at once, with the points padded into one ``(k, p_max, 3)`` array, rank-one
-  updates of ``X^{-1}`` and of every ``M_j``, per-cluster stopping, an initial support of
-  the extreme points along the cluster's principal axes, and optionally a warm start from
-  the track's previous ellipse (weights on the points near its boundary).
+- ``"fast"`` (default): an active-set Newton method on at most eight candidate points per
+  cluster (the optimum has at most five support points), started from the extreme points
+  along the principal axes, or from the points near the track's previous ellipse. About
+  10x fewer numpy calls than ``"todd-yildirim"`` (``scripts/benchmark_clustering_ellipse.py``).
+- ``"todd-yildirim"``: Khachiyan's coordinate steps plus away steps on all points with
+  rank-one updates (the previous default).
 - ``"khachiyan"``: the textbook iteration (toward steps only, ``X`` rebuilt and inverted
   every step, uniform start), one cluster at a time -- the benchmark baseline.
 
 No convex hull is taken: ``M_j`` is a convex quadratic in the point, so its maximum over a
-cluster is always at a hull vertex and interior points never receive weight. Removing
-them would only shorten the arrays, and one Qhull call per cluster costs more than the
-iterations on the extra columns.
+cluster is always at a hull vertex and interior points never receive weight; one check
+of all points costs one small matmul, less than a Qhull call per cluster.
 
 Degenerate clusters: a single point (or identical points) gets a circle of radius
 ``min_semi_axis``; collinear points (thinner than ``1e-3`` of the cluster size) get two
@@ -51,9 +51,15 @@ DEFAULT_MAX_ITERATIONS = 1000
 ENCLOSURE_MARGIN = 1e-9
 # A cluster thinner than this (relative to its half-size) is treated as collinear.
 COLLINEAR_THICKNESS = 1e-3
-# Warm start: points whose value under the previous ellipse is within this fraction of
-# the largest one start in the support.
+# Todd-Yildirim warm start: points whose value under the previous ellipse is within this
+# fraction of the largest one start in the support.
 WARM_BAND = 0.05
+# The same for the Newton method's sector maxima. Wide, because with 1 cm range noise on
+# 5-30 cm clusters the old support points' values scatter by tens of percent (measured:
+# 0.05-0.3 leave most rows cold; 0.5 gives the fewest rounds; all sectors give more).
+NEWTON_WARM_BAND = 0.5
+# Newton steps on a warm start's face before the first check (2 is no better).
+WARM_NEWTON_STEPS = 1
 _DIMENSION_PLUS_ONE = 3.0
 
 
@@ -104,17 +110,22 @@ def minimum_bounding_ellipses(
         return np.empty((0, 5))
     clusters = _PaddedClusters(points, labels, n_clusters)
     if method == "fast":
+        start, start_weights, warm = clusters.newton_start(warm_start)
         raw, _, _ = solvers.active_set_newton(
             clusters.features,
             clusters.lifted,
-            clusters.start,
-            clusters.start_weights,
+            start,
+            start_weights,
             tolerance,
             max_iterations,
+            warm_rows=warm,
+            warm_newton_steps=WARM_NEWTON_STEPS,
         )
     else:
         if method == "khachiyan":
-            weights = clusters.textbook_weights(tolerance, max_iterations)
+            weights = solvers.textbook_weights(
+                clusters.lifted, clusters.counts, tolerance, max_iterations
+            )
         else:
             initial = clusters.warm_weights(warm_start)
             weights, _ = solvers.todd_yildirim(clusters.lifted, initial, tolerance, max_iterations)
@@ -276,34 +287,68 @@ class _PaddedClusters:
         has_prior = ~np.isnan(warm_start).any(axis=1) & ~self.is_point
         if not np.any(has_prior):
             return weights
-        values = self._prior_values(warm_start, has_prior)
+        along, across = self._prior_frame(warm_start, has_prior)
+        values = along * along + across * across
         relative = values / values.max(axis=1, keepdims=True)
         near = np.maximum(relative - (1.0 - WARM_BAND), 0.0)
         weights[has_prior] = 0.5 * weights[has_prior] + 0.5 * near / near.sum(axis=1)[:, None]
         return weights
 
-    def _prior_values(self, warm_start: np.ndarray, has_prior: np.ndarray) -> np.ndarray:
-        prior = warm_start[has_prior].copy()
-        prior[:, :2] = (prior[:, :2] - self.origin[has_prior]) / self.scale[has_prior, None]
-        prior[:, 2:4] = np.maximum(prior[:, 2:4] / self.scale[has_prior, None], 1e-6)
-        return _row_values(prior, self.x[has_prior], self.y[has_prior])
+    def newton_start(
+        self, warm_start: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Start slots and weights of :func:`solvers.active_set_newton`, and the mask of
+        the warm rows (``None`` if there are none).
 
-    def textbook_weights(self, tolerance: float, max_iterations: int) -> np.ndarray:
-        """Weights from :func:`solvers.textbook_khachiyan`, one cluster after another."""
-        lifted = self.lifted
-        k, width, _ = lifted.shape
-        weights = np.zeros((k, width))
-        for i in range(k):
-            columns = np.r_[0 : self.counts[i], width - 2, width - 1]
-            weights[i, columns] = solvers.textbook_khachiyan(
-                lifted[i, columns], tolerance, max_iterations
-            )
-        return weights
+        A warm row takes, in each of ``SUPPORT_SLOTS`` angular sectors of the track's
+        previous ellipse, the point with the largest value under that ellipse, and weights
+        equally those within ``NEWTON_WARM_BAND`` of the largest value overall: the points
+        near the old boundary, around which the new support lies. Rows with fewer than
+        three such points keep the cold start."""
+        if warm_start is None:
+            return self.start, self.start_weights, None
+        has_prior = ~np.isnan(warm_start).any(axis=1) & ~self.is_point
+        if not np.any(has_prior):
+            return self.start, self.start_weights, None
+        along, across = self._prior_frame(warm_start, has_prior)
+        values = along * along + across * across
+        sectors = solvers.SUPPORT_SLOTS
+        angle = np.arctan2(across, along)
+        sector = np.minimum(
+            ((angle + np.pi) * (sectors / (2.0 * np.pi))).astype(np.int64), sectors - 1
+        )
+        in_sector = sector[:, None, :] == np.arange(sectors)[:, None]
+        masked = np.where(in_sector, values[:, None, :], -1.0)
+        best = masked.argmax(axis=2)
+        best_values = np.take_along_axis(masked, best[:, :, None], axis=2)[:, :, 0]
+        near = best_values >= (1.0 - NEWTON_WARM_BAND) * best_values.max(axis=1, keepdims=True)
+        count = near.sum(axis=1)
+        usable = count >= 3
+        rows = np.flatnonzero(has_prior)[usable]
+        start, weights = self.start.copy(), self.start_weights.copy()
+        start[rows] = best[usable]
+        weights[rows] = near[usable] / count[usable, None]
+        warm = np.zeros(self.x.shape[0], dtype=bool)
+        warm[rows] = True
+        return start, weights, warm if rows.size else None
+
+    def _prior_frame(
+        self, warm_start: np.ndarray, has_prior: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Offsets of the points of the rows ``has_prior`` in their previous ellipse's
+        frame, divided by its semi-axes (normalised coordinates)."""
+        prior = warm_start[has_prior]
+        scale = self.scale[has_prior, None]
+        dx = self.x[has_prior] - (prior[:, 0:1] - self.origin[has_prior, 0:1]) / scale
+        dy = self.y[has_prior] - (prior[:, 1:2] - self.origin[has_prior, 1:2]) / scale
+        cos_t, sin_t = np.cos(prior[:, 4:5]), np.sin(prior[:, 4:5])
+        semi = np.maximum(prior[:, 2:4] / scale, 1e-6)
+        return (dx * cos_t + dy * sin_t) / semi[:, 0:1], (dy * cos_t - dx * sin_t) / semi[:, 1:2]
 
     def ellipses(self, raw: np.ndarray, min_semi_axis: float) -> np.ndarray:
         """Ellipse rows in world coordinates from the raw moments, rescaled to enclose."""
         cx, cy, sxx, sxy, syy = solvers.scatter(raw)
-        larger, smaller, theta = _eigen_2x2(sxx, sxy, syy)
+        larger, smaller, theta = solvers.eigen_2x2(sxx, sxy, syy)
         rows = np.empty((cx.shape[0], 5))
         rows[:, 0], rows[:, 1], rows[:, 4] = cx, cy, theta
         rows[:, 2] = np.sqrt(larger)
@@ -334,22 +379,6 @@ def _row_values(rows: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     along = (dx * cos_t + dy * sin_t) / rows[:, 2:3]
     across = (dy * cos_t - dx * sin_t) / rows[:, 3:4]
     return along * along + across * across
-
-
-def _eigen_2x2(
-    xx: np.ndarray, xy: np.ndarray, yy: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eigenvalues ``larger >= smaller`` and the angle in (-pi/2, pi/2] of the larger's
-    eigenvector, of the symmetric 2x2 matrices ``[[xx, xy], [xy, yy]]``."""
-    mean = 0.5 * (xx + yy)
-    radius = np.hypot(0.5 * (xx - yy), xy)
-    larger = mean + radius
-    determinant = xx * yy - xy * xy
-    # det / larger avoids the cancellation of mean - radius for thin ellipses.
-    smaller = np.where(larger > 0.0, determinant / np.where(larger > 0.0, larger, 1.0), 0.0)
-    theta = 0.5 * np.arctan2(2.0 * xy, xx - yy)
-    theta = np.where(theta <= -0.5 * np.pi, theta + np.pi, theta)
-    return larger, smaller, theta
 
 
 def _validated(

@@ -90,7 +90,8 @@ def active_set_newton(
     start_weights: np.ndarray,
     tolerance: float,
     max_rounds: int,
-    start_newton_steps: int = 0,
+    warm_rows: np.ndarray | None = None,
+    warm_newton_steps: int = 1,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Active-set Newton method on ``SUPPORT_SLOTS`` candidate points per cluster.
 
@@ -103,8 +104,9 @@ def active_set_newton(
             positive weight not all collinear).
         tolerance: certified relative area excess (> 0).
         max_rounds: cap on the enter/Newton/check rounds per cluster (>= 1).
-        start_newton_steps: Newton steps on the starting face before the first check
-            (worth it when the start holds the support, as a warm start does).
+        warm_rows: ``(k,)`` mask of the rows whose start is warm: they take
+            ``warm_newton_steps`` Newton steps on the starting face before the first check
+            (worth it when the start holds the support). ``None``: no warm rows.
 
     Returns:
         The raw moments ``u @ features`` of the final weights ``(k, 6)``, ``max_j M_j``
@@ -119,8 +121,10 @@ def active_set_newton(
     cand_lifted = lifted[every, candidates]
     done = np.zeros(k, dtype=bool)
     threshold = 3.0 + 2.0 * tolerance
-    for _ in range(start_newton_steps):
-        weights = _newton_step(cand_lifted, weights, done, _inverse(weights, cand_features))
+    if warm_rows is not None:
+        for _ in range(warm_newton_steps):
+            inverse = _inverse(weights, cand_features)
+            weights = _newton_step(cand_lifted, weights, ~warm_rows, inverse)
     rounds = 0
     while True:
         raw = raw_moments(weights, cand_features)
@@ -287,3 +291,32 @@ def textbook_khachiyan(lifted: np.ndarray, tolerance: float, max_iterations: int
         weights *= 1.0 - step
         weights[index] += step
     return weights
+
+
+def textbook_weights(
+    lifted: np.ndarray, counts: np.ndarray, tolerance: float, max_iterations: int
+) -> np.ndarray:
+    """:func:`textbook_khachiyan` on each padded cluster's real points and its two extra
+    columns (virtual points or copies), one cluster after another; weights ``(k, w)``."""
+    k, width, _ = lifted.shape
+    weights = np.zeros((k, width))
+    for i in range(k):
+        columns = np.r_[0 : counts[i], width - 2, width - 1]
+        weights[i, columns] = textbook_khachiyan(lifted[i, columns], tolerance, max_iterations)
+    return weights
+
+
+def eigen_2x2(
+    xx: np.ndarray, xy: np.ndarray, yy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eigenvalues ``larger >= smaller`` and the angle in (-pi/2, pi/2] of the larger's
+    eigenvector, of the symmetric 2x2 matrices ``[[xx, xy], [xy, yy]]``."""
+    mean = 0.5 * (xx + yy)
+    radius = np.hypot(0.5 * (xx - yy), xy)
+    larger = mean + radius
+    determinant = xx * yy - xy * xy
+    # det / larger avoids the cancellation of mean - radius for thin ellipses.
+    smaller = np.where(larger > 0.0, determinant / np.where(larger > 0.0, larger, 1.0), 0.0)
+    theta = 0.5 * np.arctan2(2.0 * xy, xx - yy)
+    theta = np.where(theta <= -0.5 * np.pi, theta + np.pi, theta)
+    return larger, smaller, theta
