@@ -17,8 +17,11 @@ except the baseline, all stopped by the certificate above):
 
 - ``"fast"`` (default): an active-set Newton method on at most eight candidate points per
   cluster (the optimum has at most five support points), started from the extreme points
-  along the principal axes, or from the points near the track's previous ellipse. About
-  10x fewer numpy calls than ``"todd-yildirim"`` (``scripts/benchmark_clustering_ellipse.py``).
+  along the principal axes, or from the points near the track's previous ellipse.
+  Measured 2-9x faster than ``"todd-yildirim"`` per 360-beam scan at tolerance 1e-3
+  (``scripts/benchmark_clustering_ellipse.py``, shared machine). The warm start is
+  supported but measured 1.4-1.7x slower than a cold start on that benchmark: the old
+  support points do not predict the new ones under 1 cm range noise.
 - ``"todd-yildirim"``: Khachiyan's coordinate steps plus away steps on all points with
   rank-one updates (the previous default).
 - ``"khachiyan"``: the textbook iteration (toward steps only, ``X`` rebuilt and inverted
