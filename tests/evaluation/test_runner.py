@@ -1,0 +1,140 @@
+"""The evaluation runner: CLI end to end, files and tables, resume, backends agree."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from zcbf_gym import cli
+from zcbf_gym.evaluation import runner
+from zcbf_gym.evaluation.runner import Job, job_key, run_jobs, strip_timings
+from zcbf_gym.evaluation.suites import random_jobs
+
+STEPS = 25
+
+
+def parse_markdown(path: Path) -> tuple[list[str], list[list[str]]]:
+    lines = [line for line in path.read_text().splitlines() if line.startswith("|")]
+    cells = [[cell.strip() for cell in line.strip("|").split("|")] for line in lines]
+    assert set(lines[1]) <= {"|", "-"}  # the separator row
+    return cells[0], cells[2:]
+
+
+@pytest.mark.slow
+def test_cli_evaluate_writes_episodes_index_tables_figures(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "results"
+    argv = ["evaluate", "--out", str(out), "--methods", "cbf-zone,none", "--scenarios",
+            "paper-static-1,paper-static-5", "--seeds", "0-1", "--max-steps", str(STEPS),
+            "--workers", "1", "--quiet"]  # fmt: skip
+    assert cli.main(argv) == 0
+    assert "8 episodes (8 run, 0 resumed)" in capsys.readouterr().out
+    index = json.loads((out / "index.json").read_text())
+    assert len(index) == 8
+    assert {(r["method"], r["scenario"], r["seed"]) for r in index} == {
+        (m, s, seed)
+        for m in ("cbf-zone", "none")
+        for s in ("paper-static-1", "paper-static-5")
+        for seed in (0, 1)
+    }
+    with (out / "index.csv").open() as handle:
+        assert len(list(csv.DictReader(handle))) == 8
+    for row in index:
+        payload = json.loads((out / "episodes" / f"{row['key']}.json").read_text())
+        assert len(payload["steps"]["time"]) == STEPS == payload["summary"]["steps"]
+        assert payload["summary"]["truncated"] and payload["summary"]["collisions"] == 0
+        with (out / "episodes" / f"{row['key']}.csv").open() as handle:
+            rows = list(csv.DictReader(handle))
+        assert len(rows) == STEPS and float(rows[-1]["time"]) == pytest.approx(2.5)
+    header, body = parse_markdown(out / "tables" / "table_ii.md")
+    assert header == ["method", "1 obs", "5 obs", "10 obs", "20 obs"]
+    assert [row[0] for row in body] == ["MPC-CBF-Zone", "Nominal (unfiltered)"]
+    for row in body:  # measured layouts have a positive time, the others none
+        assert float(row[1]) > 0 and float(row[2]) > 0 and row[3:] == ["-", "-"]
+    header, body = parse_markdown(out / "tables" / "table_iii.md")
+    assert header == ["method", "1: p1", "5: p1"]
+    assert all(cell == "-" for row in body for cell in row[1:])  # 2.5 s reach no goal
+    header, body = parse_markdown(out / "tables" / "outcomes.md")
+    assert len(body) == 4 and all(row[2] == "2" and row[4] == "0" for row in body)
+    with (out / "tables" / "table_ii.csv").open() as handle:
+        assert next(csv.reader(handle))[0] == "method"
+    assert (out / "figures" / "fig5_paper-static-5.png").stat().st_size > 1000
+    assert (out / "figures" / "fig8_paper-static-1.png").exists()
+
+
+def test_resume_runs_only_missing_episodes(tmp_path: Path, monkeypatch) -> None:
+    calls: list[str] = []
+    original = runner.run_job
+
+    def counting(job: dict) -> dict:
+        calls.append(job["method"])
+        return original(job)
+
+    monkeypatch.setattr(runner, "run_job", counting)
+    first = [Job("none", "paper-static-1", seed, 5) for seed in (0, 1)]
+    report = run_jobs(first, tmp_path, backend="serial", progress=False)
+    assert len(calls) == 2 and len(report.ran) == 2 and not report.skipped
+    more = [*first, Job("none", "paper-static-1", 2, 5), Job("cbf-zone", "paper-static-1", 0, 5)]
+    report = run_jobs(more, tmp_path, backend="serial", progress=False)
+    assert len(calls) == 4 and len(report.ran) == 2 and len(report.skipped) == 2
+    assert len(report.index) == 4
+    # A changed time limit is a different episode; a half-written file does not count.
+    (tmp_path / "episodes" / f"{job_key(first[0])}.json").write_text('{"key": ')
+    report = run_jobs([first[0], Job("none", "paper-static-1", 0, 6)], tmp_path,
+                      backend="serial", progress=False)  # fmt: skip
+    assert len(calls) == 6 and not report.skipped
+
+
+@pytest.mark.slow
+def test_process_pool_and_serial_give_identical_payloads(tmp_path: Path) -> None:
+    jobs = [Job("cbf-zone", "paper-dynamic", 0, 15), Job("nmpc-cbf", "paper-static-5", 1, 10)]
+    serial = run_jobs(jobs, tmp_path / "serial", backend="serial", progress=False)
+    pooled = run_jobs(jobs, tmp_path / "pool", backend="process", workers=2, progress=False)
+    for row in serial.index:
+        a = json.loads((tmp_path / "serial" / "episodes" / f"{row['key']}.json").read_text())
+        b = json.loads((tmp_path / "pool" / "episodes" / f"{row['key']}.json").read_text())
+        assert strip_timings(a) == strip_timings(b)
+    assert [r["key"] for r in serial.index] == [r["key"] for r in pooled.index]
+
+
+@pytest.mark.slow
+def test_ray_backend_matches_serial(tmp_path: Path) -> None:
+    ray = pytest.importorskip("ray", reason="the Ray backend needs the 'distributed' extra")
+    jobs = [Job("none", "paper-static-1", seed, 8) for seed in (0, 1)]
+    serial = run_jobs(jobs, tmp_path / "serial", backend="serial", progress=False)
+    remote = run_jobs(jobs, tmp_path / "ray", backend="ray", workers=2, ray_address="local",
+                      progress=False)  # fmt: skip
+    assert not ray.is_initialized()  # the runner shuts down the instance it started
+    assert sorted(remote.ran) == sorted(serial.ran)
+    for key in serial.ran:
+        a = json.loads((tmp_path / "serial" / "episodes" / f"{key}.json").read_text())
+        b = json.loads((tmp_path / "ray" / "episodes" / f"{key}.json").read_text())
+        assert strip_timings(a) == strip_timings(b)
+
+
+def test_random_suite_jobs_and_table(tmp_path: Path) -> None:
+    from zcbf_gym.evaluation.tables import random_suite_table
+
+    jobs = random_jobs(["none"], count=2, max_steps=5, densities=((5, 0), (5, 5)))
+    assert len(jobs) == 4 and len({job_key(j) for j in jobs}) == 4
+    report = run_jobs(jobs, tmp_path, backend="serial", progress=False)
+    payloads = [json.loads((tmp_path / "episodes" / f"{k}.json").read_text()) for k in report.ran]
+    moving = {p["job"]["scenario"]: sum(p["obstacles"]["moving"]) for p in payloads}
+    assert moving == {"random-s5-d0": 0, "random-s5-d5": 5}
+    header, body = random_suite_table(report.index)
+    assert header[:3] == ["static", "moving", "method"]
+    assert [row[:4] for row in body] == [["5", "0", "Nominal (unfiltered)", "2"],
+                                         ["5", "5", "Nominal (unfiltered)", "2"]]  # fmt: skip
+
+
+def test_job_validation_names_the_field() -> None:
+    with pytest.raises(ValueError, match="unknown method"):
+        Job("teleport", "paper-static-1", 0, 10)
+    with pytest.raises(ValueError, match=r"Job\.seed"):
+        Job("none", "paper-static-1", -1, 10)
+    with pytest.raises(ValueError, match=r"Job\.max_steps"):
+        Job("none", "paper-static-1", 0, 0)
+    with pytest.raises(ValueError, match="backend"):
+        run_jobs([], "unused", backend="threads")
