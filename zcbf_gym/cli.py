@@ -155,6 +155,131 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from zcbf_gym.envs.generator import GenerationError
+    from zcbf_gym.training import TrainConfig, train
+
+    try:
+        config = TrainConfig(
+            filter_method=args.filter,
+            learn_from=args.learn_from,
+            total_timesteps=args.total_steps,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            n_static=args.n_static,
+            n_dynamic=args.n_dynamic,
+            arena_size=tuple(args.arena_size),
+            max_episode_steps=args.max_episode_steps,
+            n_steps=args.n_steps,
+            batch_size=args.batch_size,
+            n_epochs=args.n_epochs,
+            learning_rate=args.learning_rate,
+            checkpoint_freq=args.checkpoint_freq,
+            vec_env=args.vec_env,
+            start_method=args.start_method,
+            tensorboard=not args.no_tensorboard,
+            progress_bar=not args.quiet,
+        )
+    except (TypeError, ValueError) as error:
+        raise SystemExit(f"zcbf-gym train: {error}") from None
+    try:
+        result = train(config, args.out, verbose=args.verbose)
+    except GenerationError as error:
+        raise SystemExit(f"zcbf-gym train: {error}") from None
+    counters, throughput = result.summary["counters"], result.summary["throughput"]
+    rate = counters["intervention_rate"]
+    print(  # noqa: T201 - the command's one line of output
+        f"PPO ({config.filter_method}, learn from {config.learn_from}): "
+        f"{result.summary['timesteps']} steps at {throughput['steps_per_s']:.0f} steps/s, "
+        f"{counters['episodes']} episodes, {counters['successes']} successes, "
+        f"collisions {counters['collisions']} (static/wall {counters['collisions_static_or_wall']}"
+        f", moving {counters['collisions_moving']}), "
+        f"intervention rate {'-' if rate is None else f'{rate:.3f}'} -> {result.model_path}"
+    )
+    return 0
+
+
+def _enjoy(args: argparse.Namespace) -> int:
+    from zcbf_gym.evaluation import POLICIES
+    from zcbf_gym.training.policy import register_model_policy, trained_filter_method
+
+    model = Path(args.model)
+    if not model.is_file():
+        raise SystemExit(f"zcbf-gym enjoy: --model {str(model)!r} is not a file")
+    method = args.filter or trained_filter_method(model) or "none"
+    name = register_model_policy(model)
+    run_args = argparse.Namespace(**{**vars(args), "policy": name, "filter": method})
+    try:
+        return _run(run_args)
+    finally:
+        POLICIES.pop(name, None)
+
+
+def _add_train_parser(commands: Any) -> None:
+    train = commands.add_parser("train", help="train PPO (stable-baselines3) on random scenarios")
+    train.add_argument("--out", default="runs/ppo", help="output directory (created)")
+    train.add_argument(
+        "--filter", default="cbf-zone", help="cbf-zone|cbf-all|mpc-zone|mpc-all, or none"
+    )
+    train.add_argument(
+        "--learn-from",
+        default="policy",
+        choices=["policy", "executed"],
+        help="store the policy's sampled action (default) or the filter's executed one",
+    )
+    train.add_argument("--total-steps", type=int, default=200_000, help="env steps")
+    train.add_argument("--n-envs", type=int, default=2, help="parallel envs")
+    train.add_argument("--seed", type=int, default=0, help="seed of PPO and the envs")
+    train.add_argument("--n-static", type=int, default=10, help="static obstacles per scenario")
+    train.add_argument("--n-dynamic", type=int, default=2, help="moving obstacles per scenario")
+    train.add_argument(
+        "--arena-size",
+        type=float,
+        nargs=2,
+        default=(10.0, 10.0),
+        metavar=("W", "H"),
+        help="random arena width and height [m]",
+    )
+    train.add_argument("--max-episode-steps", type=int, default=600, help="episode time limit")
+    train.add_argument("--n-steps", type=int, default=1024, help="PPO steps per env per rollout")
+    train.add_argument("--batch-size", type=int, default=64, help="PPO minibatch size")
+    train.add_argument("--n-epochs", type=int, default=10, help="PPO epochs per rollout")
+    train.add_argument("--learning-rate", type=float, default=3e-4, help="Adam step size")
+    train.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        default=50_000,
+        help="env steps between checkpoints (0: none)",
+    )
+    train.add_argument("--vec-env", default="auto", help="auto|dummy|subproc")
+    train.add_argument(
+        "--start-method", default=None, help="SubprocVecEnv start method (default: SB3's)"
+    )
+    train.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard files")
+    train.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(handler=_train)
+
+
+def _add_enjoy_parser(commands: Any) -> None:
+    enjoy = commands.add_parser("enjoy", help="run a trained model like 'run' runs a policy")
+    enjoy.add_argument("--model", required=True, help="a model .zip saved by 'train'")
+    enjoy.add_argument(
+        "--filter", default=None, help="safety filter (default: the one it was trained with)"
+    )
+    enjoy.add_argument(
+        "--scenario", default="paper-dynamic", help="layout name, 'random' or a scenario file"
+    )
+    enjoy.add_argument("--out", default="out", help="output directory (created)")
+    enjoy.add_argument("--gif", action="store_true", help="also write an animated GIF")
+    enjoy.add_argument("--seed", type=int, default=0, help="episode seed")
+    enjoy.add_argument(
+        "--max-steps", type=int, default=MAX_EPISODE_STEPS, help="time limit in control steps"
+    )
+    enjoy.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    enjoy.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
+    enjoy.set_defaults(handler=_enjoy)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="zcbf-gym", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=zcbf_gym.__version__)
@@ -182,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
     listing = commands.add_parser("list", help="list scenarios and policies")
     listing.set_defaults(handler=_list)
     add_evaluate_parser(commands)
+    _add_train_parser(commands)
+    _add_enjoy_parser(commands)
     return parser
 
 

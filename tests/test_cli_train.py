@@ -1,0 +1,112 @@
+"""zcbf-gym train / enjoy: tiny runs into tmp_path, their files, counters and evaluation."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from zcbf_gym import cli
+from zcbf_gym.evaluation import POLICIES
+
+DENSE = ["--n-static", "6", "--n-dynamic", "2", "--arena-size", "5", "5"]
+
+
+def train(out: Path, *extra: str) -> dict:
+    assert cli.main(["train", "--out", str(out), "--quiet", *extra]) == 0
+    return json.loads((out / "training.json").read_text())
+
+
+def enjoy(model: Path, out: Path, *extra: str) -> dict:
+    args = ["enjoy", "--model", str(model), "--out", str(out), "--quiet", *extra]
+    assert cli.main(args) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+def progress_rows(run: Path) -> list[dict]:
+    with open(run / "logs" / "progress.csv") as table:
+        return list(csv.DictReader(table))
+
+
+def check_counters(summary: dict) -> dict:
+    counters = summary["counters"]
+    assert counters["steps"] == summary["timesteps"] == summary["config"]["total_timesteps"]
+    kinds = counters["collisions_wall"] + counters["collisions_static"]
+    assert counters["collisions_static_or_wall"] == kinds
+    assert counters["collisions"] == kinds + counters["collisions_moving"]
+    assert counters["successes"] <= counters["episodes"]
+    return counters
+
+
+@pytest.mark.parametrize(
+    ("extra", "field"),
+    [
+        (["--batch-size", "1"], "TrainConfig.batch_size"),
+        (["--filter", "cbf"], "TrainConfig.filter_method"),
+        (["--filter", "none", "--learn-from", "executed"], "TrainConfig.learn_from"),
+        (["--n-envs", "0"], "TrainConfig.n_envs"),
+    ],
+)
+def test_bad_training_options_name_the_field(tmp_path: Path, extra: list, field: str) -> None:
+    with pytest.raises(SystemExit, match=field):
+        cli.main(["train", "--out", str(tmp_path), "--quiet", *extra])
+    assert not (tmp_path / "model.zip").exists()
+
+
+def test_crowded_scenarios_fail_before_training(tmp_path: Path, monkeypatch) -> None:
+    from zcbf_gym.envs.generator import GenerationError
+    from zcbf_gym.training import trainer
+
+    def crowded(*args, **kwargs):
+        raise GenerationError("no valid scenario in 50 attempts: do not fit")
+
+    monkeypatch.setattr(trainer, "resolve_scenario", crowded)
+    with pytest.raises(SystemExit, match="zcbf-gym train: no valid scenario"):
+        cli.main(["train", "--out", str(tmp_path / "run"), "--quiet"])
+    assert not (tmp_path / "run").exists()
+
+
+def test_enjoy_needs_a_model_file(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit, match="is not a file"):
+        cli.main(["enjoy", "--model", str(tmp_path / "missing.zip"), "--out", str(tmp_path)])
+
+
+def test_tiny_unfiltered_run_saves_model_logs_checkpoints_and_enjoys(tmp_path, capsys) -> None:
+    run = tmp_path / "run"
+    summary = train(
+        run,
+        *DENSE,
+        *("--filter", "none", "--n-envs", "1", "--total-steps", "256", "--n-steps", "128"),
+        *("--n-epochs", "1", "--max-episode-steps", "50", "--checkpoint-freq", "128"),
+    )
+    assert "PPO (none, learn from policy): 256 steps" in capsys.readouterr().out
+    counters = check_counters(summary)
+    assert counters["episodes"] >= 256 // 50  # every episode ends within 50 steps
+    assert counters["filtered_steps"] == 0 and counters["intervention_rate"] is None
+    assert summary["throughput"]["steps_per_s"] > 0.0
+    assert summary["executed_action_replacements"] is None
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+        "ppo_128_steps.zip",
+        "ppo_256_steps.zip",
+    ]
+    assert list((run / "logs").glob("events.out.tfevents.*"))
+    rows = progress_rows(run)
+    assert len(rows) == 2 and int(rows[-1]["time/total_timesteps"]) == 256
+    assert int(rows[-1]["safety/cumulative_cost"]) == counters["collisions"]
+    assert float(rows[-1]["time/fps"]) > 0 and float(rows[-1]["time/collection_fps"]) > 0
+    # The model drives an episode like any policy; the filter defaults to the trained one.
+    episode = enjoy(
+        run / "model.zip", tmp_path / "e1", "--scenario", "paper-static-1", "--max-steps", "5"
+    )
+    assert episode["filter"] == "none" and episode["policy"] == f"ppo:{run / 'model.zip'}"
+    assert episode["policy"] not in POLICIES  # enjoy leaves the registry as it found it
+    filtered = enjoy(
+        run / "checkpoints" / "ppo_128_steps.zip",
+        tmp_path / "e2",
+        *("--scenario", "paper-static-1", "--filter", "cbf-zone", "--max-steps", "8"),
+    )
+    assert filtered["filter"] == "cbf-zone" and filtered["steps"] == 8
+    assert sum(filtered["mode_steps"].values()) == 8
+    assert (tmp_path / "e2" / "paper-static-1.png").exists()
