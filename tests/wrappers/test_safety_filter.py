@@ -115,3 +115,14 @@ def test_make_vec_with_the_wrapper_stacks_filter_info():
     assert info["filter_action_safe"].shape == (2, 2)
     assert info["filter_n_tracks"].shape == (2,)
     envs.close()
+
+
+def test_a_ready_filter_can_be_injected():
+    from zcbf_gym.control.filter import SafetyFilter
+
+    inner = gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD)
+    ready = SafetyFilter(inner.unwrapped.robot, method="cbf-all")
+    env = SafetyFilterWrapper(inner, safety_filter=ready)
+    assert env.safety_filter is ready and env.method == "cbf-all"
+    with pytest.raises(ValueError, match="not both"):
+        SafetyFilterWrapper(inner, method="cbf-all", safety_filter=ready)

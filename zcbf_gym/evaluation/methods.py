@@ -78,15 +78,11 @@ def _mpc_base(env: gym.Env, n_obstacles: int) -> gym.Env:
     from zcbf_gym.evaluation.baselines.ground_truth import NUM_WALLS, GroundTruthPerception
     from zcbf_gym.wrappers import SafetyFilterWrapper
 
-    # Built as a pass-through first (no MPC compiled), then given the ground-truth filter:
-    # SafetyFilterWrapper has no argument to inject a perception.
-    wrapper = SafetyFilterWrapper(env, method="none")
     config = FilterConfig(mpc_max_obstacles=n_obstacles + NUM_WALLS)
-    wrapper.safety_filter = SafetyFilter(
+    ground_truth_filter = SafetyFilter(
         env.unwrapped.robot, config, "mpc-all", perception=GroundTruthPerception(env)
     )
-    wrapper.method = "mpc-all"
-    return wrapper
+    return SafetyFilterWrapper(env, safety_filter=ground_truth_filter)
 
 
 def _nmpc_cbf(env: gym.Env, n_obstacles: int) -> gym.Env:

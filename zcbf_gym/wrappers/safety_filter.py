@@ -52,6 +52,10 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         use_goal: give the backup MPC the env's current goal (the paper's goal-seeking
             backup). ``False`` makes the backup track the policy's action instead (a purely
             predictive safety filter that needs no task knowledge).
+        safety_filter: a ready :class:`SafetyFilter` to use instead of building one (for
+            example with an injected perception, as the ground-truth MPC-Base baseline
+            does); ``config`` and ``method`` are then taken from it and must be left at
+            their defaults.
     """
 
     def __init__(
@@ -60,7 +64,10 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         config: FilterConfig | None = None,
         method: str = "cbf-zone",
         use_goal: bool = True,
+        safety_filter: SafetyFilter | None = None,
     ) -> None:
+        # An injected filter (solver handles, perception state) cannot be deep-copied into
+        # the env spec; the spec then records only the plain arguments.
         gym.utils.RecordConstructorArgs.__init__(
             self, config=config, method=method, use_goal=use_goal
         )
@@ -81,8 +88,18 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if not isinstance(use_goal, bool):
             raise TypeError(f"use_goal must be a bool, got {use_goal!r}")
         self._robot = base.robot
+        if safety_filter is not None:
+            if not isinstance(safety_filter, SafetyFilter):
+                raise TypeError(
+                    f"safety_filter must be a SafetyFilter, got {type(safety_filter).__name__}"
+                )
+            if config is not None or method != "cbf-zone":
+                raise ValueError("give either safety_filter or config/method, not both")
+            method = safety_filter.method
+        else:
+            safety_filter = SafetyFilter(self._robot, config, method)
         self.method, self.use_goal = method, use_goal
-        self.safety_filter = SafetyFilter(self._robot, config, method)
+        self.safety_filter = safety_filter
         self.last_diagnostics: FilterDiagnostics | None = None
 
     def reset(
