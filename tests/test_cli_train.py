@@ -110,3 +110,43 @@ def test_tiny_unfiltered_run_saves_model_logs_checkpoints_and_enjoys(tmp_path, c
     assert filtered["filter"] == "cbf-zone" and filtered["steps"] == 8
     assert sum(filtered["mode_steps"].values()) == 8
     assert (tmp_path / "e2" / "paper-static-1.png").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("learn_from", ["policy", "executed"])
+def test_filtered_smoke_run_with_two_subprocess_envs(tmp_path: Path, learn_from: str) -> None:
+    # SB3's default start method (forkserver) runs fresh worker interpreters: the env
+    # factory must import zcbf_gym there by itself.
+    run = tmp_path / "run"
+    summary = train(
+        run,
+        *DENSE,
+        *("--filter", "cbf-zone", "--learn-from", learn_from, "--n-envs", "2"),
+        *("--total-steps", "2048", "--n-steps", "256", "--batch-size", "128", "--n-epochs", "2"),
+        *("--max-episode-steps", "100", "--checkpoint-freq", "1024"),
+    )
+    counters = check_counters(summary)
+    assert counters["collisions_static_or_wall"] == 0  # the filter kept off everything static
+    assert counters["filtered_steps"] == 2048 and counters["interventions"] > 0
+    assert counters["episodes"] >= 2048 // 100
+    assert 0.0 < counters["intervention_rate"] < 1.0
+    replaced = summary["executed_action_replacements"]
+    rows = progress_rows(run)
+    assert len(rows) == 4 and float(rows[-1]["safety/intervention_rate_cumulative"]) == (
+        pytest.approx(counters["intervention_rate"])
+    )
+    if learn_from == "executed":
+        assert 0 < replaced <= 2048
+        fractions = [float(row["rollout/executed_action_fraction"]) for row in rows]
+        assert sum(f * 512 for f in fractions) == pytest.approx(replaced)
+    else:
+        assert replaced is None and "rollout/executed_action_fraction" not in rows[0]
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+        "ppo_1024_steps.zip",
+        "ppo_2048_steps.zip",
+    ]
+    episode = enjoy(
+        run / "model.zip", tmp_path / "e", "--scenario", "paper-static-1", "--max-steps", "30"
+    )
+    assert episode["filter"] == "cbf-zone"  # the trained filter, from training.json
+    assert episode["steps"] == 30 and episode["collisions"] == 0

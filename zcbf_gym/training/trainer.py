@@ -123,6 +123,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, verbose: bool = False
     if not isinstance(config, TrainConfig):
         raise TypeError(f"config must be a TrainConfig, got {type(config).__name__}")
     check_scenarios_fit(config)
+    if config.tensorboard:
+        _require_tensorboard()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     previous_threads = torch.get_num_threads()
@@ -150,6 +152,16 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, verbose: bool = False
     summary_path.write_text(json.dumps(summary, indent=2) + "\n")
     logger.info("saved %s and %s", model_path, summary_path)
     return TrainResult(model_path, summary_path, metrics.counters, summary)
+
+
+def _require_tensorboard() -> None:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        raise ImportError(
+            "TrainConfig.tensorboard=True needs the tensorboard package "
+            "(pip install 'zcbf_gym[rl]'), or train with tensorboard=False (--no-tensorboard)"
+        ) from None
 
 
 def _callbacks(config: TrainConfig, out: Path, metrics: BaseCallback) -> list[BaseCallback]:

@@ -1,0 +1,73 @@
+"""Benchmark PPO training throughput with and without the safety filter, in one run.
+
+Trains PPO for a short while (default 2,048 env steps, 2 subprocess envs, four rollouts
+of 256 steps per env) once per filter setting and prints, per setting, the median over
+rollouts of the rollout-collection throughput (env steps/s of policy inference + env +
+filter, what the filter slows down) and the overall training throughput (steps/s
+including PPO's gradient updates, as SB3's ``time/fps``), then both as ratios of the
+unfiltered baseline measured in the same run. With ``--repeats`` > 1 the figures are
+medians over the repeats.
+
+    python scripts/benchmark_training.py [--steps 2048] [--n-envs 2] [--filters none cbf-zone]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import tempfile
+
+from zcbf_gym.training import TrainConfig, train
+
+
+def measure(method: str, steps: int, n_envs: int, seed: int) -> tuple[float, float]:
+    """(median collection steps/s, overall steps/s) of one short training run."""
+    n_steps = max(1, steps // (4 * n_envs))  # four rollouts
+    rollout = n_steps * n_envs
+    config = TrainConfig(
+        filter_method=method,
+        total_timesteps=steps,
+        n_envs=n_envs,
+        n_steps=n_steps,
+        batch_size=max(2, math.gcd(64, rollout)) if rollout >= 2 else 2,
+        seed=seed,
+        checkpoint_freq=0,
+        tensorboard=False,
+        progress_bar=False,
+    )
+    with tempfile.TemporaryDirectory() as out:
+        result = train(config, out)
+    throughput = result.summary["throughput"]
+    return throughput["median_collection_steps_per_s"], throughput["steps_per_s"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2048, help="env steps per run")
+    parser.add_argument("--n-envs", type=int, default=2, help="parallel envs")
+    parser.add_argument("--repeats", type=int, default=1, help="runs per filter setting")
+    parser.add_argument("--filters", nargs="+", default=["none", "cbf-zone"])
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    figures: dict[str, tuple[float, float]] = {}
+    for method in args.filters:
+        runs = [measure(method, args.steps, args.n_envs, args.seed) for _ in range(args.repeats)]
+        figures[method] = (
+            statistics.median(run[0] for run in runs),
+            statistics.median(run[1] for run in runs),
+        )
+    baseline = figures.get("none", figures[args.filters[0]])
+    print(f"{args.steps} steps, {args.n_envs} envs, {args.repeats} repeat(s)")
+    print(
+        f"{'filter':<10} {'collect/s':>10} {'train/s':>9} {'collect ratio':>14} {'train ratio':>12}"
+    )
+    for method, (collect, overall) in figures.items():
+        print(
+            f"{method:<10} {collect:>10.1f} {overall:>9.1f} "
+            f"{collect / baseline[0]:>14.3f} {overall / baseline[1]:>12.3f}"
+        )
+
+
+if __name__ == "__main__":  # guard needed: SubprocVecEnv workers re-import the main module
+    main()
