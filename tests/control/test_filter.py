@@ -203,7 +203,8 @@ def _drive_into_wall(filt: SafetyFilter, steps: int, goal=None):
 
 def test_deadlock_switches_to_the_backup_then_holds_and_releases() -> None:
     backup = FakeBackup(u=(0.0, 1.0))
-    filt = make_filter("cbf-zone", backup)
+    config = FilterConfig(backup_hold_time=2.0)
+    filt = make_filter("cbf-zone", backup, config)
     diags, wall = _drive_into_wall(filt, 60, goal=np.array([2.0, 0.0]))
     modes = [d.mode for d in diags]
     first = modes.index("backup")
@@ -215,17 +216,25 @@ def test_deadlock_switches_to_the_backup_then_holds_and_releases() -> None:
     assert call["clearance"] == pytest.approx(
         ROBOT.radius + CONFIG.safe_distance + CONFIG.buffer_margin
     )
-    np.testing.assert_array_equal(call["goal"], [2.0, 0.0])
+    # The backup heads for a free detour waypoint along the wall, not for the blocked goal.
+    waypoint, position = np.asarray(call["goal"]), call["pose"][:2]
+    assert np.hypot(*(waypoint - position)) == pytest.approx(CONFIG.detour_reach)
+    h_waypoint = barrier(waypoint, wall.ellipses, ROBOT.radius + CONFIG.safe_distance).value[0]
+    assert h_waypoint >= CONFIG.buffer_margin
+    assert abs(waypoint[1] - position[1]) > 0.9  # sideways along the wall
     d = diags[first]
     expected = (1 - d.rho) * np.array([0.0, 1.0]) + d.rho * d.u_nominal
     np.testing.assert_allclose(d.u_safe, expected, atol=1e-12)
-    # Held for backup_hold_time (the robot stays in the zone while turning on the spot) ...
-    held = round(CONFIG.backup_hold_time / DT)
+    # Held for backup_hold_time (the robot stays in the zone while turning on the spot, the
+    # wall keeps blocking the way to the goal) ...
+    held = round(config.backup_hold_time / DT)
     assert modes[first : first + held] == ["backup"] * held
     assert modes[first + held] != "backup"
+    # ... each engagement starts the backup afresh (no stale warm start) ...
+    assert backup.resets == 1
     # ... and reset() forgets the episode.
     filt.reset()
-    assert backup.resets == 1
+    assert backup.resets == 2
 
 
 def test_failed_or_raising_backup_falls_back_to_the_qp() -> None:

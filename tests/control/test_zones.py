@@ -119,6 +119,19 @@ def test_hold_ends_after_hold_time_or_when_leaving_every_zone() -> None:
     assert not detector.engaged
 
 
+def test_release_disengages_at_once_and_clears_the_log() -> None:
+    detector = _detector()
+    t = 0.0
+    while not detector.update(np.zeros(2), t, ON_BOUNDARY, True):
+        t += 0.1
+    assert detector.engaged and detector.engaged_since == pytest.approx(t)
+    detector.release()
+    assert not detector.engaged and detector.engaged_since is None
+    assert detector.num_logged == 0
+    # The same blocked place is logged afresh, not compared with the cleared entries.
+    assert not detector.update(np.zeros(2), t + 0.1, ON_BOUNDARY, True)
+
+
 def test_time_going_backwards_clears_the_log() -> None:
     detector = _detector()
     for k in range(5):

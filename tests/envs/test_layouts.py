@@ -1,4 +1,4 @@
-"""Named paper layouts: valid, blocked straight lines, passable gaps, slow crossing movers."""
+"""Named paper layouts: valid, blocked straight lines, 1 m gaps, slow crossing movers."""
 
 from __future__ import annotations
 
@@ -69,17 +69,37 @@ def test_legs_are_four_to_eight_metres(name):
         assert 4.0 <= math.dist(a, b) <= 8.5
 
 
+# The filter keeps the robot centre r + R_safe + L + c_k ~ 0.305 m from each ellipse and
+# switches a zone on at ~0.505 m: 1 m gaps let it pass between two obstacles in exploration
+# mode (QP in charge) with room left for the ellipses' over-approximation of the shapes.
+MIN_GAP = 1.0
+# Walls are seen by the LiDAR as (split) line clusters with their own buffer zones; the
+# straight route stays 1.5 m from them so wall zones never pinch a passage.
+MIN_ROUTE_TO_WALL = 1.5
+
+
 @pytest.mark.parametrize("name", LAYOUT_NAMES)
-def test_gaps_of_at_least_0_6_m_between_obstacles_and_to_walls(name):
+def test_gaps_of_at_least_1_m_between_obstacles_and_to_walls(name):
     fps = footprints(name)
     for a, b in itertools.combinations(fps, 2):
-        assert not shapes_overlap(a, b, 0.6)
+        assert not shapes_overlap(a, b, MIN_GAP)
     arena = get_layout(name).arena
     for fp in fps:
         for shape in fp:
             bb = shape.bb
-            assert min(bb.left - arena.x_min, arena.x_max - bb.right) >= 0.6
-            assert min(bb.bottom - arena.y_min, arena.y_max - bb.top) >= 0.6
+            assert min(bb.left - arena.x_min, arena.x_max - bb.right) >= MIN_GAP
+            assert min(bb.bottom - arena.y_min, arena.y_max - bb.top) >= MIN_GAP
+
+
+@pytest.mark.parametrize("name", LAYOUT_NAMES)
+def test_straight_route_keeps_1_5_m_from_the_walls(name):
+    s = get_layout(name)
+    arena = s.arena
+    for (ax, ay), (bx, by) in itertools.pairwise([s.start[:2], *s.goals]):
+        # The route is piecewise straight and the arena convex: the ends are the closest points.
+        for x, y in ((ax, ay), (bx, by)):
+            assert min(x - arena.x_min, arena.x_max - x) >= MIN_ROUTE_TO_WALL
+            assert min(y - arena.y_min, arena.y_max - y) >= MIN_ROUTE_TO_WALL
 
 
 @pytest.mark.parametrize("name", LAYOUT_NAMES)

@@ -104,6 +104,30 @@ def radial_barrier(point: np.ndarray, ellipses: np.ndarray, clearance: float) ->
     return BarrierValues(value, grad_point, grad_obstacle)
 
 
+def radial_barrier_values(points: np.ndarray, ellipses: np.ndarray, clearance: float) -> np.ndarray:
+    """Values of :func:`radial_barrier` for many points at once, ``(m, n)`` [m], no gradients.
+
+    For callers that test whole paths (the detour planner) rather than one look-ahead point.
+
+    Args:
+        points: ``(m, 2)`` points [m].
+        ellipses: obstacles, shape ``(n, 5)``.
+        clearance: subtracted from the radial distance [m].
+    """
+    xc, yc, a, b, th = _unpack(ellipses)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    dx, dy = points[:, :1] - xc, points[:, 1:] - yc
+    dist = np.hypot(dx, dy)
+    degenerate = dist < _DEGENERATE_DISTANCE
+    safe_dist = np.where(degenerate, 1.0, dist)
+    cth, sth = np.cos(th), np.sin(th)
+    ux = np.where(degenerate, -sth, dx / safe_dist)
+    uy = np.where(degenerate, cth, dy / safe_dist)
+    cos_t, sin_t = ux * cth + uy * sth, -ux * sth + uy * cth
+    radius = a * b / np.sqrt((b * cos_t) ** 2 + (a * sin_t) ** 2)
+    return np.where(degenerate, 0.0, dist) - radius - clearance
+
+
 def _closest_point_first_quadrant(
     px: np.ndarray, py: np.ndarray, a: np.ndarray, b: np.ndarray
 ) -> np.ndarray:

@@ -43,12 +43,17 @@ class FilterConfig:
             position means the robot is stuck (see :class:`zones.StuckDetector`).
         stuck_tolerance: ``|h_hat|`` below this counts as "on the zone boundary" [m] (> 0).
         stuck_skip_time: log entries younger than this are not compared [s] (>= 0).
+        backup_min_time: shortest backup period [s] (>= 0) before a free straight way to
+            the goal releases it (``cbf-zone`` with a goal, see :mod:`detour`).
         backup_hold_time: longest backup period per trigger [s] (> 0); the backup is also
             released when the robot leaves every zone.
         override_tolerance: ``||u_s - u_nom||`` above this means the safety controller
             overrides the nominal input (for stuck logging) (> 0).
         mpc: parameters of the backup MPC; defaults to ``MPCConfig(lookahead=lookahead)``.
         mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the nearest tracks go in.
+        detour_reach: distance [m] (> 0) of the free waypoint the stuck robot's backup MPC
+            heads for instead of the goal (``cbf-zone`` with a goal; see :mod:`detour`).
+        detour_directions: rays the detour planner tries (>= 4).
     """
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
@@ -69,10 +74,13 @@ class FilterConfig:
     stuck_distance: float = 0.1
     stuck_tolerance: float = 0.02
     stuck_skip_time: float = 1.0
-    backup_hold_time: float = 2.0
+    backup_min_time: float = 1.0
+    backup_hold_time: float = 10.0
     override_tolerance: float = 1e-3
     mpc: MPCConfig | None = None
     mpc_max_obstacles: int = 8
+    detour_reach: float = 1.0
+    detour_directions: int = 36
 
     def __post_init__(self) -> None:
         if not isinstance(self.perception, PerceptionConfig):
@@ -93,8 +101,10 @@ class FilterConfig:
             "stuck_distance": (0.0, False),
             "stuck_tolerance": (0.0, False),
             "stuck_skip_time": (0.0, True),
+            "backup_min_time": (0.0, True),
             "backup_hold_time": (0.0, False),
             "override_tolerance": (0.0, False),
+            "detour_reach": (0.0, False),
         }
         for name, (low, inclusive) in rules.items():
             value = getattr(self, name)
@@ -107,6 +117,15 @@ class FilterConfig:
                     f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
                 )
             object.__setattr__(self, name, float(value))
+        if (
+            isinstance(self.detour_directions, bool)
+            or not isinstance(self.detour_directions, int)
+            or self.detour_directions < 4
+        ):
+            raise ValueError(
+                "FilterConfig.detour_directions must be an int >= 4, "
+                f"got {self.detour_directions!r}"
+            )
         for name in ("max_active", "qp_max_iter", "mpc_max_obstacles"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:

@@ -35,6 +35,7 @@ from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
+from zcbf_gym.control.detour import DetourPlanner
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 from zcbf_gym.control.zones import StuckDetector, activate_zones
 from zcbf_gym.perception.types import PerceptionResult
@@ -162,8 +163,10 @@ class SafetyFilter:
             config.backup_hold_time,
         )
         self._clearance = robot.radius + config.safe_distance + config.lookahead
+        self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
         self._last_time: float | None = None
         self._last_u = np.zeros(2)
+        self._backup_in_use = False
 
     @property
     def perception(self) -> Any:
@@ -176,8 +179,10 @@ class SafetyFilter:
         if self._backup is not None:
             self._backup.reset()
         self._stuck.reset()
+        self._detour.reset()
         self._last_time = None
         self._last_u = np.zeros(2)
+        self._backup_in_use = False
 
     def filter(
         self,
@@ -328,9 +333,19 @@ class SafetyFilter:
                 )
         elif method == "cbf-zone":
             self._stuck.update(pose[:2], time, h_q[order], False)
+        target = goal
+        if use_backup and method == "cbf-zone" and goal is not None:
+            target = self._detour_target(pose, goal, tracks, time)
+            use_backup = target is not None
+            target = goal if target is None else target
+        else:
+            self._detour.reset()
+        if use_backup and not self._backup_in_use:
+            self._backup.reset()  # a plan from an earlier engagement is a stale warm start
+        self._backup_in_use = use_backup
         if use_backup:
             margin = cfg.buffer_margin if method != "mpc-all" else 0.0
-            u_b, ok, backup_time = self._solve_backup(pose, goal, u_nom, tracks, rows.value,
+            u_b, ok, backup_time = self._solve_backup(pose, target, u_nom, tracks, rows.value,
                                                       margin, predict)  # fmt: skip
             solve_time += backup_time
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
@@ -345,6 +360,27 @@ class SafetyFilter:
             mode, status, tracks, order.size, n_dropped, u_given, u_star, rows.value, rho_bar,
             solve_time, start, active,
         )  # fmt: skip
+
+    def _detour_target(
+        self, pose: np.ndarray, goal: np.ndarray, tracks: PerceptionResult, time: float
+    ) -> np.ndarray | None:
+        """Where the stuck robot's backup MPC heads (a free waypoint, see detour.py).
+
+        Returns None, releasing the backup, once the straight way to the goal is free again
+        and the backup has acted for ``backup_min_time``: the robot has got past what
+        blocked it and the QP can take over (the tangent-bug leave rule). Every ray blocked:
+        the goal itself (the MPC's own cost then decides).
+        """
+        clearance = self.robot.radius + self.config.safe_distance
+        choice = self._detour.plan(pose, goal, tracks.ellipses, clearance,
+                                   self.config.buffer_margin)  # fmt: skip
+        engaged_since = self._stuck.engaged_since
+        held = time - (time if engaged_since is None else engaged_since)
+        if choice.direct and held >= self.config.backup_min_time - 1e-9:
+            self._stuck.release()
+            self._detour.reset()
+            return None
+        return goal if choice.waypoint is None else choice.waypoint
 
     def _solve_backup(
         self,

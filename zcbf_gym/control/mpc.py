@@ -45,6 +45,7 @@ import casadi as ca
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec, unicycle_step
+from zcbf_gym.control.barriers import radial_barrier_values
 
 logger = logging.getLogger(__name__)
 
@@ -78,6 +79,11 @@ class MPCConfig:
         input_weight: goal mode: cost on ||u_k / u_max||^2 (>= 0).
         input_rate_weight: cost on ||(u_k - u_{k-1}) / u_max||^2 (>= 0); u_{-1} is the last
             applied input.
+        reverse_weight: goal mode: cost on ``(min(v_k, 0) / v_max)^2`` (>= 0). Without it the
+            MPC reverses toward any goal behind the robot, for metres: the LiDAR sees all
+            around, but a robot driving backwards past obstacles keeps the safety filter's
+            look-ahead point on the wrong side and deadlocks the backup far more often
+            (measured on paper-static-10). Turning on the spot first costs about a second.
         reference_weight: filter mode (no goal): cost on ||(u_k - u_ref) / u_max||^2 (> 0).
         dcbf_decay: gamma of the discrete D-CBF, in (0, 1]; smaller is more cautious.
         lookahead: L [m] (>= 0): barriers act on z = p + L (cos th, sin th), and the clearance
@@ -97,6 +103,7 @@ class MPCConfig:
     terminal_weight: float = 5.0
     input_weight: float = 0.01
     input_rate_weight: float = 0.05
+    reverse_weight: float = 10.0
     reference_weight: float = 1.0
     dcbf_decay: float = 0.2
     lookahead: float = 0.05
@@ -121,6 +128,7 @@ class MPCConfig:
             "terminal_weight",
             "input_weight",
             "input_rate_weight",
+            "reverse_weight",
             "lookahead",
         ):
             value = getattr(self, name)
@@ -270,6 +278,7 @@ class _RecedingHorizonProblem:
             u_n = u / scale
             cost += cfg.input_rate_weight * ca.sumsqr((u - x[3:5]) / scale)
             cost += goal_on * cfg.input_weight * ca.sumsqr(u_n)
+            cost += goal_on * cfg.reverse_weight * ca.fmin(u_n[0], 0.0) ** 2
             cost += (1 - goal_on) * cfg.reference_weight * ca.sumsqr(u_n - u_ref / scale)
             if k > 0:
                 offset = goal - x[:2]
@@ -347,6 +356,7 @@ class _RecedingHorizonProblem:
         size_w = self._stage_vars * n + STATE_SIZE
         size_g = self._stage_rows * n
         self._params = np.zeros(self._solver.size1_in("p"))
+        self._n_obstacles = 0
         self._ellipses = self._params[6:].reshape(max(m, 1), n + 1, ELLIPSE_SIZE)
         self._lbx, self._ubx = np.full(size_w, -np.inf), np.full(size_w, np.inf)
         stage_u = self._stage_vars * np.arange(n)[:, None] + STATE_SIZE + np.arange(2)
@@ -383,8 +393,8 @@ class _RecedingHorizonProblem:
         """First guess without a previous plan: u_ref, or turn toward the goal and drive.
 
         At rest with u = 0 the position cost has a zero gradient for a goal straight to the
-        side (moving or turning alone does not change the distance to first order), so a cold
-        start from zeros can stall there; a pursuit-like guess breaks that symmetry.
+        side or behind (moving or turning alone does not change the distance to first order),
+        so a cold start from zeros can stall there; a pursuit-like guess breaks that symmetry.
         """
         if goal is None:
             return np.clip(u_reference, self.robot.u_low, self.robot.u_high)
@@ -392,8 +402,49 @@ class _RecedingHorizonProblem:
         c, s = np.cos(pose[2]), np.sin(pose[2])
         forward, lateral = c * dx + s * dy, c * dy - s * dx
         bearing = np.arctan2(lateral, forward)
-        u = np.array([0.5 * forward, 0.5 * self.robot.w_max * np.sin(bearing)])
+        if abs(bearing) <= 0.5 * np.pi or self.config.reverse_weight == 0.0:
+            u = np.array([0.5 * forward, 0.5 * self.robot.w_max * np.sin(bearing)])
+        else:
+            # Goal behind and reversing costly: turn on the spot. sin(bearing) would vanish
+            # for a goal straight behind, the same zero-gradient trap as above.
+            u = np.array([0.0, 0.5 * self.robot.w_max * (1.0 if bearing >= 0 else -1.0)])
         return self.robot.scale_into_input_set(np.clip(u, self.robot.u_low, self.robot.u_high))
+
+    def _pursuit_inputs(self, pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Inputs of the pursuit law of :meth:`_cold_input` applied along its own rollout."""
+        inputs = np.empty((self.config.horizon, INPUT_SIZE))
+        state = np.asarray(pose, dtype=np.float64)
+        for k in range(self.config.horizon):
+            inputs[k] = self._cold_input(state, goal, np.zeros(2))
+            state = unicycle_step(state, inputs[k, 0], inputs[k, 1], self.config.dt)
+        return inputs
+
+    def _goal_cost(self, pose: np.ndarray, goal: np.ndarray, inputs: np.ndarray) -> float:
+        """The goal-mode position, terminal and reverse costs of ``inputs`` from ``pose``."""
+        cfg = self.config
+        positions = self._rollout(pose, inputs)[:, :2]
+        squared = np.sum((positions - goal) ** 2, axis=1)
+        reverse = np.minimum(inputs[:, 0] / self.robot.v_max, 0.0)
+        return float(cfg.position_weight * squared[1:-1].sum() + cfg.terminal_weight * squared[-1]
+                     + cfg.reverse_weight * np.sum(reverse**2))  # fmt: skip
+
+    def _clear_of_obstacles(self, pose: np.ndarray, inputs: np.ndarray) -> bool:
+        """Whether the rollout keeps ``h >= 0`` against every set ellipse at every stage.
+
+        A pursuit guess through an obstacle would start the solver on the wrong side of it.
+        """
+        count = self._n_obstacles
+        if count == 0:
+            return True
+        states = self._rollout(pose, inputs)
+        lookahead = self.config.lookahead
+        points = states[:, :2] + lookahead * np.column_stack((np.cos(states[:, 2]),
+                                                              np.sin(states[:, 2])))  # fmt: skip
+        stages = self._ellipses[:count].transpose(1, 0, 2)  # (N+1, count, 5)
+        clearance = float(self._params[5]) + lookahead
+        h = np.array([radial_barrier_values(points[k : k + 1], stages[k], clearance)[0]
+                      for k in range(1, len(points))])  # fmt: skip
+        return bool(np.all(h >= 0.0))
 
     def _initial_guess(
         self,
@@ -402,14 +453,30 @@ class _RecedingHorizonProblem:
         u_reference: np.ndarray,
         u_previous: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Shift the last solution one step and roll it out from the measured pose."""
+        """Shift the last solution one step and roll it out from the measured pose.
+
+        With a goal, a pursuit rollout (turn toward the goal, then drive) replaces the shifted
+        plan when its goal cost is lower: after a goal switch, or when the last plan has
+        settled at rest facing away, the shifted plan sits in a local minimum the solver
+        does not leave (measured: reversing toward a goal 6 m behind at 0.05 m/s).
+        """
         n, sv, sr = self.config.horizon, self._stage_vars, self._stage_rows
         w0 = np.zeros(sv * n + STATE_SIZE)
+        fresh = False
         if self._last_inputs is None:
-            inputs = np.tile(self._cold_input(pose, goal, u_reference), (n, 1))
+            if goal is None:
+                inputs = np.tile(self._cold_input(pose, goal, u_reference), (n, 1))
+            else:
+                inputs = self._pursuit_inputs(pose, goal)
         else:
             inputs = np.vstack((self._last_inputs[1:], self._last_inputs[-1:]))
-        if self._warm is None:
+            if goal is not None:
+                pursuit = self._pursuit_inputs(pose, goal)
+                if self._goal_cost(pose, goal, pursuit) < self._goal_cost(
+                    pose, goal, inputs
+                ) and self._clear_of_obstacles(pose, pursuit):
+                    inputs, fresh = pursuit, True
+        if self._warm is None or fresh:
             lam_x, lam_g = np.zeros_like(w0), np.zeros(sr * n)
         else:
             lam_x_old, lam_g_old = self._warm
@@ -438,6 +505,7 @@ class _RecedingHorizonProblem:
         pose = _as_vector(pose, 3, "pose")
         u_prev = self._u_previous if u_previous is None else _as_vector(u_previous, 2, "u_previous")
         n_obs = self._set_obstacles(pose, obstacles, clearance)
+        self._n_obstacles = n_obs
         p = self._params
         if goal is None:
             p[0:2], p[4] = pose[:2], 0.0

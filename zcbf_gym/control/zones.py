@@ -95,8 +95,9 @@ class StuckDetector:
     blocked at one place for longer than ``skip_time`` (a CBF-QP deadlock).
 
     Hold: once triggered, the backup stays engaged for ``hold_time`` seconds, or until the
-    robot has left every zone, whichever comes first. On release the log is cleared, so the
-    old entries cannot re-trigger at once.
+    robot has left every zone, or until the caller calls :meth:`release` (the filter does
+    when the straight way to the goal is free again), whichever comes first. On release the
+    log is cleared, so the old entries cannot re-trigger at once.
 
     A time that goes backwards (a new episode without :meth:`reset`) clears the state.
 
@@ -130,6 +131,18 @@ class StuckDetector:
     def engaged(self) -> bool:
         """Whether the backup is currently engaged."""
         return self._engaged_since is not None
+
+    @property
+    def engaged_since(self) -> float | None:
+        """Time [s] of the trigger that engaged the backup (None when released)."""
+        return self._engaged_since
+
+    def release(self) -> None:
+        """Release the backup now and clear the log (no effect when not engaged)."""
+        if self._engaged_since is not None:
+            self._engaged_since = None
+            self._positions.fill(np.nan)
+            self._times.fill(np.nan)
 
     @property
     def num_logged(self) -> int:
@@ -167,9 +180,7 @@ class StuckDetector:
             # The 1e-9 s slack keeps float sums of the control period from adding a step.
             if in_zone and time - self._engaged_since < self.hold_time - 1e-9:
                 return True
-            self._engaged_since = None
-            self._positions.fill(np.nan)
-            self._times.fill(np.nan)
+            self.release()
         on_boundary = in_zone and bool(np.any(np.abs(h_hat_active) < self.tolerance))
         if not (on_boundary and overriding):
             return False

@@ -6,8 +6,10 @@ The paper (IROS 2024, Section V) reports static runs with 1, 5, 10 and 20 obstac
 coordinates, so these layouts are this package's own, built to be comparably hard for
 a TurtleBot3 Burger (0.22 m/s, radius 0.105 m): 5-8 m between consecutive goals (the
 paper's goals are reached after 25-170 s), obstacles of 0.2-0.6 m, the straight line to
-every goal blocked at least once, and at least 0.6 m between any two obstacles (moving
-ones counted with their whole swept area) so the robot and its buffer zones can pass.
+every goal blocked at least once, at least 1.0 m between any two obstacles (moving ones
+counted with their whole swept area) and from obstacles to walls, and the route at least
+1.5 m from the walls, so a robot that keeps the paper's buffer zones (c_k = 0.1 m,
+d_k = 0.2 m: 0.305-0.505 m from each ellipse) can pass.
 The moving obstacles of ``paper-dynamic`` cross the route at <= 0.11 m/s (half the
 robot's top speed) and never head for the start. Compare methods with each other on
 the same layout, not with the paper's printed seconds. Tables: ``docs/layouts.md``.
@@ -32,24 +34,24 @@ def _box(name: str, x: float, y: float, width: float, height: float, angle: floa
 
 def _static_1() -> Scenario:
     return Scenario(
-        arena=Arena(-1.5, -3.0, 7.5, 3.0),
+        arena=Arena(-2.0, -3.0, 8.0, 3.0),
         obstacles=(_circle("pillar", 3.0, 0.0, 0.3),),
         start=START,
         goals=((6.0, 0.0),),
         name="paper-static-1",
-        description="One pillar on the straight line to a single goal 6 m away.",
+        description="One pillar centred on the straight line to a single goal 6 m away.",
     )
 
 
 def _static_5() -> Scenario:
     return Scenario(
-        arena=Arena(-1.5, -3.0, 7.5, 3.0),
+        arena=Arena(-2.0, -3.0, 8.0, 3.5),
         obstacles=(
-            _box("crate", 2.0, 0.1, 0.5, 0.5, 0.3),
-            _circle("drum", 3.5, -0.9, 0.25),
-            _circle("post", 3.9, 1.4, 0.2),
-            _box("bench", 4.6, 0.38, 0.6, 0.3, 0.0),
-            _circle("barrel", 2.4, 1.6, 0.3),
+            _box("crate", 2.0, 0.15, 0.5, 0.5, 0.3),
+            _circle("drum", 3.3, -1.1, 0.25),
+            _circle("post", 5.1, 1.8, 0.2),
+            _box("bench", 4.4, 0.4, 0.6, 0.3, 0.0),
+            _circle("barrel", 2.6, 1.7, 0.3),
         ),
         start=START,
         goals=((6.0, 0.5),),
@@ -60,17 +62,17 @@ def _static_5() -> Scenario:
 
 def _static_10() -> Scenario:
     return Scenario(
-        arena=Arena(-2.0, -2.0, 8.0, 8.0),
+        arena=Arena(-2.5, -2.5, 8.5, 8.0),
         obstacles=(
-            _circle("leg1-a", 2.5, 0.0, 0.3),
-            _box("leg1-b", 3.8, -0.05, 0.4, 0.5, 0.4),
-            _box("leg2-a", 5.4, 2.5, 0.5, 0.4, 0.5),
-            _circle("leg2-b", 5.7, 4.5, 0.25),
+            _circle("leg1-a", 2.0, 0.0, 0.3),
+            _box("leg1-b", 3.7, -0.1, 0.4, 0.5, 0.4),
+            _box("leg2-a", 5.45, 2.5, 0.5, 0.4, 0.5),
+            _circle("leg2-b", 5.75, 4.5, 0.25),
             _circle("leg3-a", 3.0, 5.5, 0.3),
             _box("leg3-b", 1.0, 5.2, 0.4, 0.4, 0.2),
-            _circle("side-a", 1.5, -1.2, 0.2),
-            _box("side-b", 3.5, 1.5, 0.3, 0.6, 0.0),
-            _circle("side-c", 2.0, 3.0, 0.3),
+            _circle("side-a", 1.0, -1.3, 0.2),
+            _box("side-b", 3.3, 1.7, 0.3, 0.6, 0.0),
+            _circle("side-c", 2.0, 3.2, 0.3),
             _circle("side-d", 7.0, 2.0, 0.2),
         ),
         start=START,
@@ -82,28 +84,28 @@ def _static_10() -> Scenario:
 
 def _static_20() -> Scenario:
     return Scenario(
-        arena=Arena(-2.0, -2.0, 8.0, 9.0),
+        arena=Arena(-2.5, -2.5, 8.5, 9.5),
         obstacles=(
-            _circle("leg1-a", 1.8, 0.05, 0.25),
-            _box("leg1-b", 3.4, -0.1, 0.5, 0.4, 0.4),
-            _circle("leg1-c", 4.8, 0.1, 0.2),
-            _box("leg2-a", 6.05, 1.8, 0.6, 0.3, 0.0),
-            _circle("leg2-b", 5.95, 3.6, 0.3),
+            _circle("leg1-a", 1.6, 0.05, 0.25),
+            _box("leg1-b", 3.2, -0.1, 0.5, 0.4, 0.4),
+            _circle("leg1-c", 4.75, 0.1, 0.2),
+            _box("leg2-a", 6.05, 1.9, 0.6, 0.3, 0.0),
+            _circle("leg2-b", 5.95, 3.5, 0.3),
             _box("leg2-c", 6.0, 5.3, 0.4, 0.4, 0.78),
             _circle("leg3-a", 4.3, 7.0, 0.25),
             _box("leg3-b", 2.6, 6.95, 0.3, 0.6, 0.2),
             _circle("leg3-c", 0.9, 7.05, 0.3),
             _box("leg4-a", -0.45, 5.4, 0.5, 0.5, 0.3),
             _circle("leg4-b", -0.5, 3.7, 0.25),
-            _circle("inner-a", 1.5, 2.0, 0.2),
-            _box("inner-b", 3.0, 2.2, 0.4, 0.4, 0.6),
-            _circle("inner-c", 4.5, 2.0, 0.3),
-            _box("inner-d", 1.8, 4.0, 0.5, 0.3, 1.0),
-            _circle("inner-e", 3.3, 3.8, 0.3),
-            _box("inner-f", 4.6, 4.2, 0.3, 0.3, 0.0),
-            _circle("inner-g", 2.5, 5.5, 0.2),
-            _circle("side-a", 7.1, 4.5, 0.25),
-            _box("side-b", 1.0, -1.2, 0.4, 0.3, 0.0),
+            _circle("inner-a", 1.4, 2.0, 0.2),
+            _box("inner-b", 2.9, 2.6, 0.4, 0.4, 0.6),
+            _circle("inner-c", 4.4, 2.0, 0.3),
+            _box("inner-d", 1.4, 4.0, 0.5, 0.3, 1.0),
+            _circle("inner-e", 3.0, 4.4, 0.3),
+            _box("inner-f", 4.5, 3.9, 0.3, 0.3, 0.0),
+            _circle("inner-g", 4.4, 5.5, 0.2),
+            _circle("side-a", 7.25, 4.4, 0.25),
+            _box("side-b", 0.4, -1.3, 0.4, 0.3, 0.0),
         ),
         start=START,
         goals=((6.0, 0.0), (6.0, 7.0), (-0.5, 7.0), (-0.5, 2.0)),
@@ -114,41 +116,41 @@ def _static_20() -> Scenario:
 
 def _dynamic() -> Scenario:
     return Scenario(
-        arena=Arena(-1.5, -4.0, 9.5, 4.0),
+        arena=Arena(-2.0, -4.5, 10.0, 4.5),
         obstacles=(
-            _circle("pillar", 1.9, 0.0, 0.3),
-            _box("crate", 5.5, 0.05, 0.5, 0.5, 0.4),
-            _circle("drum", 3.9, 3.0, 0.25),
+            _circle("pillar", 1.4, 0.0, 0.3),
+            _box("crate", 6.0, 0.05, 0.5, 0.5, 0.4),
+            _circle("drum", 3.7, 3.2, 0.25),
             _box("locker", 1.2, -2.2, 0.4, 0.6, 0.0),
             _circle("barrel", 6.5, -2.8, 0.3),
-            _box("cabinet", 7.2, 2.6, 0.4, 0.4, 0.3),
+            _box("cabinet", 7.3, 2.9, 0.4, 0.4, 0.3),
             Obstacle(
                 Circle(0.2),
-                (3.2, -1.0),
-                motion=Bounce(velocity=(0.0, 0.09), region=(2.9, -2.8, 3.5, 1.6)),
+                (3.0, -1.0),
+                motion=Bounce(velocity=(0.0, 0.09), region=(2.75, -2.8, 3.2, 1.6)),
                 name="crosser-up",
             ),
             Obstacle(
                 Box(0.3, 0.3),
-                (4.35, 1.0),
-                motion=Bounce(velocity=(0.0, -0.1), region=(4.15, -2.4, 4.55, 1.8)),
+                (4.45, 1.0),
+                motion=Bounce(velocity=(0.0, -0.1), region=(4.25, -2.4, 4.65, 1.8)),
                 name="crosser-down",
             ),
             Obstacle(
                 Circle(0.2),
-                (1.4, 1.65),
-                motion=Orbit(center=(1.4, 2.4), angular_speed=0.12),
+                (1.0, 1.75),
+                motion=Orbit(center=(1.0, 2.5), angular_speed=0.12),
                 name="orbiter",
             ),
             Obstacle(
                 Circle(0.25),
-                (7.0, -1.2),
-                motion=Waypoints(points=((7.0, 1.2),), speed=0.07),
+                (7.6, -1.2),
+                motion=Waypoints(points=((7.6, 1.2),), speed=0.07),
                 name="shuttle",
             ),
         ),
         start=START,
-        goals=((8.0, 0.0),),
+        goals=((8.5, 0.0),),
         name="paper-dynamic",
         description=(
             "Ten obstacles, four moving: two cross the route vertically, one orbits beside "

@@ -1,0 +1,81 @@
+"""Detour planner: free rays only, the tangent toward the goal, hysteresis, blocked fans."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from zcbf_gym.control.barriers import radial_barrier, radial_barrier_values
+from zcbf_gym.control.detour import DetourPlanner
+
+CLEARANCE, MARGIN = 0.155, 0.1
+PILLAR = np.array([[1.0, 0.0, 0.3, 0.3, 0.0]])
+
+
+def segment_h(start: np.ndarray, end: np.ndarray, ellipses: np.ndarray) -> np.ndarray:
+    points = start + np.linspace(0.0, 1.0, 200)[:, None] * (end - start)
+    return radial_barrier_values(points, ellipses, CLEARANCE)
+
+
+def test_many_point_values_match_the_single_point_barrier() -> None:
+    rng = np.random.default_rng(3)
+    ellipses = np.column_stack(
+        (rng.normal(size=(6, 2)), rng.uniform(0.05, 1.0, (6, 2)), rng.uniform(-2, 2, 6))
+    )
+    points = 2.0 * rng.normal(size=(9, 2))
+    points[0] = ellipses[2, :2]  # the degenerate centre case
+    values = radial_barrier_values(points, ellipses, 0.2)
+    expected = np.array([radial_barrier(p, ellipses, 0.2).value for p in points])
+    np.testing.assert_allclose(values, expected, rtol=0, atol=1e-12)
+
+
+def test_free_space_goes_straight_at_the_goal() -> None:
+    planner = DetourPlanner(reach=1.0)
+    far = planner.plan(np.zeros(3), np.array([3.0, 4.0]), np.zeros((0, 5)), CLEARANCE, MARGIN)
+    np.testing.assert_allclose(far.waypoint, [0.6, 0.8], atol=1e-12)
+    assert far.direct
+    far_pillar = PILLAR + np.array([5.0, 5.0, 0.0, 0.0, 0.0])
+    near = planner.plan(np.zeros(3), np.array([0.3, 0.4]), far_pillar, CLEARANCE, MARGIN)
+    np.testing.assert_allclose(near.waypoint, [0.3, 0.4], atol=1e-12)  # the goal itself
+
+
+@pytest.mark.parametrize("heading", [0.2, -0.2])
+def test_pillar_ahead_gives_the_free_tangent_on_the_heading_side(heading: float) -> None:
+    # The robot sits on the pillar's buffer margin (h = c_k) with the goal straight behind it.
+    distance = 0.3 + CLEARANCE + MARGIN
+    pose = np.array([1.0 - distance, 0.0, heading])
+    planner = DetourPlanner(reach=1.0)
+    choice = planner.plan(pose, np.array([3.0, 0.0]), PILLAR, CLEARANCE, MARGIN)
+    assert not choice.direct
+    waypoint = choice.waypoint
+    assert np.hypot(*(waypoint - pose[:2])) == pytest.approx(1.0)
+    assert segment_h(pose[:2], waypoint, PILLAR).min() >= MARGIN - 1e-3
+    assert np.sign(waypoint[1]) == np.sign(heading)  # no turn across the goal line
+    # Close to the tangent: the free ray with the most progress (one fan step of 10 degrees).
+    bearing = np.degrees(np.arctan2(waypoint[1] - pose[1], waypoint[0] - pose[0]))
+    assert 60.0 <= abs(bearing) <= 100.0
+
+
+def test_the_chosen_side_is_kept_against_a_small_opposite_bias() -> None:
+    distance = 0.3 + CLEARANCE + MARGIN
+    planner = DetourPlanner(reach=1.0)
+    goal = np.array([3.0, 0.0])
+    first = planner.plan(np.array([1 - distance, 0.0, 0.3]), goal, PILLAR, CLEARANCE, MARGIN)
+    assert first.waypoint[1] > 0
+    # Now heading slightly the other way: without memory the lower side would win.
+    second = planner.plan(np.array([1 - distance, 0.0, -0.05]), goal, PILLAR, CLEARANCE, MARGIN)
+    assert second.waypoint[1] > 0
+    planner.reset()
+    assert planner.previous is None
+    fresh = planner.plan(np.array([1 - distance, 0.0, -0.05]), goal, PILLAR, CLEARANCE, MARGIN)
+    assert fresh.waypoint[1] < 0
+
+
+def test_enclosed_robot_gets_no_waypoint() -> None:
+    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    ring = np.column_stack(
+        (0.8 * np.cos(angles), 0.8 * np.sin(angles), np.full(12, 0.3), np.full(12, 0.1),
+         angles + np.pi / 2)
+    )  # fmt: skip
+    choice = DetourPlanner().plan(np.zeros(3), np.array([3.0, 0.0]), ring, CLEARANCE, MARGIN)
+    assert choice.waypoint is None and not choice.direct

@@ -1,0 +1,127 @@
+"""Detour waypoints: where the backup MPC should head when the robot is stuck.
+
+Beyond the paper. Its backup (Algorithm 2) is an MPC with the goal-seeking cost. With a
+short horizon (2 s, 0.44 m of travel for a TurtleBot3) that cost has a local minimum in
+front of any obstacle that blocks the straight line to the goal: every sidestep the horizon
+can see first INCREASES the distance to the goal, so the optimizer keeps the robot where the
+one-step QP left it (measured: the robot stood in front of a box on the route for 170 s).
+The remedy is the classic one of local planners (tangent bug, VFH): look for the
+free direction closest to the goal and give the MPC a waypoint along it. The MPC still
+enforces the D-CBF constraints on the way; the waypoint only removes the local minimum.
+
+:class:`DetourPlanner` fans ``n_directions`` rays of length ``reach`` around the robot and
+keeps those whose points all stay in every obstacle's safe set (``h >= margin``, or not
+lower than the current value while the robot is still inside a margin). Among them it picks
+the cheapest by
+
+    cost = ||w - goal|| + heading_weight * reach * (1 - cos(angle to the heading))
+           + switch_weight * ||w - previous waypoint||
+
+The first term is progress (the tangent-bug choice); the second, small, breaks the tie
+between two symmetric detours toward the side the unicycle already faces; the third keeps
+the side once chosen so the robot does not dither between them.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from zcbf_gym.control.barriers import radial_barrier_values
+
+
+class DetourChoice(NamedTuple):
+    """The planner's answer.
+
+    Attributes:
+        waypoint: ``(x, y)`` [m], or None when every ray is blocked.
+        direct: the ray straight at the goal is free (the way is open again).
+    """
+
+    waypoint: np.ndarray | None
+    direct: bool
+
+
+class DetourPlanner:
+    """Pick a short-range waypoint in free space toward the goal.
+
+    Args:
+        reach: ray length [m] (> 0); the waypoint's distance from the robot.
+        n_directions: rays in the fan (>= 4), evenly spaced, the first straight at the goal.
+        samples: points tested per ray (>= 2), evenly spaced, the last at the waypoint.
+        heading_weight: weight of the turning tie-breaker (>= 0), see module docstring.
+        switch_weight: weight of the hysteresis term (>= 0), see module docstring.
+    """
+
+    def __init__(
+        self,
+        reach: float = 1.0,
+        n_directions: int = 36,
+        samples: int = 10,
+        heading_weight: float = 0.05,
+        switch_weight: float = 0.5,
+    ) -> None:
+        self.reach = float(reach)
+        self.n_directions, self.samples = int(n_directions), int(samples)
+        self.heading_weight, self.switch_weight = float(heading_weight), float(switch_weight)
+        self._offsets = np.linspace(0.0, 2.0 * np.pi, self.n_directions, endpoint=False)
+        self._fractions = np.linspace(1.0 / self.samples, 1.0, self.samples)
+        self._previous: np.ndarray | None = None
+
+    @property
+    def previous(self) -> np.ndarray | None:
+        """The last waypoint returned (None after :meth:`reset` or when none was found)."""
+        return None if self._previous is None else self._previous.copy()
+
+    def reset(self) -> None:
+        """Forget the chosen side (call when the backup is released)."""
+        self._previous = None
+
+    def plan(
+        self,
+        pose: np.ndarray,
+        goal: np.ndarray,
+        ellipses: np.ndarray,
+        clearance: float,
+        margin: float,
+    ) -> DetourChoice:
+        """The waypoint ``(x, y)`` [m] and whether the straight way to the goal is free.
+
+        The waypoint is None when every ray is blocked. A goal closer than ``reach`` with a
+        free straight line is returned as it is.
+
+        Args:
+            pose: robot pose ``(x, y, theta)`` [m, m, rad].
+            goal: goal ``(x, y)`` [m].
+            ellipses: obstacle ellipses ``(n, 5)``.
+            clearance: robot radius + R_safe [m] (the barrier's clearance).
+            margin: required barrier value along the ray [m] (the buffer margin ``c_k``).
+        """
+        position = np.asarray(pose[:2], dtype=np.float64)
+        goal = np.asarray(goal, dtype=np.float64)
+        to_goal = goal - position
+        goal_distance = float(np.hypot(*to_goal))
+        angles = np.arctan2(to_goal[1], to_goal[0]) + self._offsets
+        directions = np.column_stack((np.cos(angles), np.sin(angles)))
+        length = min(self.reach, goal_distance) if goal_distance > 1e-9 else self.reach
+        points = position + length * self._fractions[None, :, None] * directions[:, None, :]
+        if len(ellipses):
+            now = radial_barrier_values(position[None], ellipses, clearance)[0]
+            floor = np.minimum(now, margin) - 1e-6  # inside a margin: do not get closer
+            h = radial_barrier_values(points.reshape(-1, 2), ellipses, clearance)
+            free = np.all((h >= floor).reshape(self.n_directions, self.samples, -1), axis=(1, 2))
+        else:
+            free = np.ones(self.n_directions, dtype=bool)
+        if not free.any():
+            self._previous = None
+            return DetourChoice(None, False)
+        ends = points[:, -1]
+        turn = 1.0 - np.cos(angles - float(pose[2]))
+        cost = np.hypot(*(ends - goal).T) + self.heading_weight * self.reach * turn
+        if self._previous is not None:
+            cost = cost + self.switch_weight * np.hypot(*(ends - self._previous).T)
+        cost[~free] = np.inf
+        index = int(np.argmin(cost))
+        self._previous = ends[index].copy()
+        return DetourChoice(ends[index].copy(), bool(free[0]))
