@@ -73,3 +73,10 @@ def test_bad_fields_are_named(fields: dict, error: type, match: str) -> None:
 def test_from_dict_rejects_unknown_fields() -> None:
     with pytest.raises(ValueError, match="unknown fields \\['n_robots'\\]"):
         TrainConfig.from_dict({"n_robots": 2})
+
+
+def test_filters_match_the_safety_filter_methods() -> None:
+    from zcbf_gym.control.filter import FILTER_METHODS
+
+    # "none" trains without the wrapper; every other name is a SafetyFilterWrapper method.
+    assert set(TRAIN_FILTERS) == set(FILTER_METHODS)
