@@ -9,6 +9,10 @@ the filter's overlays), ``<scenario>_trajectory.png``, ``<scenario>_inputs.png``
 over time), ``<scenario>_solve_time.png`` (computation per step), ``<scenario>.gif`` with
 ``--gif``, and ``summary.json``. ``zcbf-gym list`` names the scenarios, policies and
 filters.
+
+Other sub-commands: ``evaluate`` (the paper's comparison: methods x scenarios x seeds,
+tables and figures; :mod:`zcbf_gym.evaluation.command`), ``train`` (PPO with or without
+the filter; :mod:`zcbf_gym.training`) and ``enjoy`` (run a saved model like ``run``).
 """
 
 from __future__ import annotations
