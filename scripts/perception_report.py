@@ -12,7 +12,10 @@ seed and scenario the report prints:
 - coverage: share of scan points inside their track's ellipse (within 3 sigma of noise).
 
 The same functions back ``tests/perception/test_pipeline.py``, so the figures printed here
-are the ones the tests assert on. Usage: ``python scripts/perception_report.py [--seeds N]``.
+are the ones the tests assert on. ``--env`` adds the same figures on simulator scenes scored
+against the env's ground truth (``perception_env_scenes.py``, asserted by
+``tests/perception/test_accuracy_env.py``), with wall chunks counted separately.
+Usage: ``python scripts/perception_report.py [--seeds N] [--env]``.
 """
 
 from __future__ import annotations
@@ -291,9 +294,31 @@ def run_scene(
     return metrics
 
 
+def report_env(seeds: int) -> None:
+    """The figures on simulator scenes (imports ``zcbf_gym.envs``, so only when asked)."""
+    from perception_env_scenes import SCENES, run_env_scene
+
+    print(
+        f"{'env scene':>15} {'seed':>4} {'static %':>8} {'walls %':>8} {'moving':>6} "
+        f"{'latency max [s]':>15} {'v RMS':>6} {'v RMS rev':>9} {'covered %':>9} "
+        f"{'noise %':>7} {'median [ms]':>11}"
+    )
+    for name in SCENES:
+        for seed in range(seeds):
+            m = run_env_scene(name, seed)
+            latency = max(m.latencies) if m.latencies else float("nan")
+            print(
+                f"{name:>15} {seed:>4} {100 * m.static_share:8.2f} {100 * m.wall_share:8.2f} "
+                f"{m.moving_seen:6d} {latency:15.2f} {m.velocity_rms:6.3f} "
+                f"{m.reversal_rms:9.3f} {100 * m.coverage:9.2f} {100 * m.noise_share:7.2f} "
+                f"{1e3 * np.median(m.times):11.3f}" + ("  COLLIDED" if m.collided else "")
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--env", action="store_true", help="also score simulator scenes")
     args = parser.parse_args()
     header = (
         f"{'scenario':>9} {'seed':>4} {'static %':>8} {'flips':>5} {'latency max [s]':>15} "
@@ -309,6 +334,8 @@ def main() -> None:
                 f"{m.velocity_rms:11.3f} {100 * m.coverage:9.2f} {m.max_outside:11.3f} "
                 f"{1e3 * np.median(m.times):11.3f}"
             )
+    if args.env:
+        report_env(args.seeds)
 
 
 if __name__ == "__main__":

@@ -120,3 +120,39 @@ def test_canonical_ellipses_orders_axes_and_wraps_angle() -> None:
     assert np.all((out[:, 2] > -np.pi / 2) & (out[:, 2] <= np.pi / 2))
     assert _same_ellipse(out[0], shape[0]) and _same_ellipse(out[1], shape[1])
     np.testing.assert_allclose(out[2, :2], [0.05, 0.05])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_velocity_measurement_model_matches_filterpy(seed: int) -> None:
+    """The 7-dim model (ellipse + registered mean velocity) through the dense update."""
+    rng = np.random.default_rng(seed)
+    n, steps = 5, 30
+    x = rng.normal(size=(n, kalman.STATE_DIM))
+    P = np.stack([_random_covariance(rng, kalman.STATE_DIM) for _ in range(n)])
+    filters = [_filterpy_filter(x[i], P[i]) for i in range(n)]
+    dim = kalman.VELOCITY_MEASUREMENT_DIM
+    for _ in range(steps):
+        dt = rng.uniform(0.05, 0.2)
+        F, Q = kalman.transition_matrix(dt), kalman.process_noise(dt, 0.5, 0.01, 0.1)
+        H = kalman.measurement_matrix(dt)
+        x, P = kalman.batch_predict(x, P, F, Q)
+        z = x @ H.T + rng.normal(scale=0.2, size=(n, dim))
+        R = np.stack([_random_covariance(rng, dim) * 0.01 for _ in range(n)])
+        x, P = kalman.batch_update(x, P, z, R, H)
+        for i, kf in enumerate(filters):
+            kf.predict(F=F, Q=Q)
+            # filterpy reshapes z to a column only when it uses its own H.
+            kf.update(z[i].reshape(-1, 1), R=R[i], H=H)
+    for i, kf in enumerate(filters):
+        np.testing.assert_allclose(x[i], kf.x[:, 0], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(P[i], kf.P, rtol=0, atol=1e-10)
+
+
+def test_velocity_rows_measure_the_mean_velocity_over_the_period() -> None:
+    p0, v0, acc = np.array([1.0, -2.0]), np.array([0.5, 0.3]), np.array([-0.2, 0.4])
+    T = 0.1
+    state = np.concatenate((p0, v0, acc, [0.4, 0.2, 0.3]))
+    earlier = p0 - v0 * T + 0.5 * acc * T * T  # the centre T seconds before
+    z = kalman.measurement_matrix(T) @ state
+    np.testing.assert_allclose(z[5:], (p0 - earlier) / T, atol=1e-12)
+    np.testing.assert_array_equal(kalman.measurement_matrix(T)[:5], kalman.measurement_matrix())

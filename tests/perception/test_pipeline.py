@@ -133,9 +133,11 @@ def test_moving_obstacles_are_detected_and_tracked(seed: int) -> None:
     metrics = report.run_scene(report.make_scene("dynamic", seed), seed=seed)
     assert metrics.static_share >= 0.98
     assert len(metrics.latencies) >= 1 and max(metrics.latencies) <= 1.0
-    # The target is 0.05 m/s RMS; the centre of a partially seen obstacle's
-    # ellipse shifts when faces appear or vanish, which this bound still allows for.
-    assert metrics.velocity_rms <= 0.08
+    # The target is 0.05 m/s RMS (met on the simulator scenes, see
+    # test_accuracy_env.py). Here seeds 0-2 measure 0.043-0.052 with the registered velocity
+    # (0.051-0.072 without): obstacles leaving the 3.5 m range or seen by 3-5 beams still
+    # carry the ellipse-centre shift.
+    assert metrics.velocity_rms <= 0.06
     assert metrics.coverage >= 0.995
 
 

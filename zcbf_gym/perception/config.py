@@ -78,6 +78,15 @@ class PerceptionConfig:
         angle_measurement_std: standard deviation of a measured orientation [rad] (> 0) for
             a clearly elongated ellipse; near-circular ellipses get a larger one (see
             :mod:`zcbf_gym.perception.kalman`).
+        velocity_registration: add the mean velocity over the last scan period, measured by
+            registering each dynamic track's points onto its points in the previous scan
+            (:mod:`zcbf_gym.perception.registration`), to the Kalman measurement. The
+            paper measures the ellipse only; its centre shifts as faces of a partly seen
+            obstacle appear and vanish, which the points do not.
+        registration_std: standard deviation [m] (> 0) of one point's residual from the
+            previous outline (range noise plus the outline's chord error).
+        registration_gate: residuals larger than this [m] (> 0) are outliers in the
+            registration (a face that came into view, a neighbour's points).
         initial_velocity_std: velocity standard deviation [m/s] (> 0) when a track turns
             dynamic (its velocity is initialised from its displacement history).
         initial_acceleration_std: acceleration standard deviation [m/s^2] (> 0) at the same
@@ -108,6 +117,9 @@ class PerceptionConfig:
     center_measurement_std: float = 0.04
     shape_measurement_std: float = 0.03
     angle_measurement_std: float = 0.1
+    velocity_registration: bool = True
+    registration_std: float = 0.015
+    registration_gate: float = 0.1
     initial_velocity_std: float = 0.3
     initial_acceleration_std: float = 0.5
 
@@ -141,6 +153,8 @@ class PerceptionConfig:
             "angle_measurement_std",
             "initial_velocity_std",
             "initial_acceleration_std",
+            "registration_std",
+            "registration_gate",
         )
         for name in positive:
             if getattr(self, name) <= 0.0:

@@ -1,7 +1,11 @@
 """Batched Kalman filter for ellipse tracks (step 5 of Algorithm 1).
 
 State of one track: ``[x, y, vx, vy, ax, ay, a, b, theta]`` (constant acceleration for the
-centre, constant shape), measurement ``[x, y, a, b, theta]``.
+centre, constant shape), measurement ``[x, y, a, b, theta]`` -- the paper's model -- or,
+when the track's points could be registered onto the previous scan
+(:mod:`zcbf_gym.perception.registration`), ``[x, y, a, b, theta, u_x, u_y]`` with ``u``
+the mean velocity over the last scan period ``T``, ``u = (x(t) - x(t - T)) / T =
+v - a T / 2`` in the constant-acceleration model (:func:`measurement_matrix` with ``T``).
 
 Why not one ``filterpy.kalman.KalmanFilter`` per track: its predict + update costs ~18 us
 per track (Python overhead, ``deepcopy`` of every measurement), 0.36 ms for 20 obstacles,
@@ -29,6 +33,8 @@ from filterpy.common import Q_continuous_white_noise
 
 STATE_DIM = 9
 MEASUREMENT_DIM = 5
+#: Measurement size with the registered mean velocity appended.
+VELOCITY_MEASUREMENT_DIM = 7
 #: State indices that are measured: x, y, a, b, theta.
 MEASURED = np.array([0, 1, 6, 7, 8])
 _EYE = np.eye(STATE_DIM)
@@ -39,10 +45,16 @@ def wrap_half_pi(angle: np.ndarray | float) -> np.ndarray:
     return np.pi / 2 - np.mod(np.pi / 2 - np.asarray(angle, dtype=np.float64), np.pi)
 
 
-def measurement_matrix() -> np.ndarray:
-    """``H`` (5, 9): selects ``[x, y, a, b, theta]`` from the state."""
-    H = np.zeros((MEASUREMENT_DIM, STATE_DIM))
+def measurement_matrix(velocity_period: float | None = None) -> np.ndarray:
+    """``H``: (5, 9) selecting ``[x, y, a, b, theta]`` from the state, or (7, 9) with two
+    more rows for the mean velocity ``v - a T / 2`` over ``T = velocity_period`` [s]."""
+    rows = MEASUREMENT_DIM if velocity_period is None else VELOCITY_MEASUREMENT_DIM
+    H = np.zeros((rows, STATE_DIM))
     H[np.arange(MEASUREMENT_DIM), MEASURED] = 1.0
+    if velocity_period is not None:
+        for axis in range(2):
+            H[MEASUREMENT_DIM + axis, 2 + axis] = 1.0
+            H[MEASUREMENT_DIM + axis, 4 + axis] = -0.5 * velocity_period
     return H
 
 
@@ -128,14 +140,17 @@ def batch_predict(
 
 
 def batch_update(
-    x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
+    x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, H: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Kalman update of ``n`` tracks with measurements ``z (n, 5)``, noise ``R (n, 5, 5)``.
+    """Kalman update of ``n`` tracks with measurements ``z (n, d)``, noise ``R (n, d, d)``.
 
     Same equations as ``filterpy.kalman.KalmanFilter.update`` with the Joseph-form
-    covariance ``(I - KH) P (I - KH)' + K R K'``; products with the 0/1 matrix ``H`` are
-    done by indexing, which is exact.
+    covariance ``(I - KH) P (I - KH)' + K R K'``. Without ``H`` the measurement is
+    ``[x, y, a, b, theta]`` and products with the 0/1 matrix ``H`` are done by indexing,
+    which is exact; otherwise ``H (d, 9)`` (shared by all tracks) is used as given.
     """
+    if H is not None:
+        return _batch_update_dense(x, P, z, R, H)
     y = z - x[:, MEASURED]
     PHT = P[:, :, MEASURED]
     S = PHT[:, MEASURED, :] + R
@@ -143,6 +158,19 @@ def batch_update(
     x_new = x + (K @ y[:, :, None])[:, :, 0]
     I_KH = np.broadcast_to(_EYE, P.shape).copy()
     I_KH[:, :, MEASURED] -= K
+    P_new = I_KH @ P @ I_KH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
+    return x_new, P_new
+
+
+def _batch_update_dense(
+    x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, H: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    y = z - x @ H.T
+    PHT = P @ H.T
+    S = H @ PHT + R
+    K = PHT @ np.linalg.inv(S)
+    x_new = x + (K @ y[:, :, None])[:, :, 0]
+    I_KH = _EYE - K @ H
     P_new = I_KH @ P @ I_KH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
     return x_new, P_new
 

@@ -10,14 +10,22 @@ obstacle's edges) and drifts when the robot moves round a partially seen obstacl
 single-frame test flips static obstacles to dynamic all the time. Here a matched track
 is judged against the scan ``W`` scans ago (``classification_window``): it shows "moving"
 evidence only if (a) its centre moved more than ``d_min`` per scan over that span and (b)
-most of its points left the surface it showed then (:func:`surface_motion`, both
-directions). (b) is what keeps a partially seen static obstacle static while faces appear
-and vanish and its centre drifts. ``dynamic_confirm_scans`` consecutive "moving" verdicts
-turn a track dynamic (its filter starts with the least-squares velocity of the window),
+most of its points left the surface it showed then (both directions;
+:func:`~zcbf_gym.perception.surfaces.surface_motion`). (b) is what keeps a partially seen
+static obstacle static while faces appear and vanish and its centre drifts.
+``dynamic_confirm_scans`` consecutive "moving" verdicts turn a track dynamic (its filter
+starts with the least-squares velocity of the window),
 ``static_confirm_scans`` "still" verdicts turn it back, and a jump of the ellipse shape
 (occlusion, split, merge) restarts the window. Known blind spot: a flat face sliding
 along itself keeps its points on the old surface, so it reads as static.
 New tracks start static, as in the paper.
+
+Dynamic tracks (the paper's step 5) get a Kalman filter; besides the ellipse it measures
+the velocity by registering the track's points onto the previous scan
+(:mod:`zcbf_gym.perception.registration`, ``velocity_registration``). Deviation from the
+paper: every detected track reports its measured ellipse, which encloses all its points
+(the filtered centre lags); the filter supplies velocity, acceleration, coasting and the
+prediction.
 """
 
 from __future__ import annotations
@@ -26,10 +34,12 @@ from collections import deque
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
 
-from zcbf_gym.perception import kalman
+from zcbf_gym.perception import kalman, registration
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.surfaces import ScanSurface, surface_motion
+
+__all__ = ["ScanSurface", "TrackTable", "associate", "surface_motion"]
 
 
 def associate(
@@ -62,59 +72,6 @@ def associate(
     rows, cols = linear_sum_assignment(cost)
     keep = admissible[rows, cols]
     return rows[keep], cols[keep]
-
-
-class ScanSurface:
-    """One scan's points (world frame, beam order) for the surface-motion test.
-
-    ``track_ids[j]`` is the track cluster ``j`` was assigned to (set after the step).
-    """
-
-    def __init__(self, points: np.ndarray, labels: np.ndarray, n_clusters: int) -> None:
-        self.points = points
-        self.labels = labels
-        self.n_clusters = n_clusters
-        self.tree = cKDTree(points) if points.shape[0] else None
-        self.track_ids = np.zeros(0, dtype=np.int64)
-
-
-def surface_motion(
-    points: np.ndarray,
-    labels: np.ndarray,
-    n_clusters: int,
-    reference: ScanSurface,
-    tolerance: float,
-) -> np.ndarray:
-    """Share of each cluster's points that lie off a past scan's surface, ``(n_clusters,)``.
-
-    A point is "on" the past surface when it is within ``tolerance`` [m] of the polyline
-    through the reference scan's points of one cluster (the nearest reference point and
-    its beam-order neighbours in the same cluster). Points of a static obstacle stay on
-    its surface however its visible part (and so its ellipse centre) changes; points of an
-    obstacle that moved by more than ``tolerance`` normal to its surface do not.
-    """
-    clustered = labels >= 0
-    if n_clusters == 0:
-        return np.zeros(0)
-    if reference.tree is None or not clustered.any():
-        return np.ones(n_clusters)
-    query = points[clustered]
-    distance, nearest = reference.tree.query(query, k=1)
-    ref, ref_labels = reference.points, reference.labels
-    # Both beam-order neighbours of the nearest reference point at once: (2, q) segments.
-    neighbour = np.stack((np.maximum(nearest - 1, 0), np.minimum(nearest + 1, ref.shape[0] - 1)))
-    same = (ref_labels[neighbour] == ref_labels[nearest]) & (ref_labels[nearest] >= 0)
-    start = ref[nearest]
-    edge = ref[neighbour] - start
-    offset = query - start
-    length2 = np.maximum(np.einsum("kqi,kqi->kq", edge, edge), 1e-18)
-    u = np.clip(np.einsum("qi,kqi->kq", offset, edge) / length2, 0.0, 1.0)
-    gap = offset - u[:, :, None] * edge
-    to_segment = np.sqrt(np.einsum("kqi,kqi->kq", gap, gap))
-    distance = np.minimum(distance, np.where(same, to_segment, np.inf).min(axis=0))
-    off = np.bincount(labels[clustered], distance > tolerance, n_clusters)
-    count = np.bincount(labels[clustered], minlength=n_clusters)
-    return off / np.maximum(count, 1)
 
 
 def _velocity_from_history(times: np.ndarray, centers: np.ndarray) -> np.ndarray:
@@ -219,17 +176,21 @@ class TrackTable:
         dynamic = self.is_dynamic
         if dt > 0.0 and dynamic.any():
             F, Q = self._model(dt)
+            before = self._x[dynamic, :2]
             self._x[dynamic], self._P[dynamic] = kalman.batch_predict(
                 self._x[dynamic], self._P[dynamic], F, Q
             )
-        predicted = np.where(dynamic[:, None], self._x[:, :2], self.ellipses[:, :2])
-        rows, cols = associate(predicted, detections[:, :2], c.association_gate)
+            # Reported ellipses move with the filter's predicted displacement until their
+            # next detection (coasting, and the centres the association compares).
+            self.ellipses[dynamic, :2] += self._x[dynamic, :2] - before
+        rows, cols = associate(self.ellipses[:, :2], detections[:, :2], c.association_gate)
 
         self._record_history(rows, detections[cols], time)
         self.ages += 1
         self.missed += 1
         self.missed[rows] = 0
         matched = detections[cols]
+        previous = self._surfaces[-1] if self._surfaces else None
         surface = ScanSurface(points, labels, detections.shape[0])
         off_surface = self._off_surface(surface, rows, cols)
         self._surfaces.append(surface)
@@ -237,16 +198,12 @@ class TrackTable:
         # Tracks that just turned dynamic start their filter at this detection already.
         self._start_kalman(rows[turned_dynamic], matched[turned_dynamic])
 
-        dynamic = self.is_dynamic[rows]
-        self.ellipses[rows[~dynamic]] = matched[~dynamic]
-        update = dynamic & ~turned_dynamic
-        self._update_kalman(rows[update], matched[update])
-        dynamic = self.is_dynamic
-        if dynamic.any():
-            self.ellipses[dynamic, :2] = self._x[dynamic, :2]
-            self.ellipses[dynamic, 2:] = kalman.canonical_ellipses(
-                self._x[dynamic, 6:], self.config.min_semi_axis
-            )
+        # Every detected track reports its measured ellipse, which encloses all of this
+        # scan's points of the obstacle; the filtered centre lags and jitters by a few cm
+        # and would leave points outside. The filter supplies velocity and prediction.
+        self.ellipses[rows] = matched
+        update = self.is_dynamic[rows] & ~turned_dynamic
+        self._update_kalman(rows[update], matched[update], cols[update], dt, previous, surface)
 
         detection_ids = np.empty(detections.shape[0], dtype=np.int64)
         detection_ids[cols] = self.ids[rows]
@@ -274,14 +231,9 @@ class TrackTable:
         forward = surface_motion(surface.points, surface.labels, surface.n_clusters, old, tolerance)
         backward_old = surface_motion(old.points, old.labels, old.n_clusters, surface, tolerance)
         backward = np.ones(rows.shape[0])
-        if old.track_ids.shape[0]:
-            order = np.argsort(old.track_ids)
-            ids = self.ids[rows]
-            position = np.minimum(
-                np.searchsorted(old.track_ids, ids, sorter=order), old.track_ids.shape[0] - 1
-            )
-            found = old.track_ids[order[position]] == ids
-            backward[found] = backward_old[order[position[found]]]
+        old_cluster = old.cluster_of_tracks(self.ids[rows])
+        found = old_cluster >= 0
+        backward[found] = backward_old[old_cluster[found]]
         return np.minimum(forward[cols], backward)
 
     def _record_history(self, rows: np.ndarray, matched: np.ndarray, time: float) -> None:
@@ -358,14 +310,83 @@ class TrackTable:
         self._P[rows] = np.diag(std**2)
         self.is_dynamic[rows] = True
 
-    def _update_kalman(self, rows: np.ndarray, matched: np.ndarray) -> None:
+    def _update_kalman(
+        self,
+        rows: np.ndarray,
+        matched: np.ndarray,
+        cols: np.ndarray,
+        dt: float,
+        previous: ScanSurface | None,
+        surface: ScanSurface,
+    ) -> None:
+        """Kalman update with the ellipses and, where registered, the surface velocity."""
         if rows.shape[0] == 0:
             return
         R = kalman.measurement_noise(matched, *self._measurement_std)
         z = kalman.align_measurements(matched, self._x[rows], R)
-        self._x[rows], self._P[rows] = kalman.batch_update(self._x[rows], self._P[rows], z, R)
+        registered = np.zeros(rows.shape[0], dtype=bool)
+        if self.config.velocity_registration and previous is not None and dt > 0.0:
+            velocity, velocity_cov, registered = self._registered_velocities(
+                rows, cols, dt, previous, surface
+            )
+        plain = rows[~registered]
+        self._x[plain], self._P[plain] = kalman.batch_update(
+            self._x[plain], self._P[plain], z[~registered], R[~registered]
+        )
+        if registered.any():
+            k = int(registered.sum())
+            z7 = np.concatenate((z[registered], velocity[registered]), axis=1)
+            R7 = np.zeros((k, kalman.VELOCITY_MEASUREMENT_DIM, kalman.VELOCITY_MEASUREMENT_DIM))
+            R7[:, :5, :5] = R[registered]
+            R7[:, 5:, 5:] = velocity_cov[registered]
+            fit = rows[registered]
+            self._x[fit], self._P[fit] = kalman.batch_update(
+                self._x[fit], self._P[fit], z7, R7, kalman.measurement_matrix(dt)
+            )
         # theta is pi-periodic: keep the state's copy near (-pi/2, pi/2] (P is unaffected).
         self._x[rows, 8] = kalman.wrap_half_pi(self._x[rows, 8])
+
+    def _registered_velocities(
+        self,
+        rows: np.ndarray,
+        cols: np.ndarray,
+        dt: float,
+        previous: ScanSurface,
+        surface: ScanSurface,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Mean velocity over ``dt`` of tracks ``rows`` (detections ``cols``) from registering
+        their points onto the previous scan: ``(velocity (k, 2), covariance (k, 2, 2),
+        valid (k,))``."""
+        k = rows.shape[0]
+        previous_cluster = previous.cluster_of_tracks(self.ids[rows])
+        group_of_detection = np.full(surface.n_clusters, -1, dtype=np.int64)
+        group_of_detection[cols] = np.arange(k)
+        group_of_previous = np.full(previous.n_clusters + 1, -1, dtype=np.int64)
+        seen = previous_cluster >= 0
+        group_of_previous[previous_cluster[seen]] = np.flatnonzero(seen)
+        # Noise points (label -1) index the extra last entry, which stays -1.
+        current_group = np.where(surface.labels >= 0, group_of_detection[surface.labels], -1)
+        previous_group = group_of_previous[previous.labels]
+        in_current, in_previous = current_group >= 0, previous_group >= 0
+        normals, ends, chords = previous.outline()
+        state = self._x[rows]
+        initial = (state[:, 2:4] - 0.5 * dt * state[:, 4:6]) * dt
+        c = self.config
+        translation, information, normal_noise, valid = registration.register_translations(
+            surface.points[in_current],
+            current_group[in_current],
+            previous.points[in_previous],
+            previous_group[in_previous],
+            normals[in_previous],
+            ends[in_previous],
+            chords[in_previous],
+            initial,
+            gate=c.registration_gate,
+        )
+        covariance = registration.translation_covariance(
+            information, normal_noise, c.registration_std
+        )
+        return translation / dt, covariance / dt**2, valid & seen
 
     def _drop(self, drop: np.ndarray) -> None:
         if not drop.any():
@@ -419,15 +440,14 @@ class TrackTable:
     def predict(self, steps: int, dt: float) -> np.ndarray:
         """Ellipses ``(n, steps, 5)`` for ``k = 1..steps`` scans of ``dt`` [s] ahead.
 
-        Dynamic tracks follow their Kalman model (no update, state unchanged); static
-        tracks stay where they are.
+        Dynamic tracks move by their Kalman model's predicted displacement (no update,
+        state unchanged) and keep their reported shape (the model's shape is constant);
+        static tracks stay where they are.
         """
         out = np.broadcast_to(self.ellipses[:, None, :], (self.num_tracks, steps, 5)).copy()
         dynamic = self.is_dynamic
         if steps and dynamic.any():
-            states = kalman.predict_horizon(self._x[dynamic], kalman.transition_matrix(dt), steps)
-            out[dynamic, :, :2] = states[:, :, :2]
-            out[dynamic, :, 2:] = kalman.canonical_ellipses(
-                states[:, :, 6:], self.config.min_semi_axis
-            )
+            x = self._x[dynamic]
+            states = kalman.predict_horizon(x, kalman.transition_matrix(dt), steps)
+            out[dynamic, :, :2] += states[:, :, :2] - x[:, None, :2]
         return out

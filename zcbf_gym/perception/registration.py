@@ -1,0 +1,154 @@
+"""Displacement of tracked obstacles between two scans by point-to-line registration.
+
+Why: the centre of a minimum bounding ellipse of a partly seen obstacle jitters and
+shifts as faces appear and vanish (an arc's ellipse sits towards the viewer, a box's
+jumps when a second face comes into view), so velocities differenced from ellipse
+centres carry several cm/s of error. The points themselves do not shift: registering an
+obstacle's points onto its outline in the previous scan measures how far the *surface*
+moved. It is a Gauss-Newton fit of one translation per track (ICP with point-to-line
+residuals): each current point, shifted back by the estimate, is matched to its nearest
+previous point of the same track (one :class:`scipy.spatial.cKDTree` over all tracks,
+kept apart by a large per-track offset, one query per iteration), and the residual is
+its distance along that point's outline normal (from the neighbouring beams). Matches at
+the ends of the previous outline (faces coming into view) and residuals larger than
+``gate`` are ignored.
+
+The fit constrains only the directions in which the outline has normals: for a flat face
+sliding along itself the tangential component is not observable. The returned
+covariance says so -- ``std^2 (sum n n^T + eps I)^-1`` -- and the Kalman filter weighs
+the measurement accordingly (along a flat face it all but ignores it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+_TRACK_OFFSET = 1.0e6  # [m]: keeps the tracks' points apart in one tree
+_REGULARISATION = 1e-2  # eps [-], relative to one point's unit-normal information
+
+
+def outline_normals(
+    points: np.ndarray, labels: np.ndarray, reach: int = 2
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit outline normals ``(m, 2)`` of beam-ordered points, outline ends, chord lengths.
+
+    The tangent at a point is the chord between its farthest beam-order neighbours of the
+    same cluster up to ``reach`` beams away on either side (one-sided at the ends): a
+    longer chord averages the range noise out of the direction (a normal's angular
+    variance is ``~2 sigma^2 / chord^2``). ``ends (m,)`` marks points without a neighbour
+    on both sides; ``chords (m,)`` [m] are the chord lengths.
+    """
+    m = points.shape[0]
+    index = np.arange(m)
+    low, high = index.copy(), index.copy()
+    for step in range(1, reach + 1):
+        before = np.maximum(index - step, 0)
+        after = np.minimum(index + step, m - 1)
+        # Extend only while the run of same-cluster neighbours is unbroken.
+        low = np.where((low == index - step + 1) & (labels[before] == labels), before, low)
+        high = np.where((high == index + step - 1) & (labels[after] == labels), after, high)
+    tangent = points[high] - points[low]
+    chord = np.hypot(tangent[:, 0], tangent[:, 1])
+    normal = np.column_stack((-tangent[:, 1], tangent[:, 0])) / np.maximum(chord, 1e-12)[:, None]
+    return normal, (low == index) | (high == index), chord
+
+
+def register_translations(
+    current: np.ndarray,
+    current_group: np.ndarray,
+    previous: np.ndarray,
+    previous_group: np.ndarray,
+    previous_normals: np.ndarray,
+    previous_ends: np.ndarray,
+    previous_chords: np.ndarray,
+    initial: np.ndarray,
+    *,
+    iterations: int = 2,
+    gate: float = 0.1,
+    min_points: int = 6,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Translation of each of ``k`` point groups from the previous scan to this one.
+
+    Args:
+        current: ``(p, 2)`` points of this scan [m], ``current_group (p,)`` their group
+            (track) in ``0 .. k-1``.
+        previous: ``(q, 2)`` points of the previous scan, ``previous_group (q,)``.
+        previous_normals: ``(q, 2)`` unit outline normals of ``previous``;
+            ``previous_ends (q,)`` marks outline ends (never matched) and
+            ``previous_chords (q,)`` [m] are the chords the normals come from.
+        initial: ``(k, 2)`` initial translations [m] (e.g. the predicted displacement).
+        iterations: Gauss-Newton iterations (>= 1).
+        gate: residuals [m] larger than this are ignored (> 0).
+        min_points: fewest matched points for a valid estimate.
+
+    Returns:
+        ``(translation (k, 2) [m], information (k, 2, 2) = sum n n^T [-], normal_noise
+        (k,), valid (k,))``; ``normal_noise = sum 2 / chord^2`` [1/m^2] over the matched
+        points, times the residual variance, is the share of ``information`` that noisy
+        normals fake in any direction (see :func:`translation_covariance`).
+    """
+    k = initial.shape[0]
+    translation = np.array(initial, dtype=np.float64, copy=True)
+    information = np.zeros((k, 2, 2))
+    normal_noise = np.zeros(k)
+    if k == 0 or current.shape[0] == 0 or previous.shape[0] == 0:
+        return translation, information, normal_noise, np.zeros(k, dtype=bool)
+    offset = np.zeros((k, 2))
+    offset[:, 0] = _TRACK_OFFSET * np.arange(k)
+    tree = cKDTree(previous + offset[previous_group])
+    shifted_current = current + offset[current_group]
+    count = np.zeros(k)
+    # All per-group sums of one iteration in a single bincount: column j of group g at
+    # g * 7 + j (n_x^2, n_x n_y, n_y^2, n_x r, n_y r, 1, 2 / chord^2).
+    slots = (current_group[:, None] * 7 + np.arange(7)).ravel()
+    terms = np.empty((current.shape[0], 7))
+    for _ in range(iterations):
+        query = shifted_current - translation[current_group]
+        distance, nearest = tree.query(query, k=1, distance_upper_bound=_TRACK_OFFSET / 2)
+        found = np.isfinite(distance)
+        nearest = np.where(found, nearest, 0)
+        normal = previous_normals[nearest]
+        residual = np.einsum("pi,pi->p", query - previous[nearest] - offset[current_group], normal)
+        weight = found & ~previous_ends[nearest] & (np.abs(residual) <= gate)
+        weight &= previous_group[nearest] == current_group
+        w = weight.astype(np.float64)
+        wn = w[:, None] * normal
+        terms[:, 0] = wn[:, 0] * normal[:, 0]
+        terms[:, 1] = wn[:, 0] * normal[:, 1]
+        terms[:, 2] = wn[:, 1] * normal[:, 1]
+        terms[:, 3:5] = wn * residual[:, None]
+        terms[:, 5] = w
+        terms[:, 6] = w * 2.0 / np.maximum(previous_chords[nearest], 1e-3) ** 2
+        sums = np.bincount(slots, terms.ravel(), 7 * k).reshape(k, 7)
+        nxx, nxy, nyy = sums[:, 0], sums[:, 1], sums[:, 2]
+        information[:, 0, 0], information[:, 0, 1] = nxx, nxy
+        information[:, 1, 0], information[:, 1, 1] = nxy, nyy
+        count, normal_noise = sums[:, 5], sums[:, 6]
+        # Closed-form solve of the regularised 2x2 normal equations.
+        axx, ayy = nxx + _REGULARISATION, nyy + _REGULARISATION
+        determinant = axx * ayy - nxy * nxy
+        translation[:, 0] += (ayy * sums[:, 3] - nxy * sums[:, 4]) / determinant
+        translation[:, 1] += (axx * sums[:, 4] - nxy * sums[:, 3]) / determinant
+    return translation, information, normal_noise, count >= min_points
+
+
+def translation_covariance(
+    information: np.ndarray, normal_noise: np.ndarray, residual_std: float
+) -> np.ndarray:
+    """``(k, 2, 2)`` covariance [m^2] of registered translations.
+
+    ``std^2 (sum n n^T - noise + eps I)^-1`` in the eigenbasis of ``sum n n^T``: noisy
+    normals of a flat face spread ``sum n n^T`` by about ``std^2 * normal_noise`` in every
+    direction, which would otherwise pass for information along the face; it is subtracted
+    (clipped at zero), so along a flat face the covariance stays huge.
+
+    Args:
+        information: ``(k, 2, 2)`` ``sum n n^T`` of the matched points.
+        normal_noise: ``(k,)`` ``sum 2 / chord^2`` [1/m^2] of the matched points.
+        residual_std: standard deviation [m] of one point's residual.
+    """
+    eigenvalues, eigenvectors = np.linalg.eigh(information)
+    useful = np.maximum(eigenvalues - residual_std**2 * normal_noise[:, None], 0.0)
+    variance = residual_std**2 / (useful + _REGULARISATION)
+    return np.einsum("kij,kj,klj->kil", eigenvectors, variance, eigenvectors)
