@@ -401,3 +401,38 @@ def test_constructor_validation() -> None:
     with pytest.raises(ValueError, match="max_active"):
         FilterConfig(max_active=0)
     assert set(FILTER_METHODS) == {"cbf-zone", "mpc-zone", "cbf-all", "mpc-all", "none"}
+
+
+def _trap_run(config: FilterConfig, steps: int) -> tuple[bool, list[str], np.ndarray]:
+    """Nominal MPC toward a goal straight behind two discs whose zones close the gap."""
+    from zcbf_gym.control.mpc import NominalMPC
+
+    pair = make_tracks([[1.5, 0.36, 0.2, 0.2, 0.0], [1.5, -0.36, 0.2, 0.2, 0.0]])
+    goal = np.array([3.0, 0.1])
+    filt = SafetyFilter(ROBOT, config, "cbf-zone", perception=NoPerception())
+    nominal = NominalMPC(ROBOT)
+    pose, modes, poses = np.zeros(3), [], []
+    for k in range(steps):
+        u, diag = filt.filter_tracks(nominal.solve(pose, goal).u, pair, pose, k * DT, goal=goal)
+        assert diag.status == "ok" and np.all(A_U @ u <= B_U + 1e-12)
+        assert true_clearance(pose, pair.ellipses).min() > 0.0
+        modes.append(diag.mode)
+        poses.append(pose)
+        pose = unicycle_step(pose, u[0], u[1], DT)
+        if np.hypot(*(pose[:2] - goal)) < 0.1:
+            return True, modes, np.array(poses)
+    return False, modes, np.array(poses)
+
+
+@pytest.mark.slow
+def test_backup_escapes_two_adjacent_zones_where_the_one_step_qp_stalls() -> None:
+    """The paper's Fig. 4: the QP alone chatters in front of the pair, the backup goes round."""
+    reached, modes, poses = _trap_run(FilterConfig(stuck_skip_time=1e9), 300)  # never stuck
+    assert not reached and "backup" not in modes
+    late = poses[-100:]
+    assert late[:, 0].max() < 1.5 - 0.2 - CLEARANCE  # held in front of the pair ...
+    assert np.ptp(late[:, :2], axis=0).max() < 0.02  # ... without progress
+    heading_rate = np.diff(late[:, 2])
+    assert np.count_nonzero(np.diff(np.sign(heading_rate)) != 0) > 20  # chattering turns
+    reached, modes, _ = _trap_run(CONFIG, 400)
+    assert reached and "backup" in modes

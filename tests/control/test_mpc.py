@@ -78,6 +78,35 @@ def test_transition_matches_exact_unicycle_step() -> None:
         np.testing.assert_allclose(predicted[3:], [v, w])
 
 
+def test_scalar_rollout_matches_unicycle_step() -> None:
+    problem = NominalMPC(ROBOT)._problem
+    rng = np.random.default_rng(2)
+    inputs = np.column_stack((rng.uniform(-0.22, 0.22, 20), rng.uniform(-2.84, 2.84, 20)))
+    inputs[3, 1], inputs[7, 1] = 0.0, 1e-11  # the straight-line branch
+    pose = np.array([0.3, -0.2, 1.0])
+    expected = [pose]
+    for v, w in inputs:
+        expected.append(unicycle_step(expected[-1], v, w, DT))
+    np.testing.assert_allclose(problem._rollout(pose, inputs), expected, atol=1e-12)
+
+
+def test_goal_far_behind_turns_around_instead_of_reversing() -> None:
+    # The reverse cost and the pursuit guess: no metres of driving backwards, even when the
+    # warm start is a plan that came to rest facing away (as after reaching a previous goal).
+    controller = NominalMPC(ROBOT)
+    pose, reversed_distance = np.zeros(3), 0.0
+    for goal in (np.array([0.5, 0.0]), np.array([-5.0, 0.3])):
+        for _ in range(400):
+            solution = controller.solve(pose, goal)
+            assert solution.success, solution.status
+            reversed_distance += max(-solution.u[0], 0.0) * DT
+            pose = unicycle_step(pose, *solution.u, DT)
+            if np.hypot(*(pose[:2] - goal)) < 0.05:
+                break
+        assert np.hypot(*(pose[:2] - goal)) < 0.05
+    assert reversed_distance < 0.1
+
+
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
 @pytest.mark.parametrize("goal", [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (-0.6, -0.7), (0.5, -0.5)])
 def test_nominal_mpc_reaches_goals_with_inputs_in_u(solver: str, goal: tuple) -> None:

@@ -6,6 +6,9 @@ that hold the robot, and returns ``u* = (1 - rho_bar) u_s + rho_bar u_nom``: ``u
 CBF-QP, or from the backup MPC when the robot is stuck. Variants (``FILTER_METHODS``):
 
 - ``"cbf-zone"``: the full method (paper: MPC-CBF-Zone): QP in the zones, backup when stuck.
+  Beyond the paper, the stuck robot's backup MPC heads for a free detour waypoint rather
+  than the goal (its goal cost has a local minimum in front of a blocking obstacle), and is
+  released once the straight way to the goal is free again (:mod:`detour`).
 - ``"mpc-zone"``: the backup MPC whenever the robot is in a zone (paper: MPC-Zone).
 - ``"cbf-all"``: the classic CBF-QP, every track active on ``h`` itself (no margin, no
   zones, ``rho = 0``).

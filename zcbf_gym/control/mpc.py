@@ -38,14 +38,15 @@ primal warm start through CasADi's interface; IPOPT and sqpmethod also use the s
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from zcbf_gym.common.robot_spec import RobotSpec, unicycle_step
-from zcbf_gym.control.barriers import radial_barrier_values
+from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.control.barriers import polar_radius
 
 logger = logging.getLogger(__name__)
 
@@ -219,6 +220,21 @@ def ellipse_barrier(pose: ca.SX, ellipse: ca.SX, clearance: ca.SX, lookahead: fl
     return distance * (1.0 - a * b / scaled) - clearance - lookahead
 
 
+def _arc_step(
+    x: float, y: float, theta: float, v: float, w: float, dt: float
+) -> tuple[float, float, float]:
+    """:func:`~zcbf_gym.common.unicycle_step` on Python floats (same formula, same branch)."""
+    dtheta = w * dt
+    if abs(dtheta) < 1e-9:
+        forward = v * dt * (1.0 - dtheta * dtheta / 6.0)
+        lateral = v * dt * (dtheta / 2.0)
+    else:
+        forward = v / w * math.sin(dtheta)
+        lateral = v / w * 2.0 * math.sin(0.5 * dtheta) ** 2
+    c, s = math.cos(theta), math.sin(theta)
+    return x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta
+
+
 def _as_vector(value: object, size: int, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.shape != (size,) or not np.all(np.isfinite(array)):
@@ -381,11 +397,18 @@ class _RecedingHorizonProblem:
 
     # ---- per-step -----------------------------------------------------------------------
     def _rollout(self, pose: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-        states = np.empty((len(inputs) + 1, 3))
-        states[0] = pose
-        for k, (v, w) in enumerate(inputs):
-            states[k + 1] = unicycle_step(states[k], v, w, self.config.dt)
-        return states
+        """Poses ``(N+1, 3)`` under ``inputs``: :func:`unicycle_step` in scalar ``math``.
+
+        numpy on scalars cost ~7 us per step here, ``math`` ~1 us; the per-call guesses
+        roll out three plans. ``tests/control/test_mpc.py`` checks it against unicycle_step.
+        """
+        dt = self.config.dt
+        out = [(float(pose[0]), float(pose[1]), float(pose[2]))]
+        x, y, theta = out[0]
+        for v, w in inputs.tolist():
+            x, y, theta = _arc_step(x, y, theta, v, w, dt)
+            out.append((x, y, theta))
+        return np.array(out)
 
     def _cold_input(
         self, pose: np.ndarray, goal: np.ndarray | None, u_reference: np.ndarray
@@ -411,12 +434,31 @@ class _RecedingHorizonProblem:
         return self.robot.scale_into_input_set(np.clip(u, self.robot.u_low, self.robot.u_high))
 
     def _pursuit_inputs(self, pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Inputs of the pursuit law of :meth:`_cold_input` applied along its own rollout."""
-        inputs = np.empty((self.config.horizon, INPUT_SIZE))
-        state = np.asarray(pose, dtype=np.float64)
-        for k in range(self.config.horizon):
-            inputs[k] = self._cold_input(state, goal, np.zeros(2))
-            state = unicycle_step(state, inputs[k, 0], inputs[k, 1], self.config.dt)
+        """Inputs of the pursuit law of :meth:`_cold_input` applied along its own rollout.
+
+        Scalar ``math`` for speed (same law; extra input rows applied at the end).
+        """
+        cfg, robot = self.config, self.robot
+        gx, gy = float(goal[0]), float(goal[1])
+        x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
+        v_low, v_high, w_max = float(robot.u_low[0]), robot.v_max, robot.w_max
+        turn_only = cfg.reverse_weight > 0.0
+        inputs = []
+        for _ in range(cfg.horizon):
+            dx, dy = gx - x, gy - y
+            c, s = math.cos(theta), math.sin(theta)
+            forward, lateral = c * dx + s * dy, c * dy - s * dx
+            bearing = math.atan2(lateral, forward)
+            if abs(bearing) <= 0.5 * math.pi or not turn_only:
+                v, w = 0.5 * forward, 0.5 * w_max * math.sin(bearing)
+            else:
+                v, w = 0.0, 0.5 * w_max * (1.0 if bearing >= 0 else -1.0)
+            v, w = min(max(v, v_low), v_high), min(max(w, -w_max), w_max)
+            inputs.append((v, w))
+            x, y, theta = _arc_step(x, y, theta, v, w, cfg.dt)
+        inputs = np.array(inputs)
+        if len(self._extra_b):
+            inputs = np.array([robot.scale_into_input_set(u) for u in inputs])
         return inputs
 
     def _goal_cost(self, pose: np.ndarray, goal: np.ndarray, inputs: np.ndarray) -> float:
@@ -436,14 +478,15 @@ class _RecedingHorizonProblem:
         count = self._n_obstacles
         if count == 0:
             return True
-        states = self._rollout(pose, inputs)
+        states = self._rollout(pose, inputs)[1:]
         lookahead = self.config.lookahead
         points = states[:, :2] + lookahead * np.column_stack((np.cos(states[:, 2]),
                                                               np.sin(states[:, 2])))  # fmt: skip
-        stages = self._ellipses[:count].transpose(1, 0, 2)  # (N+1, count, 5)
-        clearance = float(self._params[5]) + lookahead
-        h = np.array([radial_barrier_values(points[k : k + 1], stages[k], clearance)[0]
-                      for k in range(1, len(points))])  # fmt: skip
+        stages = self._ellipses[:count, 1:]  # (count, N, 5), stage k against point k
+        offset = points[None] - stages[..., :2]
+        angle = np.arctan2(offset[..., 1], offset[..., 0]) - stages[..., 4]
+        radius = polar_radius(stages[..., 2], stages[..., 3], angle)
+        h = np.hypot(offset[..., 0], offset[..., 1]) - radius - float(self._params[5]) - lookahead
         return bool(np.all(h >= 0.0))
 
     def _initial_guess(
