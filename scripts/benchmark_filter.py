@@ -1,47 +1,57 @@
-"""Per-step cost of the safety filter variants (the paper's Table II, this package's layouts).
+"""Per-step cost of the safety filter: perception + filter, by method and obstacle count.
 
-A TurtleBot3 Burger drives toward a goal through seeded random discs with a go-to-goal
-nominal policy; each step runs the real perception on an analytic 360-beam scan and the
-chosen filter. Prints the median and mean optimisation time (QP/MPC, ``solve_time``; the
-paper reports means), the median whole step (perception included, ``total_time``), the ratio
-of each method's mean solve time to ``cbf-zone``'s measured in the same run, and closed-loop
-outcomes (smallest disc-to-body gap, time to the goal, nan = not reached). Then
-micro-benchmarks the barrier models and one QP solve.
+A TurtleBot3 Burger drives back and forth on a 1 m segment at the centre of a field of
+``n`` static discs, every disc within 3.4 m of every pose (all ``n`` in LiDAR range; some
+are occluded by others: the table shows how many tracks perception actually holds). Each
+step makes an analytic 360-beam scan, runs the real perception and the filter on a nominal
+input that drives straight ahead, so the discs beside the path enter their buffer zones and
+the QP works. The poses are scripted, not the filter's output, so every method sees the
+same scans. For ``cbf-zone``, ``cbf-all`` and ``mpc-all`` (measured in the same run) it
+prints the median whole step (perception + filter), the median perception time, the filter's
+own median (step minus perception) and the ratio of each method's whole step to
+``cbf-zone``'s; then ``t(50) / t(1)`` for ``cbf-zone``; then the backup MPC's median solve
+time (horizon 20, 5 obstacles, in the filter's stuck situation) and the nominal MPC's.
 
-    python scripts/benchmark_filter.py --steps 600 --obstacles 1 5 10 20
+    python scripts/benchmark_filter.py [--steps 300] [--obstacles 1 5 10 20 50]
+
+The process pins itself to one core (Linux).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
 
-from zcbf_gym.common import ROBOT_PRESETS, LaserScan, unicycle_step
-from zcbf_gym.control import FILTER_METHODS, FilterConfig, SafetyFilter, barrier
-from zcbf_gym.control.safety_qp import SafetyQP
+from zcbf_gym.common import ROBOT_PRESETS, LaserScan
+from zcbf_gym.control import FilterConfig, SafetyFilter
+from zcbf_gym.control.mpc import MPCConfig, NominalMPC, SafeMPC
 
 ROBOT = ROBOT_PRESETS["turtlebot3_burger"]
 DT = 0.1
-GOAL = np.array([8.0, 0.0])
-# Every gap between discs exceeds the width the filter needs (2 (r + R_safe + L + c_k) = 0.61 m)
-# so a layout has no closed pockets; the local filters are not planners.
-MIN_GAP = 0.65
 ANGLES = np.arange(360) * 2 * np.pi / 360
+METHODS = ("cbf-zone", "cbf-all", "mpc-all")
+# The nominal input: straight ahead at full speed (the filter has to act near the discs).
+U_NOMINAL = np.array([ROBOT.v_max, 0.0])
 
 
-def make_discs(n: int, seed: int) -> np.ndarray:
-    """``(n, 3)`` discs (x, y, radius) between start and goal, clear of both ends."""
+def disc_field(n: int, seed: int) -> np.ndarray:
+    """``(n, 3)`` discs (x, y, radius): gaps >= 0.3 m, 0.5-3.3 m from the segment's centre."""
     rng = np.random.default_rng(seed)
     discs: list[np.ndarray] = []
-    for _ in range(100_000):
+    for _ in range(200_000):
         if len(discs) == n:
-            return np.array(discs).reshape(-1, 3)
-        disc = np.array([rng.uniform(0.6, 7.4), rng.uniform(-2.5, 2.5), rng.uniform(0.1, 0.3)])
-        ends_clear = all(np.hypot(*(disc[:2] - p)) > disc[2] + 0.4 for p in (np.zeros(2), GOAL))
-        apart = all(np.hypot(*(disc[:2] - d[:2])) > disc[2] + d[2] + MIN_GAP for d in discs)
-        if ends_clear and apart:
+            return np.array(discs)
+        distance, bearing = rng.uniform(0.5, 2.8), rng.uniform(-np.pi, np.pi)
+        disc = np.array(
+            [distance * np.cos(bearing), distance * np.sin(bearing), rng.uniform(0.06, 0.14)]
+        )
+        # Off the segment (the robot must fit) and apart from each other.
+        if abs(disc[1]) < disc[2] + ROBOT.radius + 0.05 and abs(disc[0]) < 0.6 + disc[2]:
+            continue
+        if all(np.hypot(*(disc[:2] - d[:2])) > disc[2] + d[2] + 0.3 for d in discs):
             discs.append(disc)
     raise RuntimeError(f"could not place {n} discs")
 
@@ -58,78 +68,75 @@ def scan_of(discs: np.ndarray, pose: np.ndarray) -> LaserScan:
     return LaserScan(0.0, 2 * np.pi / 360, 0.12, 3.5, np.where(hit <= 3.5, hit, np.inf))
 
 
-def go_to(pose: np.ndarray) -> np.ndarray:
-    heading = np.arctan2(GOAL[1] - pose[1], GOAL[0] - pose[0]) - pose[2]
-    heading = np.arctan2(np.sin(heading), np.cos(heading))
-    return np.array([ROBOT.v_max * max(np.cos(heading), 0.0),
-                     np.clip(3.0 * heading, -ROBOT.w_max, ROBOT.w_max)])  # fmt: skip
+def scripted_pose(k: int) -> np.ndarray:
+    """Back and forth on x in [-0.5, 0.5] m (period 20 s), heading along +x."""
+    return np.array([0.5 * np.sin(2 * np.pi * k * DT / 20.0), 0.0, 0.0])
 
 
 def run(method: str, discs: np.ndarray, steps: int) -> dict[str, float]:
-    filt = SafetyFilter(ROBOT, FilterConfig(), method)
-    pose = np.zeros(3)
-    solve, total, clearance, reached_at = [], [], np.inf, np.nan
+    config = FilterConfig(mpc_max_obstacles=max(8, len(discs) + 8))
+    safety = SafetyFilter(ROBOT, config, method)
+    goal = np.array([4.0, 0.0])
+    step, perception, tracks = [], [], []
     for k in range(steps):
-        u, diag = filt.filter(go_to(pose), scan_of(discs, pose), pose, k * DT, goal=GOAL)
-        solve.append(diag.solve_time)
-        total.append(diag.total_time)
-        pose = unicycle_step(pose, u[0], u[1], DT)
-        gaps = np.hypot(*(discs[:, :2] - pose[:2]).T) - discs[:, 2] - ROBOT.radius
-        clearance = min(clearance, float(gaps.min(initial=np.inf)))
-        if np.hypot(*(pose[:2] - GOAL)) < 0.15:
-            reached_at = (k + 1) * DT
-            break
-    return {
-        "solve_ms": 1e3 * float(np.median(solve)),
-        "mean_ms": 1e3 * float(np.mean(solve)),
-        "total_ms": 1e3 * float(np.median(total)),
-        "clearance": clearance,
-        "reached_s": reached_at,
-    }
+        pose = scripted_pose(k)
+        _, diag = safety.filter(U_NOMINAL, scan_of(discs, pose), pose, k * DT, goal=goal)
+        step.append(diag.total_time)
+        perception.append(diag.perception.diagnostics["time_total"])
+        tracks.append(diag.n_tracks)
+    warm = slice(10, None)  # the first scans build the tracks
+    step_ms = 1e3 * np.median(step[warm])
+    perception_ms = 1e3 * np.median(perception[warm])
+    own_ms = 1e3 * np.median(np.subtract(step, perception)[warm])
+    return {"step": step_ms, "perception": perception_ms, "own": own_ms,
+            "tracks": float(np.median(tracks[warm]))}  # fmt: skip
 
 
-def micro_benchmarks(repeats: int = 2000) -> None:
-    rng = np.random.default_rng(0)
-    ellipses = np.column_stack((rng.uniform(-3, 3, (20, 2)), rng.uniform(0.2, 0.5, 20),
-                                rng.uniform(0.05, 0.2, 20), rng.uniform(-3, 3, 20)))  # fmt: skip
-    point = np.zeros(2)
-    for model in ("radial", "exact"):
-        times = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            barrier(point, ellipses, 0.2, model)
-            times.append(time.perf_counter() - start)
-        print(f"barrier {model:6s} (20 ellipses, value + gradients): "
-              f"{1e6 * np.median(times):7.1f} us")  # fmt: skip
-    A, b = ROBOT.input_set
-    qp = SafetyQP(A, b, 16)
-    times = []
-    for _ in range(repeats):
-        lg = np.column_stack((rng.uniform(-1, -0.5, 3), rng.uniform(-0.05, 0.05, 3)))
+def mpc_solve_times(steps: int) -> tuple[float, float]:
+    """Median warm solve [ms] of the backup SafeMPC (5 obstacles) and of NominalMPC."""
+    config = MPCConfig()
+    backup, nominal = SafeMPC(ROBOT, config, max_obstacles=5), NominalMPC(ROBOT, config)
+    ellipses = np.array([[0.9, 0.05, 0.2, 0.1, 0.3], [1.6, -0.45, 0.15, 0.1, 1.0],
+                         [2.3, 0.4, 0.25, 0.12, -0.4], [1.2, 0.9, 0.2, 0.15, 0.0],
+                         [2.0, -1.2, 0.18, 0.1, 0.8]])  # fmt: skip
+    obstacles = np.repeat(ellipses[:, None, :], config.horizon + 1, axis=1)
+    goal, clearance = np.array([4.0, 0.0]), ROBOT.radius + 0.05
+    times_backup, times_nominal = [], []
+    for k in range(steps):
+        pose = scripted_pose(k) - np.array([0.6, 0.0, 0.0])  # the obstacles stay ahead
         start = time.perf_counter()
-        qp.solve(np.array([0.22, 0.0]), lg, rng.uniform(-0.1, 0.0, 3))
-        times.append(time.perf_counter() - start)
-    print(f"safety QP (3 active rows, 16 padded, OSQP):        {1e6 * np.median(times):7.1f} us")
+        backup.solve(pose, goal, U_NOMINAL, obstacles, clearance)
+        times_backup.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        nominal.solve(pose, goal)
+        times_nominal.append(time.perf_counter() - start)
+    return 1e3 * np.median(times_backup[1:]), 1e3 * np.median(times_nominal[1:])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=600)
-    parser.add_argument("--obstacles", type=int, nargs="+", default=[1, 5, 10, 20])
-    parser.add_argument("--methods", nargs="+", default=list(FILTER_METHODS))
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--obstacles", type=int, nargs="+", default=[1, 5, 10, 20, 50])
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    print(f"{'method':9s} {'obs':>4s} {'solve ms':>9s} {'mean ms':>8s} {'x cbf-zone':>10s} "
-          f"{'step ms':>8s} {'min gap m':>9s} {'goal s':>7s}")  # fmt: skip
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    print(f"{'method':9s} {'obs':>4s} {'tracks':>6s} {'step ms':>8s} {'percep ms':>9s} "
+          f"{'filter ms':>9s} {'x cbf-zone':>10s}")  # fmt: skip
+    zone_steps = {}
     for n in args.obstacles:
-        discs = make_discs(n, args.seed + n)
-        results = {m: run(m, discs, args.steps) for m in args.methods}
-        base = results.get("cbf-zone", {}).get("mean_ms", np.nan)
+        discs = disc_field(n, args.seed + n)
+        results = {method: run(method, discs, args.steps) for method in METHODS}
+        zone_steps[n] = results["cbf-zone"]["step"]
         for method, r in results.items():
-            ratio = r["mean_ms"] / base if base and base > 0 else np.nan
-            print(f"{method:9s} {n:4d} {r['solve_ms']:9.3f} {r['mean_ms']:8.3f} {ratio:10.2f} "
-                  f"{r['total_ms']:8.3f} {r['clearance']:9.3f} {r['reached_s']:7.1f}")  # fmt: skip
-    micro_benchmarks()
+            ratio = r["step"] / results["cbf-zone"]["step"]
+            print(f"{method:9s} {n:4d} {r['tracks']:6.0f} {r['step']:8.3f} "
+                  f"{r['perception']:9.3f} {r['own']:9.3f} {ratio:10.2f}")  # fmt: skip
+    if 1 in zone_steps and 50 in zone_steps:
+        print(f"cbf-zone t(50) / t(1) = {zone_steps[50] / zone_steps[1]:.2f}")
+    backup_ms, nominal_ms = mpc_solve_times(args.steps // 2)
+    print(f"backup SafeMPC (horizon 20, 5 obstacles): median solve {backup_ms:.2f} ms")
+    print(f"nominal MPC (horizon 20, no obstacles):    median solve {nominal_ms:.2f} ms")
 
 
 if __name__ == "__main__":
