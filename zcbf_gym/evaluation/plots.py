@@ -84,7 +84,7 @@ def save_inputs(record: EpisodeRecord, robot: RobotSpec, target: Path) -> None:
 
 def save_solve_times(record: EpisodeRecord, target: Path) -> None:
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig, ax = plt.subplots(figsize=(7, 4))
     ms = 1e3
     if np.any(np.isfinite(record.filter_step_times)):
         ax.plot(
@@ -111,7 +111,8 @@ def save_solve_times(record: EpisodeRecord, target: Path) -> None:
         yscale="log",
         title=f"{record.scenario}: computation per step",
     )
-    ax.legend(loc="upper right", fontsize=8)
+    # Below the axes: the curves fill the whole plot area.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, fontsize=8)
     fig.tight_layout()
     fig.savefig(target, dpi=110)
     plt.close(fig)
