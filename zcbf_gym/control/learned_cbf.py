@@ -45,7 +45,7 @@ from sklearn.linear_model import SGDRegressor
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
 from zcbf_gym.control.barriers import lookahead_point
-from zcbf_gym.control.mpc import unicycle_transition
+from zcbf_gym.control.mpc_model import unicycle_transition
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 
 CONTROLLERS = ("nmpc", "qp")

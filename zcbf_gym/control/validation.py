@@ -1,0 +1,18 @@
+"""Argument checks shared by the control modules (ValueError naming the field and range)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_vector(value: object, size: int, name: str) -> np.ndarray:
+    """``value`` as a finite float64 array of shape ``(size,)``, else ValueError naming it."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a float array of shape ({size},)") from error
+    if array.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array}")
+    return array
