@@ -22,6 +22,9 @@ Failure handling inside an episode (never raises, the status says what happened)
   (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it.
 - Non-finite barrier data (a broken track): braking, ``u = 0`` (``"invalid-track-data-brake"``).
 - Anything else unexpected: braking (``"internal-error-brake"``), logged with the traceback.
+
+The per-step :class:`FilterDiagnostics`, the status names and the default track predictor
+live in :mod:`filter_diagnostics` (``FilterDiagnostics`` is re-exported here).
 """
 
 from __future__ import annotations
@@ -29,8 +32,7 @@ from __future__ import annotations
 import logging
 import time as _time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -39,7 +41,17 @@ from zcbf_gym.common.robot_spec import RobotSpec
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.detour import DetourPlanner
+from zcbf_gym.control.filter_diagnostics import (
+    STATUS_BACKUP_FAILED,
+    STATUS_INTERNAL_ERROR,
+    STATUS_INVALID_TRACKS,
+    STATUS_PERCEPTION_FAILED,
+    FilterDiagnostics,
+    constant_velocity_predictor,
+    step_diagnostics,
+)
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
+from zcbf_gym.control.validation import as_vector
 from zcbf_gym.control.zones import StuckDetector, activate_zones
 from zcbf_gym.perception.types import PerceptionResult
 
@@ -47,61 +59,18 @@ logger = logging.getLogger(__name__)
 
 FILTER_METHODS = ("cbf-zone", "mpc-zone", "cbf-all", "mpc-all", "none")
 _USES_BACKUP = ("cbf-zone", "mpc-zone", "mpc-all")
-_INTERVENTION_THRESHOLD = 1e-9
 
 
-@dataclass(frozen=True, eq=False)
-class FilterDiagnostics:
-    """What the filter did at one step (for logging, metrics and rendering).
+class _Step(NamedTuple):
+    """One call's checked inputs, from the public entry points to the control law."""
 
-    Attributes:
-        mode: ``"goal-seeking"`` (no zone holds the robot: ``u* = u_nom``),
-            ``"exploration"`` (the CBF-QP is in charge) or ``"backup"`` (the MPC is).
-        method: the filter variant.
-        status: ``"ok"`` or what went wrong and which fallback acted (module docstring).
-        n_tracks: tracked obstacles.
-        n_active: obstacles whose constraint was enforced.
-        n_dropped: active obstacles left out beyond ``max_active`` / MPC slots.
-        intervened: ``||u* - u_nom|| > 1e-9``.
-        u_nominal: the nominal input as given ``(v, w)``.
-        u_safe: the applied input ``u*``.
-        h_min: smallest barrier value [m] (``nan`` without tracks).
-        rho: the blend weight ``rho_bar`` (1: nominal only, 0: safety controller only).
-        solve_time: QP + MPC + fallback wall time [s].
-        total_time: the whole step including perception [s].
-        h: barrier per track [m], ``(n_tracks,)``.
-        active: enforced tracks, ``(n_tracks,)`` bool.
-        perception: the perception output of this step.
-    """
-
-    mode: str
-    method: str
-    status: str
-    n_tracks: int
-    n_active: int
-    n_dropped: int
-    intervened: bool
-    u_nominal: np.ndarray
-    u_safe: np.ndarray
-    h_min: float
-    rho: float
-    solve_time: float
-    total_time: float
-    h: np.ndarray
-    active: np.ndarray
-    perception: PerceptionResult | None
-
-
-def _as_vector(value: object, size: int, name: str) -> np.ndarray:
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a float array of shape ({size},)") from error
-    if array.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array}")
-    return array
+    u_given: np.ndarray
+    tracks: PerceptionResult
+    pose: np.ndarray
+    time: float
+    goal: np.ndarray | None
+    predict: Callable[[int, float], np.ndarray]
+    start: float
 
 
 class SafetyFilter:
@@ -217,8 +186,9 @@ class SafetyFilter:
             tracks = self._perception.update(scan, pose, time)
         except Exception:
             logger.exception("perception failed inside the control loop; braking")
-            return self._brake(u_nom, None, "perception-failed-brake", start)
-        return self._control(u_nom, tracks, pose, time, goal, self._perception.predict, start)
+            return self._brake(u_nom, None, STATUS_PERCEPTION_FAILED, start)
+        predict = self._perception.predict
+        return self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
 
     def filter_tracks(
         self,
@@ -240,14 +210,14 @@ class SafetyFilter:
             raise TypeError(f"tracks must be a PerceptionResult, got {type(tracks).__name__}")
         u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
         if predict is None:
-            predict = _constant_velocity_predictor(tracks)
-        return self._control(u_nom, tracks, pose, time, goal, predict, start)
+            predict = constant_velocity_predictor(tracks)
+        return self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
 
     def _validate(
         self, u_nom: object, pose: object, time: object, goal: object
     ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
-        u_nom = _as_vector(u_nom, 2, "u_nom")
-        pose = _as_vector(pose, 3, "pose")
+        u_nom = as_vector(u_nom, 2, "u_nom")
+        pose = as_vector(pose, 3, "pose")
         if isinstance(time, bool) or not isinstance(time, (int, float, np.integer, np.floating)):
             raise ValueError(f"time must be a real number [s], got {time!r}")
         if not np.isfinite(time):
@@ -257,35 +227,18 @@ class SafetyFilter:
                 f"time must not go backwards ({time} < {self._last_time}); call reset() first"
             )
         self._last_time = float(time)
-        goal = None if goal is None else _as_vector(goal, 2, "goal")
+        goal = None if goal is None else as_vector(goal, 2, "goal")
         return u_nom, pose, float(time), goal
 
-    def _control(
-        self,
-        u_given: np.ndarray,
-        tracks: PerceptionResult,
-        pose: np.ndarray,
-        time: float,
-        goal: np.ndarray | None,
-        predict: Callable[[int, float], np.ndarray],
-        start: float,
-    ) -> tuple[np.ndarray, FilterDiagnostics]:
+    def _control(self, step: _Step) -> tuple[np.ndarray, FilterDiagnostics]:
         try:
-            return self._control_unguarded(u_given, tracks, pose, time, goal, predict, start)
+            return self._control_unguarded(step)
         except Exception:
             logger.exception("safety filter failed inside the control loop; braking")
-            return self._brake(u_given, tracks, "internal-error-brake", start)
+            return self._brake(step.u_given, step.tracks, STATUS_INTERNAL_ERROR, step.start)
 
-    def _control_unguarded(
-        self,
-        u_given: np.ndarray,
-        tracks: PerceptionResult,
-        pose: np.ndarray,
-        time: float,
-        goal: np.ndarray | None,
-        predict: Callable[[int, float], np.ndarray],
-        start: float,
-    ) -> tuple[np.ndarray, FilterDiagnostics]:
+    def _control_unguarded(self, step: _Step) -> tuple[np.ndarray, FilterDiagnostics]:
+        u_given, tracks, pose, time, goal, predict, start = step
         cfg, method = self.config, self.method
         u_nom = project_to_input_set(np.clip(u_given, self.robot.u_low, self.robot.u_high),
                                      self._A, self._b)  # fmt: skip
@@ -298,7 +251,7 @@ class SafetyFilter:
             )
         if not (np.all(np.isfinite(rows.value)) and np.all(np.isfinite(rows.lg))
                 and np.all(np.isfinite(rows.eps))):  # fmt: skip
-            return self._brake(u_given, tracks, "invalid-track-data-brake", start)
+            return self._brake(u_given, tracks, STATUS_INVALID_TRACKS, start)
         if method in ("cbf-all", "mpc-all"):
             h_q, active, rho_bar = rows.value, np.ones(n, dtype=bool), 0.0
         else:
@@ -355,14 +308,14 @@ class SafetyFilter:
                 u_s, mode, status = u_b, "backup", STATUS_OK
             else:
                 u_s = qp()
-                status = "backup-failed-fallback" if status == STATUS_OK else status
+                status = STATUS_BACKUP_FAILED if status == STATUS_OK else status
         if method == "mpc-all":
             rho_bar = 0.0
         u_star = project_to_input_set((1.0 - rho_bar) * u_s + rho_bar * u_nom, self._A, self._b)
-        return u_star, self._diagnostics(
-            mode, status, tracks, order.size, n_dropped, u_given, u_star, rows.value, rho_bar,
-            solve_time, start, active,
-        )  # fmt: skip
+        return self._finish(u_star, step_diagnostics(
+            self.method, mode, status, tracks, order.size, n_dropped, u_given, u_star,
+            rows.value, rho_bar, solve_time, start, active,
+        ))  # fmt: skip
 
     def _detour_target(
         self, pose: np.ndarray, goal: np.ndarray, tracks: PerceptionResult, time: float
@@ -426,59 +379,14 @@ class SafetyFilter:
         n = 0 if tracks is None else tracks.num_tracks
         h = np.full(n, np.nan)
         u = np.zeros(2)
-        return u, self._diagnostics(
-            "exploration", status, tracks, 0, 0, u_given, u, h, 0.0, 0.0, start,
+        return self._finish(u, step_diagnostics(
+            self.method, "exploration", status, tracks, 0, 0, u_given, u, h, 0.0, 0.0, start,
             np.zeros(n, dtype=bool),
-        )  # fmt: skip
+        ))  # fmt: skip
 
-    def _diagnostics(
-        self,
-        mode: str,
-        status: str,
-        tracks: PerceptionResult | None,
-        n_active: int,
-        n_dropped: int,
-        u_given: np.ndarray,
-        u_star: np.ndarray,
-        h: np.ndarray,
-        rho: float,
-        solve_time: float,
-        start: float,
-        active: np.ndarray,
-    ) -> FilterDiagnostics:
+    def _finish(
+        self, u_star: np.ndarray, diagnostics: FilterDiagnostics
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
+        """Remember the applied input (the backup's rate cost) and return the step's answer."""
         self._last_u = u_star.copy()
-        finite = h[np.isfinite(h)]
-        return FilterDiagnostics(
-            mode=mode,
-            method=self.method,
-            status=status,
-            n_tracks=0 if tracks is None else tracks.num_tracks,
-            n_active=int(n_active),
-            n_dropped=int(n_dropped),
-            intervened=bool(np.linalg.norm(u_star - u_given) > _INTERVENTION_THRESHOLD),
-            u_nominal=u_given.copy(),
-            u_safe=u_star.copy(),
-            h_min=float(finite.min()) if finite.size else float("nan"),
-            rho=float(rho),
-            solve_time=float(solve_time),
-            total_time=_time.perf_counter() - start,
-            h=h.copy(),
-            active=active.copy(),
-            perception=tracks,
-        )
-
-
-def _constant_velocity_predictor(
-    tracks: PerceptionResult,
-) -> Callable[[int, float], np.ndarray]:
-    """``predict(steps, dt)`` extrapolating dynamic tracks at their estimated velocity."""
-
-    def predict(steps: int, dt: float) -> np.ndarray:
-        ellipses = tracks.ellipses
-        velocity = np.where(tracks.is_dynamic[:, None], tracks.velocities, 0.0)
-        k = dt * np.arange(1, steps + 1)
-        out = np.repeat(ellipses[:, None, :], steps, axis=1)
-        out[:, :, :2] += velocity[:, None, :] * k[None, :, None]
-        return out
-
-    return predict
+        return u_star, diagnostics
