@@ -1,121 +1,71 @@
 """Methods x scenarios x seeds: run episodes in parallel, record them, resume where left off.
 
-A :class:`Job` names one episode (method, scenario, seed, time limit, generator settings
-for random scenarios). :func:`run_job` is a top-level, picklable function that builds its
-own env, safety layer and policy, runs the episode and returns a JSON-ready payload, so it
-runs the same in-process, in a spawned/forkserver worker process or as a Ray task.
-:func:`run_jobs` writes every payload to ``<out>/episodes/<key>.json`` (summary, per-step
-arrays, obstacles, perception snapshots) plus ``<key>.csv`` (one row per step) as it
-arrives, and the index ``<out>/index.json`` / ``index.csv`` at the end. Keys hash the job
-and the method's settings (:func:`job_key`); a finished episode's file makes later runs
-skip it. Every control decision uses simulated time only, so payloads are identical
-whichever backend ran them, except the wall-clock timing fields (:data:`TIMING_FIELDS`).
+:func:`run_job` is a top-level, picklable function that builds its own env, safety layer and
+policy for one :class:`~zcbf_gym.evaluation.episode_store.Job`, runs the episode and returns
+a JSON-ready payload, so it runs the same in-process, in a spawned/forkserver worker process
+or as a Ray task. :func:`run_jobs` runs the jobs not yet on disk on one of the
+:data:`BACKENDS` and writes every payload as it arrives, then the index. Every control
+decision uses simulated time only, so payloads are identical whichever backend ran them,
+except the wall-clock timing fields.
+
+Jobs, keys and the episode/index files live in :mod:`episode_store`; the names defined there
+are re-exported here, where callers have always imported them.
 """
 
 from __future__ import annotations
 
-import csv
-import hashlib
-import json
 import logging
 import os
-from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from zcbf_gym.evaluation.episode_store import (
+    INDEX_COLUMNS,
+    RESULTS_VERSION,
+    STEP_COLUMNS,
+    TIMING_FIELDS,
+    Job,
+    episode_path,
+    index_row,
+    job_key,
+    load_episode,
+    strip_timings,
+    write_episode,
+    write_index,
+)
+
+__all__ = [
+    "BACKENDS",
+    "INDEX_COLUMNS",
+    "RESULTS_VERSION",
+    "SNAPSHOT_EVERY",
+    "SNAPSHOT_PREDICTION_STEPS",
+    "STEP_COLUMNS",
+    "TIMING_FIELDS",
+    "Job",
+    "RunReport",
+    "episode_path",
+    "index_row",
+    "job_key",
+    "load_episode",
+    "make_job_env",
+    "run_job",
+    "run_jobs",
+    "strip_timings",
+    "write_episode",
+    "write_index",
+]
+
 logger = logging.getLogger(__name__)
 
-#: Bump when a method's behaviour changes in a way the hashed settings do not show.
-RESULTS_VERSION = 1
 #: Perception snapshots (tracked + predicted ellipses) every this many steps (figures).
 SNAPSHOT_EVERY = 50
 SNAPSHOT_PREDICTION_STEPS = 10
-#: Per-step and summary fields that hold wall-clock timings (differ between runs).
-TIMING_FIELDS = (
-    "policy_time",
-    "solve_time",
-    "step_time",
-    "controller_time",
-    "filter_solve_time",
-    "filter_step_time",
-    "wall_time",
-)
-STEP_COLUMNS = (
-    "time", "x", "y", "theta", "v_nominal", "w_nominal", "v", "w", "mode", "status",
-    "policy_time", "solve_time", "step_time", "controller_time", "min_clearance", "h_min",
-    "intervened",
-)  # fmt: skip
 BACKENDS = ("serial", "process", "ray")
-
-
-@dataclass(frozen=True)
-class Job:
-    """One episode to run.
-
-    Args:
-        method: a :data:`~zcbf_gym.evaluation.methods.METHODS` name.
-        scenario: a layout name, a scenario file, or a label for a random scenario.
-        seed: reset seed (for random scenarios it draws the scenario).
-        max_steps: time limit in control steps (>= 1).
-        generator: settings of the random generator (``n_static``, ``n_dynamic``, ...);
-            empty for named layouts and files. With settings the env's scenario is
-            ``"random"`` and ``scenario`` is only the label.
-    """
-
-    method: str
-    scenario: str
-    seed: int
-    max_steps: int
-    generator: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
-
-    def __post_init__(self) -> None:
-        from zcbf_gym.evaluation.methods import get_method
-
-        get_method(self.method)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"Job.seed must be an int >= 0, got {self.seed!r}")
-        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
-            raise ValueError(f"Job.max_steps must be an int >= 1, got {self.max_steps!r}")
-        if self.max_steps < 1:
-            raise ValueError(f"Job.max_steps must be an int >= 1, got {self.max_steps}")
-        object.__setattr__(self, "generator", tuple(sorted(dict(self.generator).items())))
-
-    def to_dict(self) -> dict[str, Any]:
-        data = asdict(self)
-        data["generator"] = dict(self.generator)
-        return data
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Job:
-        return cls(
-            data["method"],
-            data["scenario"],
-            int(data["seed"]),
-            int(data["max_steps"]),
-            tuple(dict(data.get("generator", {})).items()),
-        )
-
-
-def _method_settings(method: str) -> str:
-    """What the method's behaviour depends on besides the job (hashed into the key)."""
-    from zcbf_gym.control.config import FilterConfig
-    from zcbf_gym.control.learned_cbf import LearnedCBFConfig
-    from zcbf_gym.evaluation.methods import WALL_SLOTS, get_method
-
-    spec = get_method(method)
-    settings = repr(LearnedCBFConfig()) if method == "nmpc-cbf" else repr(FilterConfig())
-    return f"{RESULTS_VERSION}|{spec.policy}|{WALL_SLOTS}|{settings}"
-
-
-def job_key(job: Job) -> str:
-    """File-safe key ``<method>__<scenario>__s<seed>__<hash>`` of the job and its settings."""
-    text = json.dumps(job.to_dict(), sort_keys=True) + _method_settings(job.method)
-    digest = hashlib.sha1(text.encode()).hexdigest()[:10]
-    scenario = "".join(c if c.isalnum() or c in "-_." else "_" for c in Path(job.scenario).stem)
-    return f"{job.method}__{scenario}__s{job.seed}__{digest}"
 
 
 def _num_obstacles(job: Job) -> int:
@@ -268,15 +218,6 @@ def _stats(values: np.ndarray) -> dict[str, float] | None:
             "p95": float(np.percentile(values, 95)), "max": float(np.max(values))}  # fmt: skip
 
 
-def strip_timings(payload: Any) -> Any:
-    """The payload without wall-clock fields (:data:`TIMING_FIELDS`): what must not vary."""
-    if isinstance(payload, dict):
-        return {k: strip_timings(v) for k, v in payload.items() if k not in TIMING_FIELDS}
-    if isinstance(payload, list):
-        return [strip_timings(v) for v in payload]
-    return payload
-
-
 @dataclass
 class RunReport:
     """What :func:`run_jobs` did: keys run now, keys skipped (already on disk), the index."""
@@ -285,71 +226,6 @@ class RunReport:
     skipped: list[str]
     index: list[dict[str, Any]]
     out: Path
-
-
-def episode_path(out: Path, key: str) -> Path:
-    return Path(out) / "episodes" / f"{key}.json"
-
-
-def write_episode(out: Path, payload: dict[str, Any]) -> Path:
-    """Write ``<key>.json`` atomically (a partial file never counts as done) and ``<key>.csv``."""
-    target = episode_path(out, payload["key"])
-    target.parent.mkdir(parents=True, exist_ok=True)
-    steps = payload["steps"]
-    with target.with_suffix(".csv").open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(STEP_COLUMNS)
-        writer.writerows(zip(*(steps[name] for name in STEP_COLUMNS), strict=True))
-    temporary = target.with_suffix(".json.tmp")
-    temporary.write_text(json.dumps(payload))
-    os.replace(temporary, target)
-    return target
-
-
-def load_episode(out: Path, key: str) -> dict[str, Any] | None:
-    """The finished episode ``key`` in ``out``, or None if absent or unreadable."""
-    path = episode_path(out, key)
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-
-
-INDEX_COLUMNS = (
-    "key", "method", "label", "scenario", "seed", "max_steps", "success", "collisions",
-    "goals_reached", "num_goals", "time", "lower_bound_time", "time_ratio", "min_clearance",
-    "interventions", "intervention_rate", "controller_time_mean", "filter_solve_time_mean",
-    "filter_step_time_mean", "goal_times",
-)  # fmt: skip
-
-
-def index_row(payload: dict[str, Any]) -> dict[str, Any]:
-    """One flat index row of an episode payload (tables read these)."""
-    summary, job = payload["summary"], payload["job"]
-
-    def mean(name: str) -> float | None:
-        stats = summary.get(name)
-        return None if stats is None else stats["mean"]
-
-    row = {name: summary.get(name) for name in INDEX_COLUMNS}
-    row.update(
-        key=payload["key"], seed=job["seed"], max_steps=job["max_steps"],
-        scenario=job["scenario"], controller_time_mean=mean("controller_time"),
-        filter_solve_time_mean=mean("filter_solve_time"),
-        filter_step_time_mean=mean("filter_step_time"), goal_times=summary["goal_times"],
-        generator=job.get("generator", {}),
-    )  # fmt: skip
-    return row
-
-
-def write_index(out: Path, rows: Sequence[dict[str, Any]]) -> None:
-    out = Path(out)
-    (out / "index.json").write_text(json.dumps(list(rows), indent=1) + "\n")
-    with (out / "index.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=INDEX_COLUMNS, extrasaction="ignore")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({**row, "goal_times": " ".join(f"{t:g}" for t in row["goal_times"])})
 
 
 def run_jobs(

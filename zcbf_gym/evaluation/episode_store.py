@@ -1,0 +1,180 @@
+"""Jobs, their keys and the results folder: episode files and the index.
+
+A :class:`Job` names one episode (method, scenario, seed, time limit, generator settings
+for random scenarios). Keys hash the job and the method's settings (:func:`job_key`), so a
+finished episode's file ``<out>/episodes/<key>.json`` (summary, per-step arrays, obstacles,
+perception snapshots; plus ``<key>.csv``, one row per step) makes later runs skip it. The
+index ``<out>/index.json`` / ``index.csv`` has one flat row per episode (:func:`index_row`).
+Payloads are identical whichever backend ran them, except the wall-clock timing fields
+(:data:`TIMING_FIELDS`, removed by :func:`strip_timings`). Running jobs: :mod:`runner`.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: Bump when a method's behaviour changes in a way the hashed settings do not show.
+RESULTS_VERSION = 1
+#: Per-step and summary fields that hold wall-clock timings (differ between runs).
+TIMING_FIELDS = (
+    "policy_time",
+    "solve_time",
+    "step_time",
+    "controller_time",
+    "filter_solve_time",
+    "filter_step_time",
+    "wall_time",
+)
+STEP_COLUMNS = (
+    "time", "x", "y", "theta", "v_nominal", "w_nominal", "v", "w", "mode", "status",
+    "policy_time", "solve_time", "step_time", "controller_time", "min_clearance", "h_min",
+    "intervened",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to run.
+
+    Args:
+        method: a :data:`~zcbf_gym.evaluation.methods.METHODS` name.
+        scenario: a layout name, a scenario file, or a label for a random scenario.
+        seed: reset seed (for random scenarios it draws the scenario).
+        max_steps: time limit in control steps (>= 1).
+        generator: settings of the random generator (``n_static``, ``n_dynamic``, ...);
+            empty for named layouts and files. With settings the env's scenario is
+            ``"random"`` and ``scenario`` is only the label.
+    """
+
+    method: str
+    scenario: str
+    seed: int
+    max_steps: int
+    generator: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        from zcbf_gym.evaluation.methods import get_method
+
+        get_method(self.method)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"Job.seed must be an int >= 0, got {self.seed!r}")
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
+            raise ValueError(f"Job.max_steps must be an int >= 1, got {self.max_steps!r}")
+        if self.max_steps < 1:
+            raise ValueError(f"Job.max_steps must be an int >= 1, got {self.max_steps}")
+        object.__setattr__(self, "generator", tuple(sorted(dict(self.generator).items())))
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["generator"] = dict(self.generator)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Job:
+        return cls(
+            data["method"],
+            data["scenario"],
+            int(data["seed"]),
+            int(data["max_steps"]),
+            tuple(dict(data.get("generator", {})).items()),
+        )
+
+
+def _method_settings(method: str) -> str:
+    """What the method's behaviour depends on besides the job (hashed into the key)."""
+    from zcbf_gym.control.config import FilterConfig
+    from zcbf_gym.control.learned_cbf import LearnedCBFConfig
+    from zcbf_gym.evaluation.methods import WALL_SLOTS, get_method
+
+    spec = get_method(method)
+    settings = repr(LearnedCBFConfig()) if method == "nmpc-cbf" else repr(FilterConfig())
+    return f"{RESULTS_VERSION}|{spec.policy}|{WALL_SLOTS}|{settings}"
+
+
+def job_key(job: Job) -> str:
+    """File-safe key ``<method>__<scenario>__s<seed>__<hash>`` of the job and its settings."""
+    text = json.dumps(job.to_dict(), sort_keys=True) + _method_settings(job.method)
+    digest = hashlib.sha1(text.encode()).hexdigest()[:10]
+    scenario = "".join(c if c.isalnum() or c in "-_." else "_" for c in Path(job.scenario).stem)
+    return f"{job.method}__{scenario}__s{job.seed}__{digest}"
+
+
+def strip_timings(payload: Any) -> Any:
+    """The payload without wall-clock fields (:data:`TIMING_FIELDS`): what must not vary."""
+    if isinstance(payload, dict):
+        return {k: strip_timings(v) for k, v in payload.items() if k not in TIMING_FIELDS}
+    if isinstance(payload, list):
+        return [strip_timings(v) for v in payload]
+    return payload
+
+
+def episode_path(out: Path, key: str) -> Path:
+    return Path(out) / "episodes" / f"{key}.json"
+
+
+def write_episode(out: Path, payload: dict[str, Any]) -> Path:
+    """Write ``<key>.json`` atomically (a partial file never counts as done) and ``<key>.csv``."""
+    target = episode_path(out, payload["key"])
+    target.parent.mkdir(parents=True, exist_ok=True)
+    steps = payload["steps"]
+    with target.with_suffix(".csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(STEP_COLUMNS)
+        writer.writerows(zip(*(steps[name] for name in STEP_COLUMNS), strict=True))
+    temporary = target.with_suffix(".json.tmp")
+    temporary.write_text(json.dumps(payload))
+    os.replace(temporary, target)
+    return target
+
+
+def load_episode(out: Path, key: str) -> dict[str, Any] | None:
+    """The finished episode ``key`` in ``out``, or None if absent or unreadable."""
+    path = episode_path(out, key)
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+INDEX_COLUMNS = (
+    "key", "method", "label", "scenario", "seed", "max_steps", "success", "collisions",
+    "goals_reached", "num_goals", "time", "lower_bound_time", "time_ratio", "min_clearance",
+    "interventions", "intervention_rate", "controller_time_mean", "filter_solve_time_mean",
+    "filter_step_time_mean", "goal_times",
+)  # fmt: skip
+
+
+def index_row(payload: dict[str, Any]) -> dict[str, Any]:
+    """One flat index row of an episode payload (tables read these)."""
+    summary, job = payload["summary"], payload["job"]
+
+    def mean(name: str) -> float | None:
+        stats = summary.get(name)
+        return None if stats is None else stats["mean"]
+
+    row = {name: summary.get(name) for name in INDEX_COLUMNS}
+    row.update(
+        key=payload["key"], seed=job["seed"], max_steps=job["max_steps"],
+        scenario=job["scenario"], controller_time_mean=mean("controller_time"),
+        filter_solve_time_mean=mean("filter_solve_time"),
+        filter_step_time_mean=mean("filter_step_time"), goal_times=summary["goal_times"],
+        generator=job.get("generator", {}),
+    )  # fmt: skip
+    return row
+
+
+def write_index(out: Path, rows: Sequence[dict[str, Any]]) -> None:
+    out = Path(out)
+    (out / "index.json").write_text(json.dumps(list(rows), indent=1) + "\n")
+    with (out / "index.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=INDEX_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({**row, "goal_times": " ".join(f"{t:g}" for t in row["goal_times"])})
