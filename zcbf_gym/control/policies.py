@@ -26,8 +26,18 @@ class _GoalPolicy:
     def __init__(self, robot: RobotSpec, layout: ObservationLayout) -> None:
         self.robot, self.layout = robot, layout
 
-    def _plan(self, index: int, goal: np.ndarray, u_previous: np.ndarray) -> np.ndarray:
+    def _solve(
+        self, index: int, pose: np.ndarray, goal: np.ndarray, u_previous: np.ndarray | None
+    ) -> np.ndarray:
+        """Physical ``(v, w)`` of the controller of batch row ``index`` from ``pose``."""
         raise NotImplementedError
+
+    def _plan(self, index: int, goal: np.ndarray, u_previous: np.ndarray) -> np.ndarray:
+        return self._solve(index, _ORIGIN, goal, u_previous)
+
+    def act(self, pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Physical ``(v, w)`` for a world-frame ``pose`` (x, y, theta) and ``goal`` (x, y)."""
+        return self._solve(0, pose, goal, None)
 
     def _reset_row(self, index: int) -> None:
         """Forget any per-environment memory (warm starts) of batch row ``index``."""
@@ -92,16 +102,14 @@ class MPCPolicy(_GoalPolicy):
             self._controllers.append(NominalMPC(self.robot, self.config))
         return self._controllers[index]
 
-    def _plan(self, index: int, goal: np.ndarray, u_previous: np.ndarray) -> np.ndarray:
-        return self._controller(index).solve(_ORIGIN, goal, u_previous).u
+    def _solve(
+        self, index: int, pose: np.ndarray, goal: np.ndarray, u_previous: np.ndarray | None
+    ) -> np.ndarray:
+        return self._controller(index).solve(pose, goal, u_previous).u
 
     def _reset_row(self, index: int) -> None:
         if index < len(self._controllers):
             self._controllers[index].reset()
-
-    def act(self, pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Physical ``(v, w)`` for a world-frame ``pose`` (x, y, theta) and ``goal`` (x, y)."""
-        return self._controller(0).solve(pose, goal).u
 
 
 class CLFPolicy(_GoalPolicy):
@@ -120,9 +128,7 @@ class CLFPolicy(_GoalPolicy):
         self.config = CLFConfig() if config is None else config
         self._controller = CLFController(robot, self.config)
 
-    def _plan(self, index: int, goal: np.ndarray, u_previous: np.ndarray) -> np.ndarray:
-        return self._controller.solve(_ORIGIN, goal).u
-
-    def act(self, pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Physical ``(v, w)`` for a world-frame ``pose`` (x, y, theta) and ``goal`` (x, y)."""
+    def _solve(
+        self, index: int, pose: np.ndarray, goal: np.ndarray, u_previous: np.ndarray | None
+    ) -> np.ndarray:
         return self._controller.solve(pose, goal).u
