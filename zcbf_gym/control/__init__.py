@@ -1,4 +1,4 @@
-"""Control: ellipse barriers, buffer zones, the CBF safety QP, the MPC backup, the filter."""
+"""Control: ellipse barriers, buffer zones, the CBF safety QP, CLF, MPCs, the filter, policies."""
 
 from zcbf_gym.control.barriers import (
     DISTANCE_MODELS,
@@ -12,9 +12,11 @@ from zcbf_gym.control.barriers import (
     polar_radius,
     radial_barrier,
 )
+from zcbf_gym.control.clf import CLFConfig, CLFController, CLFSolution
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
-from zcbf_gym.control.mpc import MPCConfig, MPCSolution, SafeMPC
+from zcbf_gym.control.mpc import MPCConfig, MPCSolution, NominalMPC, SafeMPC
+from zcbf_gym.control.policies import CLFPolicy, MPCPolicy
 from zcbf_gym.control.safety_qp import QPResult, SafetyQP, project_to_input_set
 from zcbf_gym.control.zones import (
     BLEND_PROFILES,
@@ -30,10 +32,16 @@ __all__ = [
     "FILTER_METHODS",
     "BarrierValues",
     "CBFRows",
+    "CLFConfig",
+    "CLFController",
+    "CLFPolicy",
+    "CLFSolution",
     "FilterConfig",
     "FilterDiagnostics",
     "MPCConfig",
+    "MPCPolicy",
     "MPCSolution",
+    "NominalMPC",
     "QPResult",
     "SafeMPC",
     "SafetyFilter",
