@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
+from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
 from zcbf_gym.perception.config import PerceptionConfig
 
@@ -117,19 +118,9 @@ class FilterConfig:
                     f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
                 )
             object.__setattr__(self, name, float(value))
-        if (
-            isinstance(self.detour_directions, bool)
-            or not isinstance(self.detour_directions, int)
-            or self.detour_directions < 4
-        ):
-            raise ValueError(
-                "FilterConfig.detour_directions must be an int >= 4, "
-                f"got {self.detour_directions!r}"
-            )
+        require_int("FilterConfig", "detour_directions", self.detour_directions, 4)
         for name in ("max_active", "qp_max_iter", "mpc_max_obstacles"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"FilterConfig.{name} must be an int >= 1, got {value!r}")
+            require_int("FilterConfig", name, getattr(self, name), 1)
         if self.blend_profile not in BLEND_PROFILES:
             raise ValueError(
                 f"FilterConfig.blend_profile must be one of {BLEND_PROFILES}, "

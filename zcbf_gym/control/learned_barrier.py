@@ -28,6 +28,7 @@ from sklearn.kernel_approximation import RBFSampler
 from sklearn.linear_model import SGDRegressor
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.control.validation import require_int
 
 CONTROLLERS = ("nmpc", "qp")
 
@@ -98,9 +99,7 @@ class LearnedCBFConfig:
             "max_iterations": 1,
         }
         for name, low in ints.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"LearnedCBFConfig.{name} must be an int >= {low}, got {value!r}")
+            require_int("LearnedCBFConfig", name, getattr(self, name), low)
         if self.memory_size < self.batch_size:
             raise ValueError(
                 f"LearnedCBFConfig.memory_size ({self.memory_size}) must be >= batch_size "

@@ -16,3 +16,12 @@ def as_vector(value: object, size: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite, got {array}")
     return array
+
+
+def require_int(owner: str, name: str, value: object, low: int) -> None:
+    """ValueError ``"<owner>.<name> must be an int >= <low>"`` unless ``value`` is such an int.
+
+    ``bool`` is rejected although it is an ``int`` subclass: ``True`` as a count is a bug.
+    """
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{owner}.{name} must be an int >= {low}, got {value!r}")
