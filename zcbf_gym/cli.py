@@ -22,6 +22,7 @@ import json
 import logging
 import math
 import re
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,11 @@ from zcbf_gym.registration import MAX_EPISODE_STEPS
 logger = logging.getLogger(__name__)
 
 MAX_GIF_FRAMES = 400
+
+
+def echo(text: str) -> None:
+    """Write a command's result line to standard output (the CLI's only console output)."""
+    sys.stdout.write(text + "\n")
 
 
 def _output_stem(scenario: str) -> str:
@@ -103,7 +109,7 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         env.close()
     solve = summary["filter_solve_time"] or {"mean": float("nan")}
-    print(  # noqa: T201 - the command's one line of output
+    echo(
         f"{summary['scenario']} ({args.policy} + {args.filter}): {summary['steps']} steps, "
         f"{summary['time']:.1f} s, goals {summary['goals_reached']}/{summary['num_goals']}, "
         f"collisions {summary['collisions']}, min clearance {summary['min_clearance']:.3f} m, "
@@ -150,12 +156,12 @@ def _write_outputs(
 def _list(args: argparse.Namespace) -> int:
     from zcbf_gym.envs.layouts import LAYOUT_NAMES
 
-    print("scenarios:", ", ".join([*LAYOUT_NAMES, "random", "<file.yaml|json>"]))  # noqa: T201
+    echo("scenarios: " + ", ".join([*LAYOUT_NAMES, "random", "<file.yaml|json>"]))
     from zcbf_gym.control.filter import FILTER_METHODS
     from zcbf_gym.evaluation import POLICIES
 
-    print("policies:", ", ".join(sorted(POLICIES)))  # noqa: T201
-    print("filters:", ", ".join(FILTER_METHODS))  # noqa: T201
+    echo("policies: " + ", ".join(sorted(POLICIES)))
+    echo("filters: " + ", ".join(FILTER_METHODS))
     return 0
 
 
@@ -192,7 +198,7 @@ def _train(args: argparse.Namespace) -> int:
         raise SystemExit(f"zcbf-gym train: {error}") from None
     counters, throughput = result.summary["counters"], result.summary["throughput"]
     rate = counters["intervention_rate"]
-    print(  # noqa: T201 - the command's one line of output
+    echo(
         f"PPO ({config.filter_method}, learn from {config.learn_from}): "
         f"{result.summary['timesteps']} steps at {throughput['steps_per_s']:.0f} steps/s, "
         f"{counters['episodes']} episodes, {counters['successes']} successes, "

@@ -11,6 +11,7 @@ benchmark instead; ``--ray local`` or ``--ray ADDRESS`` runs the episodes as Ray
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 
@@ -56,10 +57,11 @@ def evaluate_command(args: argparse.Namespace) -> int:
                       ray_address=args.ray, figures=not args.no_figures,
                       progress=not args.quiet)  # fmt: skip
     report = result.report
-    print(  # noqa: T201 - the command's output
+    sys.stdout.write(
         f"{len(report.index)} episodes ({len(report.ran)} run, {len(report.skipped)} resumed) "
         f"-> {report.out}; tables: {', '.join(str(p) for p in result.tables.values()) or '-'}; "
         f"{len(result.figures)} figures"
+        "\n"
     )
     return 0
 
