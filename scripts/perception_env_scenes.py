@@ -15,7 +15,8 @@ owner of most of its points. Figures (as ``perception_report.py`` prints them):
   within 1 s after a reversal of the true velocity (a bounce, a waypoint turn) are
   reported separately, since no constant-acceleration filter follows a step;
 - coverage: share of clustered obstacle points within 3 noise sigma of their track's
-  ellipse, and the share of obstacle points DBSCAN left as noise.
+  ellipse, and the share of obstacle points DBSCAN left as noise;
+- flips: static -> dynamic changes of tracks on static obstacles and on walls (t >= 1 s).
 
 Test and report share these functions (``tests/perception/test_accuracy_env.py``).
 """
@@ -100,6 +101,23 @@ SCENES = {
     "paper-static-5": _layout(
         "paper-static-5", [(1.0, -0.5), (2.6, -0.5), (4.4, -0.3), (6.0, 0.5), (4.4, -0.3)]
     ),
+    "paper-static-10": _layout(
+        "paper-static-10",
+        [(1.0, 0.8), (2.8, 0.8), (4.6, 0.9), (4.6, 3.5), (4.3, 5.0), (2.0, 4.3), (0.0, 2.0)],
+    ),
+    "paper-static-20": _layout(
+        "paper-static-20",
+        [
+            (0.8, 0.9),
+            (2.3, 1.0),
+            (3.6, 1.0),
+            (5.2, 1.0),
+            (5.2, 2.8),
+            (3.7, 3.2),
+            (2.2, 3.2),
+            (2.3, 1.0),
+        ],
+    ),
     "paper-dynamic": _layout("paper-dynamic", [(0.7, -0.6), (2.3, -0.6), (2.3, 0.7), (0.7, 0.7)]),
 }
 
@@ -141,6 +159,8 @@ class EnvMetrics:
 
     static_frames: int = 0
     static_correct: int = 0
+    static_flips: int = 0
+    wall_flips: int = 0
     wall_frames: int = 0
     wall_correct: int = 0
     latencies: list[float] = field(default_factory=list)
@@ -255,6 +275,7 @@ class _Sightings:
         self.first_seen, self.last_seen, self.detected = (np.full(n, np.nan) for _ in range(3))
         self.last_reversal = np.full(n, -np.inf)
         self.tracked_since: dict[int, float] = {}
+        self.was_dynamic: dict[int, bool] = {}
 
     def score(
         self,
@@ -274,9 +295,12 @@ class _Sightings:
             obstacle = int(np.bincount(owner[members] + 1).argmax()) - 1
             row = row_of[int(track_id)]
             dynamic = bool(result.is_dynamic[row])
+            flipped = judged and dynamic and not self.was_dynamic.get(int(track_id), False)
+            self.was_dynamic[int(track_id)] = dynamic
             if obstacle == WALLS:
                 metrics.wall_frames += int(judged)
                 metrics.wall_correct += int(judged and not dynamic)
+                metrics.wall_flips += int(flipped)
                 continue
             outside = outside_distance(result.points[members], result.ellipses[row])
             metrics.points += int(members.sum())
@@ -285,6 +309,7 @@ class _Sightings:
             if not self.moving[obstacle]:
                 metrics.static_frames += int(judged)
                 metrics.static_correct += int(judged and not dynamic)
+                metrics.static_flips += int(flipped)
                 continue
             if np.isnan(self.first_seen[obstacle]):
                 self.first_seen[obstacle] = t

@@ -299,7 +299,7 @@ def report_env(seeds: int) -> None:
     from perception_env_scenes import SCENES, run_env_scene
 
     print(
-        f"{'env scene':>15} {'seed':>4} {'static %':>8} {'walls %':>8} {'moving':>6} "
+        f"{'env scene':>15} {'seed':>4} {'static %':>8} {'walls %':>8} {'flips':>5} {'moving':>6} "
         f"{'latency max [s]':>15} {'v RMS':>6} {'v RMS rev':>9} {'covered %':>9} "
         f"{'noise %':>7} {'median [ms]':>11}"
     )
@@ -309,7 +309,8 @@ def report_env(seeds: int) -> None:
             latency = max(m.latencies) if m.latencies else float("nan")
             print(
                 f"{name:>15} {seed:>4} {100 * m.static_share:8.2f} {100 * m.wall_share:8.2f} "
-                f"{m.moving_seen:6d} {latency:15.2f} {m.velocity_rms:6.3f} "
+                f"{m.static_flips + m.wall_flips:5d} {m.moving_seen:6d} {latency:15.2f} "
+                f"{m.velocity_rms:6.3f} "
                 f"{m.reversal_rms:9.3f} {100 * m.coverage:9.2f} {100 * m.noise_share:7.2f} "
                 f"{1e3 * np.median(m.times):11.3f}" + ("  COLLIDED" if m.collided else "")
             )

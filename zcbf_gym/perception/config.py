@@ -38,7 +38,11 @@ class PerceptionConfig:
         ellipse_method: ``"fast"`` (warm-started minimum bounding ellipse) or
             ``"khachiyan"`` (the textbook Khachiyan iteration, the reference).
         ellipse_warm_start: start each cluster's ellipse iteration from the previous ellipse
-            of the nearest track (fewer iterations on a slowly changing scene).
+            of the nearest track. Off by default: measured slower than a cold start (ellipse
+            stage 1.01 vs 0.67 ms per scan with 20 obstacles in view, same run, shared
+            machine; ``scripts/benchmark_perception.py``): the old support points do not
+            predict the new ones under 1 cm range noise, and finding each cluster's
+            nearest track costs time of its own.
         ellipse_tolerance: convergence tolerance of the minimum bounding ellipse (> 0).
         min_semi_axis: smallest semi-axis [m] of an ellipse (> 0); a cluster of collinear
             points gets this thickness instead of a degenerate ellipse.
@@ -98,7 +102,7 @@ class PerceptionConfig:
     clustering_method: str = "fast"
     max_segment_length: float | None = 1.0
     ellipse_method: str = "fast"
-    ellipse_warm_start: bool = True
+    ellipse_warm_start: bool = False
     ellipse_tolerance: float = 1e-3
     min_semi_axis: float = 0.03
     association_gate: float = 0.5

@@ -158,10 +158,10 @@ class LocalPerception:
         self, points: np.ndarray, labels: np.ndarray, n_clusters: int
     ) -> np.ndarray | None:
         """Previous ellipse of the track nearest to each cluster's centroid (NaN if none)."""
-        warm = np.full((n_clusters, 5), np.nan)
-        tracks = self._tracks.ellipses
         if not self.config.ellipse_warm_start:
             return None
+        warm = np.full((n_clusters, 5), np.nan)
+        tracks = self._tracks.ellipses
         if n_clusters == 0 or tracks.shape[0] == 0:
             return warm
         clustered = labels >= 0
