@@ -83,16 +83,19 @@ class ObservationLayout:
         scan = obs[self.scan_slice]
         # Divide everything, then overwrite the invalid beams: a masked divide into an
         # uninitialised buffer would read whatever bytes were there (even signalling NaNs).
-        with np.errstate(invalid="ignore"):
-            np.divide(ranges, self.range_max, out=scan, casting="unsafe")
-            invalid = ~((ranges >= range_min) & (ranges <= self.range_max))
-        scan[invalid] = 1.0
-        gx, gy = goal_in_robot_frame
-        v, w = velocity
-        obs[self.num_beams] = min(1.0, max(-1.0, gx / self.goal_range))
-        obs[self.num_beams + 1] = min(1.0, max(-1.0, gy / self.goal_range))
-        obs[self.num_beams + 2] = min(1.0, max(-1.0, v / self.v_max))
-        obs[self.num_beams + 3] = min(1.0, max(-1.0, w / self.w_max))
+        # inf and NaN divide and compare quietly, so no errstate (it costs ~1.5 us).
+        np.divide(ranges, self.range_max, out=scan, casting="unsafe")
+        scan[~((ranges >= range_min) & (ranges <= self.range_max))] = 1.0
+        # Python floats and one slice assignment: numpy scalar arithmetic costs ~1 us a term.
+        gx, gy = (float(value) / self.goal_range for value in goal_in_robot_frame)
+        v, w = (float(value) for value in velocity)
+        v, w = v / self.v_max, w / self.w_max
+        obs[self.num_beams :] = (
+            min(1.0, max(-1.0, gx)),
+            min(1.0, max(-1.0, gy)),
+            min(1.0, max(-1.0, v)),
+            min(1.0, max(-1.0, w)),
+        )
         return obs
 
     def decode_goal(self, obs: np.ndarray) -> np.ndarray:
