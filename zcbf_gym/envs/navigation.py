@@ -293,16 +293,20 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._robot.action_to_input(a)
 
     def _goal_distance(self, pose: np.ndarray) -> float:
-        goal = self._goals[min(self._goal_index, len(self._goals) - 1)]
-        return math.hypot(goal[0] - pose[0], goal[1] - pose[1])
+        gx, gy = self._goals[min(self._goal_index, len(self._goals) - 1)].tolist()
+        x, y, _ = pose.tolist()
+        return math.hypot(gx - x, gy - y)
 
     def _observe(self, pose: np.ndarray) -> np.ndarray:
-        goal = self._goals[min(self._goal_index, len(self._goals) - 1)]
-        dx, dy = goal[0] - pose[0], goal[1] - pose[1]
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        goal_local = np.array((c * dx + s * dy, c * dy - s * dx))
+        gx, gy = self._goals[min(self._goal_index, len(self._goals) - 1)].tolist()
+        x, y, theta = pose.tolist()
+        dx, dy = gx - x, gy - y
+        c, s = math.cos(theta), math.sin(theta)
         return self._layout.encode(
-            self._scan.ranges, self._scan.range_min, goal_local, self._last_input
+            self._scan.ranges,
+            self._scan.range_min,
+            (c * dx + s * dy, c * dy - s * dx),
+            self._last_input.tolist(),
         )
 
     def _info(self, collision: bool, goal_reached: bool, min_clearance: float) -> dict[str, Any]:
