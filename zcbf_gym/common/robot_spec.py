@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -108,24 +109,33 @@ class RobotSpec:
         return u * float(min(1.0, ratios.min()))
 
 
-def unicycle_step(pose: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:
+def unicycle_arc(
+    x: float, y: float, theta: float, v: float, w: float, dt: float
+) -> tuple[float, float, float]:
     """Exact unicycle motion over ``dt`` [s] with constant ``v`` [m/s] and ``w`` [rad/s].
 
     The robot follows a circular arc (a straight line when ``w`` is ~0); the small-``w``
-    branch uses the Taylor limit so the result is continuous in ``w``.
+    branch uses the Taylor limit so the result is continuous in ``w``. Python floats in
+    and out: this runs every physics substep and in MPC start guesses, where numpy on
+    scalars costs several times more than ``math``.
     """
-    x, y, theta = pose
     dtheta = w * dt
     if abs(dtheta) < 1e-9:
         # sin(dth)/dth and (1 - cos dth)/dth to second order: continuous at w = 0.
         forward = v * dt * (1.0 - dtheta * dtheta / 6.0)
         lateral = v * dt * (dtheta / 2.0)
     else:
-        forward = v / w * np.sin(dtheta)
+        forward = v / w * math.sin(dtheta)
         # 2 sin^2(x/2) rather than 1 - cos(x): no cancellation for small turns.
-        lateral = v / w * 2.0 * np.sin(0.5 * dtheta) ** 2
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta])
+        lateral = v / w * 2.0 * math.sin(0.5 * dtheta) ** 2
+    c, s = math.cos(theta), math.sin(theta)
+    return x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta
+
+
+def unicycle_step(pose: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:
+    """:func:`unicycle_arc` from a pose array ``(x, y, theta)``; returns a new array."""
+    x, y, theta = (float(value) for value in pose)
+    return np.array(unicycle_arc(x, y, theta, float(v), float(w), float(dt)))
 
 
 TURTLEBOT3_BURGER = RobotSpec(name="turtlebot3_burger", radius=0.105, v_max=0.22, w_max=2.84)

@@ -3,8 +3,8 @@
 A good primal start decides whether the MPC leaves a local minimum (``mpc_problem`` picks
 between the shifted last plan and the pursuit plan here). Everything runs in scalar ``math``
 on Python floats: numpy on scalars cost ~7 us per step here, ``math`` ~1 us, and each call
-rolls out up to three plans. ``tests/control/test_mpc.py`` checks the rollout against
-:func:`~zcbf_gym.common.unicycle_step`.
+rolls out up to three plans. The rollouts step with :func:`~zcbf_gym.common.unicycle_arc`,
+the simulator's own exact kinematics.
 """
 
 from __future__ import annotations
@@ -13,24 +13,9 @@ import math
 
 import numpy as np
 
-from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.robot_spec import RobotSpec, unicycle_arc
 from zcbf_gym.control.barriers import polar_radius
 from zcbf_gym.control.mpc_config import MPCConfig
-
-
-def _arc_step(
-    x: float, y: float, theta: float, v: float, w: float, dt: float
-) -> tuple[float, float, float]:
-    """:func:`~zcbf_gym.common.unicycle_step` on Python floats (same formula, same branch)."""
-    dtheta = w * dt
-    if abs(dtheta) < 1e-9:
-        forward = v * dt * (1.0 - dtheta * dtheta / 6.0)
-        lateral = v * dt * (dtheta / 2.0)
-    else:
-        forward = v / w * math.sin(dtheta)
-        lateral = v / w * 2.0 * math.sin(0.5 * dtheta) ** 2
-    c, s = math.cos(theta), math.sin(theta)
-    return x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta
 
 
 def rollout(pose: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
@@ -38,7 +23,7 @@ def rollout(pose: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
     out = [(float(pose[0]), float(pose[1]), float(pose[2]))]
     x, y, theta = out[0]
     for v, w in inputs.tolist():
-        x, y, theta = _arc_step(x, y, theta, v, w, dt)
+        x, y, theta = unicycle_arc(x, y, theta, v, w, dt)
         out.append((x, y, theta))
     return np.array(out)
 
@@ -71,7 +56,7 @@ def pursuit_inputs(
             v, w = 0.0, 0.5 * w_max * (1.0 if bearing >= 0 else -1.0)
         v, w = min(max(v, v_low), v_high), min(max(w, -w_max), w_max)
         inputs.append((v, w))
-        x, y, theta = _arc_step(x, y, theta, v, w, config.dt)
+        x, y, theta = unicycle_arc(x, y, theta, v, w, config.dt)
     inputs = np.array(inputs)
     if robot.extra_matrix:
         inputs = np.array([robot.scale_into_input_set(u) for u in inputs])

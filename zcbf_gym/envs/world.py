@@ -4,7 +4,7 @@ pymunk is used as the collision and query engine, not as a dynamics solver: ever
 is static or kinematic and follows a closed-form path. Before each ``space.step`` a
 kinematic body gets the velocity ``(p_next - p) / dt`` so pymunk's position integration
 lands (to rounding) on the analytic pose; the robot is integrated exactly with
-:func:`zcbf_gym.common.unicycle_step` per substep, the obstacles by
+:func:`zcbf_gym.common.unicycle_arc` per substep, the obstacles by
 :class:`zcbf_gym.envs.motions.ObstacleMotions`. Collision is pymunk's exact shape query of
 the robot disc, checked after every substep.
 """
@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pymunk
 
-from zcbf_gym.common import RobotSpec, unicycle_step
+from zcbf_gym.common import RobotSpec, unicycle_arc
 from zcbf_gym.envs.geometry import body_vertices, bounding_radius, obstacle_shapes
 from zcbf_gym.envs.motions import ObstacleMotions
 from zcbf_gym.envs.scenario import Circle, Obstacle, Scenario
@@ -173,22 +173,22 @@ class World:
         # The property setters called directly skip pymunk's Python __setattr__ hook
         # (0.37 vs 0.67 us per call; ~20 calls per step).
         set_velocity = _SET_VELOCITY
-        pose = self._pose
+        x, y, theta = self._pose.tolist()
         done = 0
         collided = False
         for k in range(self.substeps):
-            nxt = unicycle_step(pose, v, w, dt)
-            set_velocity(robot_body, ((nxt[0] - pose[0]) / dt, (nxt[1] - pose[1]) / dt))
-            _SET_ANGULAR_VELOCITY(robot_body, (nxt[2] - pose[2]) / dt)
+            nx, ny, ntheta = unicycle_arc(x, y, theta, v, w, dt)
+            set_velocity(robot_body, ((nx - x) / dt, (ny - y) / dt))
+            _SET_ANGULAR_VELOCITY(robot_body, (ntheta - theta) / dt)
             for body, velocity in zip(self._moving_bodies, velocities[k], strict=True):
                 set_velocity(body, velocity)
             space.step(dt)
-            pose = nxt
+            x, y, theta = nx, ny, ntheta
             done = k + 1
             if space.shape_query(robot_shape):
                 collided = True
                 break
-        self._pose = pose
+        self._pose = np.array((x, y, theta))
         self._motions.commit(done)
         if self._motions.count:
             self._positions[self._motions.order] = self._motions.positions
