@@ -307,3 +307,60 @@ def test_backend_selects_the_implementation_and_rejects_unknown_names():
     np.testing.assert_allclose(fast.scan().ranges, slow.scan().ranges, atol=1e-9)
     with pytest.raises(ValueError, match="backend"):
         LidarConfig(backend="gpu")
+
+
+# ---------------------------------------------------------------- angular culling edge cases
+@pytest.mark.parametrize(
+    "config",
+    [
+        LidarConfig(num_beams=1080),
+        LidarConfig(num_beams=1),
+        LidarConfig(num_beams=1, fov=1.0),
+        LidarConfig(num_beams=3, clockwise=True),
+        LidarConfig(num_beams=1080, fov=math.radians(300.0), clockwise=True, range_max=8.0),
+    ],
+    ids=["1080", "one", "one-partial", "three-cw", "1080-cw-fov300"],
+)
+def test_agrees_with_pymunk_for_many_and_few_beams(config: LidarConfig) -> None:
+    for seed in range(4):
+        world = World(grid_scenario(seed, moving=8), BURGER, np.random.default_rng(seed))
+        lidar, oracle = Lidar(config, world), PymunkLidar(config, world)
+        rng = np.random.default_rng(2000 + seed)
+        for _ in range(10):
+            world.step(rng.uniform([-0.2, -2.0], [0.5, 2.0]))
+            world.teleport_robot(random_free_pose(world, rng))
+            assert_scans_agree(lidar.scan().ranges, oracle.scan().ranges)
+
+
+@pytest.mark.parametrize("clockwise", [False, True])
+@pytest.mark.parametrize("fov", [2 * math.pi, math.radians(200.0)])
+def test_obstacles_straddling_the_first_beam(clockwise: bool, fov: float) -> None:
+    # Each shape's centre sits on the first beam's bearing, so its beam interval wraps
+    # through beam 0 (full circle) or is cut by the edge of the field of view.
+    shapes = [Circle(0.3), Box(0.5, 0.3), Polygon(((0, -0.3), (0.4, 0), (0, 0.3)))]
+    config = LidarConfig(num_beams=360, fov=fov, clockwise=clockwise)
+    for shape in shapes:
+        world = world_with([Obstacle(shape, (3.0, 2.0), angle=0.3)], start=(1.5, 2.0, 0.0))
+        for offset in (0.0, 1e-9, -1e-9, 0.5 * config.angle_increment):
+            world.teleport_robot((1.5, 2.0, -config.angle_min + offset))
+            ours, oracle = both(config, world)
+            assert np.isfinite(ours[0]) or np.isfinite(ours[-1])
+            assert_scans_agree(ours, oracle)
+
+
+@pytest.mark.parametrize("gap", [1e-6, 1e-10, 1e-13])
+def test_sensor_adjacent_to_walls_and_corners(gap: float) -> None:
+    diamond = Polygon(((0.0, -0.5), (0.5, 0.0), (0.0, 0.5), (-0.5, 0.0)))
+    world = world_with([Obstacle(diamond, (2.0, 2.0))], start=(1.0, 1.0, 0.0))
+    poses = [
+        (gap, 1.3, 0.2),  # next to the left wall
+        (gap, gap, 0.7),  # in the arena's corner
+        (4.0 - gap, 4.0 - gap, -2.0),
+        (1.5 - gap, 2.0, 0.1),  # next to the diamond's left vertex
+        (2.0, 2.5 + gap, 1.0),  # above its top vertex
+        (2.25 + gap, 2.25 + gap, 0.0),  # next to the middle of an edge
+    ]
+    for config in (LidarConfig(range_min=0.0), LidarConfig(num_beams=100, fov=math.pi)):
+        for pose in poses:
+            world.teleport_robot(pose)
+            assert_scans_agree(*both(config, world))
