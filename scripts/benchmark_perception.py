@@ -1,8 +1,8 @@
 """Per-scan time of LocalPerception for 1-50 obstacles in view (360 beams), and its parts.
 
 For each obstacle count the same scans run through the default pipeline ("fast"
-clustering and ellipses; stage medians, and the tracking stage without the velocity
-registration) and through the reference one (scikit-learn DBSCAN + textbook
+clustering and ellipses; stage medians, and the registration part of the tracking stage)
+and through the reference one (scikit-learn DBSCAN + textbook
 Khachiyan ellipses); the ratio is printed. A third of the obstacles move, so the Kalman
 path runs too. Also: the batched Kalman filter against one filterpy KalmanFilter per
 track (the gain that justifies ``zcbf_gym.perception.kalman``), a 30x30 Hungarian
@@ -28,7 +28,6 @@ from zcbf_gym.perception import LocalPerception, PerceptionConfig, kalman, read_
 BAG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 BAG = BAG / "demo_stationary_simple_environment.bag"
 REFERENCE = PerceptionConfig(clustering_method="sklearn", ellipse_method="khachiyan")
-NO_REGISTRATION = PerceptionConfig(velocity_registration=False)
 
 
 def scene_in_view(n_obstacles: int, seed: int = 0) -> Scene:
@@ -69,7 +68,7 @@ def bench_obstacles(n_scans: int) -> None:
     print(f"pipeline per scan, 360 beams, {n_scans} scans; default vs sklearn + khachiyan")
     print(
         f"{'obstacles':>9} {'clusters':>8} {'default [ms]':>12} {'cluster':>8} {'segment':>8} "
-        f"{'ellipse':>8} {'track':>8} {'track, no reg.':>14} {'reference [ms]':>14} {'ratio':>6}"
+        f"{'ellipse':>8} {'track':>8} {'of it reg.':>10} {'reference [ms]':>14} {'ratio':>6}"
     )
     for n in (1, 5, 10, 20, 50):
         scene = scene_in_view(n)
@@ -78,13 +77,13 @@ def bench_obstacles(n_scans: int) -> None:
         scans = [scene.raycast(t, rng)[0] for t in times]
         poses = np.array([scene.robot_pose(t) for t in times])
         fast, stages = time_pipeline(PerceptionConfig(), scans, poses)
-        _, plain = time_pipeline(NO_REGISTRATION, scans, poses)
         reference, _ = time_pipeline(REFERENCE, scans, poses)
         print(
             f"{n:9d} {stages['n_clusters']:8.0f} {1e3 * fast:12.3f} "
             f"{1e3 * stages['time_clustering']:8.3f} {1e3 * stages['time_segmentation']:8.3f} "
             f"{1e3 * stages['time_ellipses']:8.3f} {1e3 * stages['time_tracking']:8.3f} "
-            f"{1e3 * plain['time_tracking']:14.3f} {1e3 * reference:14.3f} {reference / fast:6.1f}"
+            f"{1e3 * stages['time_registration']:10.3f} {1e3 * reference:14.3f} "
+            f"{reference / fast:6.1f}"
         )
 
 

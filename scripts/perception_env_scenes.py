@@ -171,6 +171,7 @@ class EnvMetrics:
     noise_points: int = 0
     max_outside: float = 0.0
     moving_seen: int = 0
+    latency_by_name: dict[str, float] = field(default_factory=dict)
     collided: bool = False
     times: list[float] = field(default_factory=list)
 
@@ -263,6 +264,11 @@ def run_env_scene(
     metrics.moving_seen = int(judged.sum())
     latency = sight.detected[judged] - sight.first_seen[judged]
     metrics.latencies = list(np.where(np.isnan(latency), np.inf, latency))
+    names = [o.name for o in scenario.obstacles]
+    metrics.latency_by_name = {
+        names[i]: float(value)
+        for i, value in zip(np.flatnonzero(judged), metrics.latencies, strict=True)
+    }
     return metrics
 
 

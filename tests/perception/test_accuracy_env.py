@@ -68,3 +68,20 @@ def test_dynamic_scene_against_ground_truth(seed: int) -> None:
     assert len(metrics.velocity_errors) > 500
     # Frames within 1 s after a bounce or waypoint turn are scored apart (reversal_rms).
     assert metrics.velocity_rms <= 0.05
+
+
+def test_slow_movers_of_the_paper_dynamic_layout() -> None:
+    # Four obstacles at 0.07-0.1 m/s (half the robot's top speed and below).
+    metrics = scenes.run_env_scene("paper-dynamic", 0)
+    assert not metrics.collided and metrics.static_frames > 200 and metrics.wall_frames > 500
+    assert metrics.static_share >= 0.99 and metrics.wall_share >= 0.99
+    assert metrics.static_flips == 0 and metrics.wall_flips == 0
+    assert metrics.coverage == 1.0 and metrics.max_outside <= 0.03
+    latency = metrics.latency_by_name
+    # 0.09 m/s circles (one crossing tangentially to the robot's view, one orbiting):
+    # dynamic within 1 s of first sight (stamps on the 0.1 s grid, hence the 1e-9).
+    assert latency["crosser-up"] <= 1.0 + 1e-9 and latency["orbiter"] <= 1.0 + 1e-9
+    # The 0.3 m box moving along the face it shows the robot is the registration's known
+    # blind spot (a flat face sliding along itself): dynamic once a second face shows.
+    assert np.isfinite(latency["crosser-down"])
+    assert metrics.velocity_rms <= 0.05

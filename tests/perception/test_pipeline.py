@@ -132,9 +132,10 @@ def test_static_scene_with_moving_robot_stays_static(seed: int) -> None:
 def test_moving_obstacles_are_detected_and_tracked(seed: int) -> None:
     metrics = report.run_scene(report.make_scene("dynamic", seed), seed=seed)
     assert metrics.static_share >= 0.98
-    assert len(metrics.latencies) >= 1 and max(metrics.latencies) <= 1.0
+    # <= 1 s (latencies are differences of stamps on the 0.1 s grid, hence the 1e-9).
+    assert len(metrics.latencies) >= 1 and max(metrics.latencies) <= 1.0 + 1e-9
     # The target is 0.05 m/s RMS (met on the simulator scenes, see
-    # test_accuracy_env.py). Here seeds 0-2 measure 0.043-0.052 with the registered velocity
+    # test_accuracy_env.py). Here seeds 0-2 measured 0.043-0.052 with the registered velocity
     # (0.051-0.072 without): obstacles leaving the 3.5 m range or seen by 3-5 beams still
     # carry the ellipse-centre shift.
     assert metrics.velocity_rms <= 0.06

@@ -8,6 +8,7 @@ import numpy as np
 
 from zcbf_gym.perception.registration import (
     outline_normals,
+    register_onto_scans,
     register_translations,
     translation_covariance,
 )
@@ -118,3 +119,77 @@ def test_too_few_matched_points_is_invalid() -> None:
     shifted = previous + np.array([0.0, 0.01])
     _, _, valid = _register(previous, shifted, initial=(0.0, 0.005))
     assert not valid
+
+
+def test_closed_form_uncertainty_matches_eigh() -> None:
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=(40, 12, 2))
+    normals /= np.linalg.norm(normals, axis=2, keepdims=True)
+    information = np.einsum("kpi,kpj->kij", normals, normals)
+    noise = rng.uniform(0.0, 30.0, size=40)
+    eigenvalues, eigenvectors = np.linalg.eigh(information)
+    useful = np.maximum(eigenvalues - 0.015**2 * noise[:, None], 0.0)
+    expected = np.einsum("kij,kj,klj->kil", eigenvectors, 0.015**2 / (useful + 1e-2), eigenvectors)
+    np.testing.assert_allclose(translation_covariance(information, noise, 0.015), expected)
+
+
+def test_whole_scan_registration_ignores_how_a_static_wall_was_chunked() -> None:
+    # The same 2 m wall in both scans, seen by different beams and cut into chunks at
+    # different places (and a post nearby): registered onto the whole previous scan, every
+    # chunk stays put across the wall.
+    rng = np.random.default_rng(4)
+    wall_then = _polyline(np.array([[0.0, 1.0], [2.0, 1.0]]), 0.03)
+    wall_now = _polyline(np.array([[0.0, 1.0], [2.0, 1.0]]), 0.03, offset=0.013)
+    post = 0.1 * np.column_stack((np.cos(np.arange(8)), np.sin(np.arange(8)))) + [1.0, 0.5]
+    previous = np.concatenate((wall_then, post)) + rng.normal(0, 0.003, (len(wall_then) + 8, 2))
+    previous_labels = np.concatenate((np.repeat([0, 1], [30, len(wall_then) - 30]), [2] * 8))
+    current = wall_now + rng.normal(0, 0.003, wall_now.shape)
+    current_group = np.repeat([0, 1, 2], [20, 20, len(wall_now) - 40])
+    outline = outline_normals(previous, previous_labels)
+    translation, covariance, information, valid = register_onto_scans(
+        current,
+        current_group,
+        [(previous, previous_labels, outline)],
+        np.zeros(3, dtype=np.int64),
+        np.zeros((3, 2)),
+        gate=0.1,
+        residual_std=0.01,
+    )
+    assert valid.all()
+    np.testing.assert_allclose(translation[:, 1], 0.0, atol=0.003)
+    # Along the wall: (next to) no information, a large variance.
+    assert np.all(information[:, 0, 0] < 1e-4 * information[:, 1, 1])
+    assert np.all(covariance[:, 0, 0] > 100 * covariance[:, 1, 1])
+
+
+def test_moved_arc_is_recovered_on_the_whole_scan_and_the_final_gate_drops_strays() -> None:
+    phi = np.linspace(-1.0, 1.0, 20)
+    arc = 0.25 * np.column_stack((np.cos(phi), np.sin(phi))) + [2.0, 0.0]
+    wall = _polyline(np.array([[1.0, -1.0], [1.0, 1.0]]), 0.03)
+    previous = np.concatenate((arc, wall))
+    labels = np.repeat([0, 1], [len(arc), len(wall)])
+    shift = np.array([0.03, 0.012])
+    # Group 0: the arc moved; group 1: the wall still, with 5 stray points 6 cm off it
+    # (a person brushing past).
+    stray = wall[20:25] + np.array([0.06, 0.0])
+    current = np.concatenate((arc + shift, wall[:40], stray))
+    group = np.repeat([0, 1], [len(arc), 45])
+    outline = outline_normals(previous, labels)
+    args = ([(previous, labels, outline)], np.zeros(2, dtype=np.int64), np.zeros((2, 2)))
+    translation, _, _, valid = register_onto_scans(
+        current, group, *args, gate=0.1, residual_std=0.01
+    )
+    assert valid.all()
+    np.testing.assert_allclose(translation[0], shift, atol=0.004)
+    assert abs(translation[1, 0]) < 0.002
+    # Without the final gate the strays pull the wall off by about 5/45 of 6 cm.
+    loose, *_ = register_translations(
+        current,
+        group,
+        previous,
+        np.zeros(len(previous), dtype=np.int64),
+        *outline,
+        np.zeros((2, 2)),
+        group_reference=np.zeros(2, dtype=np.int64),
+    )
+    assert abs(loose[1, 0]) > 0.004

@@ -1,4 +1,4 @@
-"""Association, surface-motion test, classification and lifecycle of TrackTable."""
+"""Association, static/dynamic classification and lifecycle of TrackTable."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from zcbf_gym.perception.config import PerceptionConfig
-from zcbf_gym.perception.tracking import ScanSurface, TrackTable, associate, surface_motion
+from zcbf_gym.perception.tracking import TrackTable, associate
 
 DT = 0.1
 
@@ -55,30 +55,6 @@ def _arc(center: np.ndarray, radius: float, viewer: np.ndarray, n: int = 15) -> 
     return center + radius * np.column_stack((np.cos(phi), np.sin(phi)))
 
 
-def test_surface_motion_separates_static_from_moved_points() -> None:
-    viewer = np.zeros(2)
-    ref_points = np.concatenate(
-        (_arc(np.array([2.0, 0.0]), 0.3, viewer), _arc(np.array([0, 2.0]), 0.3, viewer))
-    )
-    ref_labels = np.repeat([0, 1], 15)
-    reference = ScanSurface(ref_points, ref_labels, 2)
-    # Cluster 0: the same surface seen from elsewhere (other beams); cluster 1: moved 0.1 m.
-    now = np.concatenate(
-        (
-            _arc(np.array([2.0, 0.0]), 0.3, np.array([0.5, -0.5]), 11),
-            _arc(np.array([0.1, 2.0]), 0.3, viewer),
-        )
-    )
-    labels = np.repeat([0, 1], [11, 15])
-    off = surface_motion(now, labels, 2, reference, tolerance=0.03)
-    assert off[0] < 0.3
-    assert off[1] > 0.6
-    assert np.all(
-        surface_motion(now, labels, 2, ScanSurface(np.zeros((0, 2)), np.zeros(0, int), 0), 0.03)
-        == 1
-    )
-
-
 def _step_circle(
     table: TrackTable, center: np.ndarray, t: float, radius: float = 0.2
 ) -> np.ndarray:
@@ -110,6 +86,29 @@ def test_moving_obstacle_turns_dynamic_quickly_and_estimates_velocity() -> None:
     assert turned is not None and turned <= 1.0
     np.testing.assert_allclose(table.velocities()[0], velocity, atol=0.05)
     assert table.covariances()[0].trace() > 0
+
+
+def test_slow_mover_turns_dynamic_within_a_second_and_its_jittered_twin_does_not() -> None:
+    # 0.07 m/s (7 mm per scan), range noise 5 mm on every point: the ellipse-centre jitter
+    # of a partly seen obstacle is as large as a scan's motion.
+    rng = np.random.default_rng(2)
+    table = TrackTable(PerceptionConfig())
+    velocity = np.array([0.05, 0.05])
+    turned = None
+    for k in range(30):
+        moving = np.array([2.0, 0.5]) + velocity * k * DT
+        still = np.array([-1.0, 2.0])
+        points = np.concatenate((_arc(moving, 0.2, np.zeros(2)), _arc(still, 0.2, np.zeros(2))))
+        points += rng.normal(scale=0.005, size=points.shape)
+        detections = np.array(
+            [[*moving + rng.normal(0, 0.01, 2), 0.2, 0.1, 0.3], [*still, 0.2, 0.1, 0.3]]
+        )
+        table.step(detections, k * DT, points, np.repeat([0, 1], 15))
+        if turned is None and table.is_dynamic[0]:
+            turned = k * DT
+        assert not table.is_dynamic[1]
+    assert turned is not None and turned <= 1.0 + 1e-9
+    np.testing.assert_allclose(table.velocities()[0], velocity, atol=0.03)
 
 
 def test_missed_dynamic_track_coasts_then_is_dropped() -> None:

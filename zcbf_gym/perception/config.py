@@ -49,25 +49,53 @@ class PerceptionConfig:
         association_gate: ``d_max`` [m], the largest centre distance at which a detection
             may continue a track (> 0). 0.5 m covers 2 m/s at 10 Hz plus the centre jitter of
             a partially seen obstacle; tracks are compared at their predicted centres.
-        static_displacement: ``d_min`` [m per scan period]: a centre that moves less than
-            this per scan (on average over the classification window) is static. 0.01 m at
-            10 Hz = 0.1 m/s, above the apparent drift of a partially seen static obstacle
-            while a robot drives past it.
-        classification_window: ``W``, number of scans over which the centre displacement is
-            measured (>= 2). The displacement is compared with ``d_min * span``.
+        motion_window: scans (>= 2) over which the registered surface velocity of a track
+            is averaged for the static/dynamic test (:mod:`zcbf_gym.perception.motion`).
+            10 scans = 1 s at 10 Hz: long enough for 7 mm per scan (0.07 m/s) to stand out
+            of the registration noise of a partly seen static obstacle, short enough to
+            decide within the 1 s the safety filter allows.
+        motion_span: scans (>= 1) between a static track's scan and the reference scan its
+            points are registered onto: a motion of 0.07 m/s moves the surface 3.5 cm in
+            5 scans, several times the registration error, while one period moves it 7 mm,
+            about that error. Dynamic tracks are registered onto the previous scan (the
+            Kalman filter's velocity measurement).
+        motion_shape_tolerance: largest change [m] (> 0) of either semi-axis between a
+            track's reference scan and this one for its registration to count as motion
+            evidence: a changed shape means faces appeared or vanished, when point
+            correspondences are least reliable (a slowly moving obstacle keeps its shape).
+        motion_center_std: standard deviation [m] (> 0) of one ellipse centre in the motion
+            test's fallback measurement (a track with too few points to register): the
+            centre shift. Measured on ``paper-dynamic``: the centre shifts of a 0.1 m/s box
+            over 0.5 s scatter by about 2.5 cm, i.e. ~1.8 cm per centre; the Kalman filter's
+            ``center_measurement_std`` is the conservative 4 cm.
+        thin_axis_ratio: an ellipse with ``b < thin_axis_ratio * a`` (>= 0) is a nearly
+            straight outline (a wall chunk, a box face): the motion test uses only its
+            motion along the minor axis (:mod:`zcbf_gym.perception.tracking`). 0.2: below
+            the ratio of any arc of a round obstacle seen over +-60 deg.
+        motion_min_scans: fewest scans with a velocity in the window before a track is
+            judged at all (>= 1, <= ``motion_window``).
+        motion_chi2: significance threshold (> 0) of ``v_bar^T J v_bar`` with ``v_bar``
+            shrunk by ``min_dynamic_speed`` (chi-square with 2 degrees of freedom under
+            "still"; 12 is a tail probability of 2.5e-3, and every leave-one-scan-out window
+            must pass too). Measured on the env scenes (seed 0): 16 detects the env-dynamic
+            movers in <= 1.1 s with <= 3 wall flips per scene, 12 in <= 1.0 s with <= 4,
+            9 in <= 1.0 s with up to 6.
+        min_dynamic_speed: ``d_min / T`` of the paper [m/s] (>= 0): the window mean must be
+            significantly faster than this, not merely non-zero, so that many scans of a
+            static obstacle cannot make a millimetre registration bias significant. 0.03
+            m/s: below the slowest obstacle the safety filter must see move (0.05 m/s).
         dynamic_confirm_scans: consecutive scans of "moving" evidence before a static track
-            becomes dynamic (>= 1) (hysteresis against shape jitter).
-        static_confirm_scans: consecutive scans of "not moving" evidence before a dynamic
-            track becomes static again (>= 1).
-        surface_tolerance: distance [m] (> 0) within which a point counts as lying on the
-            surface an obstacle showed ``W`` scans earlier (~4 sigma of the range noise).
-        surface_moved_fraction: share of a cluster's points (in [0, 1)) that must have left
-            that surface for "moving" evidence. The surface test is what keeps a partially
-            seen static obstacle static: its ellipse centre drifts as the robot moves and
-            other faces come into view, but its points stay where they were.
+            becomes dynamic (>= 1). 1: the evidence is a 1 s window that every
+            leave-one-scan-out window must confirm, already robust to single bad scans;
+            a second scan only added 0.1 s of latency (measured, env scenes seeds 0-1).
+        static_confirm_scans: consecutive scans of "still" evidence before a dynamic
+            track becomes static again (>= 1). 10 (1 s): a mover seen by few points (a
+            small obstacle at 3 m) gives weak evidence, and dropping its velocity is the
+            costlier error (measured: 5 turned 0.3 m/s obstacles static for 0.5 s at a
+            time, tripling the velocity RMS error on the synthetic dynamic scenes).
         shape_jump: a change of a semi-axis larger than this [m] between consecutive
             detections of a track is a re-segmentation (the obstacle got occluded, or split
-            or merged with a neighbour), not motion: the classification window restarts.
+            or merged with a neighbour), not motion: the motion window restarts.
         max_missed: consecutive scans a track may go undetected (occlusion) and still be
             kept and reported (>= 0); it is dropped at the next miss. Dynamic tracks coast on
             the Kalman prediction meanwhile.
@@ -83,10 +111,11 @@ class PerceptionConfig:
             a clearly elongated ellipse; near-circular ellipses get a larger one (see
             :mod:`zcbf_gym.perception.kalman`).
         velocity_registration: add the mean velocity over the last scan period, measured by
-            registering each dynamic track's points onto its points in the previous scan
-            (:mod:`zcbf_gym.perception.registration`), to the Kalman measurement. The
-            paper measures the ellipse only; its centre shifts as faces of a partly seen
-            obstacle appear and vanish, which the points do not.
+            registering each track's points onto its points in the previous scan
+            (:mod:`zcbf_gym.perception.registration`), to the Kalman measurement of dynamic
+            tracks. The paper measures the ellipse only; its centre shifts as faces of a
+            partly seen obstacle appear and vanish, which the points do not. (The
+            static/dynamic test registers every track either way.)
         registration_std: standard deviation [m] (> 0) of one point's residual from the
             previous outline (range noise plus the outline's chord error).
         registration_gate: residuals larger than this [m] (> 0) are outliers in the
@@ -106,12 +135,16 @@ class PerceptionConfig:
     ellipse_tolerance: float = 1e-3
     min_semi_axis: float = 0.03
     association_gate: float = 0.5
-    static_displacement: float = 0.01
-    classification_window: int = 6
-    dynamic_confirm_scans: int = 2
-    static_confirm_scans: int = 5
-    surface_tolerance: float = 0.04
-    surface_moved_fraction: float = 0.5
+    motion_window: int = 10
+    motion_span: int = 5
+    motion_shape_tolerance: float = 0.05
+    motion_center_std: float = 0.02
+    thin_axis_ratio: float = 0.2
+    motion_min_scans: int = 3
+    motion_chi2: float = 12.0
+    min_dynamic_speed: float = 0.03
+    dynamic_confirm_scans: int = 1
+    static_confirm_scans: int = 10
     shape_jump: float = 0.15
     max_missed: int = 5
     scan_period: float = 0.1
@@ -147,9 +180,10 @@ class PerceptionConfig:
             "ellipse_tolerance",
             "min_semi_axis",
             "association_gate",
-            "static_displacement",
+            "motion_chi2",
+            "motion_shape_tolerance",
+            "motion_center_std",
             "shape_jump",
-            "surface_tolerance",
             "scan_period",
             "jerk_noise",
             "center_measurement_std",
@@ -163,12 +197,14 @@ class PerceptionConfig:
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"PerceptionConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("shape_noise", "angle_noise"):
+        for name in ("shape_noise", "angle_noise", "min_dynamic_speed", "thin_axis_ratio"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"PerceptionConfig.{name} must be >= 0, got {getattr(self, name)}")
         minimum = {
             "min_points": 1,
-            "classification_window": 2,
+            "motion_window": 2,
+            "motion_span": 1,
+            "motion_min_scans": 1,
             "dynamic_confirm_scans": 1,
             "static_confirm_scans": 1,
             "max_missed": 0,
@@ -178,10 +214,10 @@ class PerceptionConfig:
                 raise ValueError(
                     f"PerceptionConfig.{name} must be >= {lowest}, got {getattr(self, name)}"
                 )
-        if not 0.0 <= self.surface_moved_fraction < 1.0:
+        if self.motion_min_scans > self.motion_window:
             raise ValueError(
-                "PerceptionConfig.surface_moved_fraction must be in [0, 1), "
-                f"got {self.surface_moved_fraction}"
+                "PerceptionConfig.motion_min_scans must be <= motion_window "
+                f"= {self.motion_window}, got {self.motion_min_scans}"
             )
         self._validate_segment_length()
         if self.clustering_method not in CLUSTERING_METHODS:

@@ -115,6 +115,7 @@ class LocalPerception:
             time_segmentation=t_segment - t_cluster,
             time_ellipses=t_ellipse - t_segment,
             time_tracking=end - t_ellipse,
+            time_registration=self._tracks.time_registration,
             time_total=end - start,
         )
         return result

@@ -26,6 +26,9 @@ from scipy.spatial import cKDTree
 
 _TRACK_OFFSET = 1.0e6  # [m]: keeps the tracks' points apart in one tree
 _REGULARISATION = 1e-2  # eps [-], relative to one point's unit-normal information
+#: Unit-normal equivalents ``sum (n . e)^2`` below which direction ``e`` counts as not
+#: measured in the returned information (not in the covariance).
+MIN_DIRECTION_NORMALS = 1.0
 
 
 def outline_normals(
@@ -66,8 +69,10 @@ def register_translations(
     *,
     iterations: int = 2,
     gate: float = 0.1,
-    min_points: int = 6,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    min_points: int | np.ndarray = 6,
+    group_reference: np.ndarray | None = None,
+    final_gate: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Translation of each of ``k`` point groups from the previous scan to this one.
 
     Args:
@@ -80,7 +85,15 @@ def register_translations(
         initial: ``(k, 2)`` initial translations [m] (e.g. the predicted displacement).
         iterations: Gauss-Newton iterations (>= 1).
         gate: residuals [m] larger than this are ignored (> 0).
-        min_points: fewest matched points for a valid estimate.
+        min_points: fewest matched points for a valid estimate (or one per group).
+        final_gate: residual gate [m] of the last iteration for the groups whose earlier
+            steps moved them by less than it (``None``: ``gate`` throughout): a group that
+            barely moved is on its outline, points still farther away belong to something
+            else (a person next to a wall) and the tighter gate lets the majority of its
+            points decide; a group that moved far keeps ``gate`` (its fit may not have
+            converged yet).
+        group_reference: ``(k,)`` for each group the label in ``previous_group`` of the
+            points it may match (``None``: its own index, one point set per group).
 
     Returns:
         ``(translation (k, 2) [m], information (k, 2, 2) = sum n n^T [-], normal_noise
@@ -94,24 +107,32 @@ def register_translations(
     normal_noise = np.zeros(k)
     if k == 0 or current.shape[0] == 0 or previous.shape[0] == 0:
         return translation, information, normal_noise, np.zeros(k, dtype=bool)
-    offset = np.zeros((k, 2))
-    offset[:, 0] = _TRACK_OFFSET * np.arange(k)
+    if group_reference is None:
+        group_reference = np.arange(k)
+    target = group_reference[current_group]
+    offset = np.zeros((max(int(previous_group.max()), int(group_reference.max())) + 1, 2))
+    offset[:, 0] = _TRACK_OFFSET * np.arange(offset.shape[0])
     tree = cKDTree(previous + offset[previous_group])
-    shifted_current = current + offset[current_group]
+    shifted_current = current + offset[target]
     count = np.zeros(k)
     # All per-group sums of one iteration in a single bincount: column j of group g at
     # g * 7 + j (n_x^2, n_x n_y, n_y^2, n_x r, n_y r, 1, 2 / chord^2).
     slots = (current_group[:, None] * 7 + np.arange(7)).ravel()
     terms = np.empty((current.shape[0], 7))
-    for _ in range(iterations):
+    point_gate: float | np.ndarray = gate
+    for iteration in range(iterations):
+        if iteration == iterations - 1 and final_gate is not None and iteration > 0:
+            step = translation - initial
+            small = np.einsum("ki,ki->k", step, step) <= final_gate**2
+            point_gate = np.where(small, min(gate, final_gate), gate)[current_group]
         query = shifted_current - translation[current_group]
         distance, nearest = tree.query(query, k=1, distance_upper_bound=_TRACK_OFFSET / 2)
         found = np.isfinite(distance)
         nearest = np.where(found, nearest, 0)
         normal = previous_normals[nearest]
-        residual = np.einsum("pi,pi->p", query - previous[nearest] - offset[current_group], normal)
-        weight = found & ~previous_ends[nearest] & (np.abs(residual) <= gate)
-        weight &= previous_group[nearest] == current_group
+        residual = np.einsum("pi,pi->p", query - previous[nearest] - offset[target], normal)
+        weight = found & ~previous_ends[nearest] & (np.abs(residual) <= point_gate)
+        weight &= previous_group[nearest] == target
         w = weight.astype(np.float64)
         wn = w[:, None] * normal
         terms[:, 0] = wn[:, 0] * normal[:, 0]
@@ -133,6 +154,63 @@ def register_translations(
     return translation, information, normal_noise, count >= min_points
 
 
+def register_onto_scans(
+    current_points: np.ndarray,
+    current_group: np.ndarray,
+    references: list[tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]],
+    group_reference: np.ndarray,
+    initial: np.ndarray,
+    *,
+    gate: float,
+    residual_std: float,
+    min_points: int | np.ndarray = 6,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Translation of each of ``k`` point groups of this scan onto a whole earlier scan.
+
+    Group ``g``'s points are registered onto every clustered point of reference scan
+    ``group_reference[g]``, not only onto the points its track had there: the points of a
+    static surface lie on that scan's outline whichever cluster or chunk they belonged to,
+    so re-cut wall chunks, association swaps and faces shared between chunks do not
+    register as motion. Points whose group is ``-1`` are left out.
+
+    Args:
+        current_points: ``(p, 2)`` this scan's points, ``current_group (p,)`` their group.
+        references: ``(points (q, 2), labels (q,), outline)`` per reference scan, with
+            ``outline`` its :func:`outline_normals`; noise points (label -1) are skipped.
+        group_reference: ``(k,)`` index into ``references`` of each group's scan.
+        initial: ``(k, 2)`` initial translations [m].
+        gate: residual gate [m] of the registration.
+        residual_std: standard deviation [m] of one point's residual.
+        min_points: fewest matched points for a valid estimate, or ``(k,)`` one per group.
+
+    Returns:
+        ``(translation (k, 2) [m], covariance (k, 2, 2) [m^2], information (k, 2, 2)
+        [1/m^2] (the inverse of the covariance without its regularisation, and zero in the
+        directions fewer than :data:`MIN_DIRECTION_NORMALS` unit normals constrain),
+        valid (k,))``.
+    """
+    parts: list[list[np.ndarray]] = [[], [], [], [], []]
+    for index, (points, labels, (normals, ends, chords)) in enumerate(references):
+        keep = labels >= 0
+        scan = np.full(int(keep.sum()), index, dtype=np.int64)
+        for part, array in zip(parts, (points, scan, normals, ends, chords), strict=True):
+            part.append(array[keep] if array is not scan else scan)
+    previous = [np.concatenate(part) if len(part) > 1 else part[0] for part in parts]
+    in_current = current_group >= 0
+    translation, information, normal_noise, valid = register_translations(
+        current_points[in_current],
+        current_group[in_current],
+        *previous,
+        initial,
+        gate=gate,
+        min_points=min_points,
+        group_reference=group_reference,
+        final_gate=3.0 * residual_std,
+    )
+    covariance, clean = _uncertainty(information, normal_noise, residual_std)
+    return translation, covariance, clean, valid
+
+
 def translation_covariance(
     information: np.ndarray, normal_noise: np.ndarray, residual_std: float
 ) -> np.ndarray:
@@ -148,7 +226,32 @@ def translation_covariance(
         normal_noise: ``(k,)`` ``sum 2 / chord^2`` [1/m^2] of the matched points.
         residual_std: standard deviation [m] of one point's residual.
     """
-    eigenvalues, eigenvectors = np.linalg.eigh(information)
+    return _uncertainty(information, normal_noise, residual_std)[0]
+
+
+def _uncertainty(
+    information: np.ndarray, normal_noise: np.ndarray, residual_std: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Covariance (:func:`translation_covariance`) and the information without the
+    regularisation (``std^-2 (sum n n^T - noise)``, zero where below
+    :data:`MIN_DIRECTION_NORMALS`), ``(k, 2, 2)`` each, from one closed-form 2x2 eigen-decomposition
+    (``np.linalg.eigh`` costs more in call overhead than in arithmetic at this size)."""
+    xx, xy, yy = information[:, 0, 0], information[:, 0, 1], information[:, 1, 1]
+    mean = 0.5 * (xx + yy)
+    radius = np.hypot(0.5 * (xx - yy), xy)
+    angle = 0.5 * np.arctan2(2.0 * xy, xx - yy)
+    # Eigenvalues (larger, smaller) and the larger's unit eigenvector (c, s).
+    eigenvalues = np.stack((mean + radius, mean - radius), axis=1)
     useful = np.maximum(eigenvalues - residual_std**2 * normal_noise[:, None], 0.0)
     variance = residual_std**2 / (useful + _REGULARISATION)
-    return np.einsum("kij,kj,klj->kil", eigenvectors, variance, eigenvectors)
+    # A direction pinned by one or two points (a corner, the end of a wall chunk) is not
+    # measured: their correspondences are the least reliable of the outline.
+    measured = np.where(useful >= MIN_DIRECTION_NORMALS, useful, 0.0) / residual_std**2
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.empty((2, information.shape[0], 2, 2))
+    for slot, weights in enumerate((variance, measured)):
+        first, second = weights[:, 0], weights[:, 1]
+        out[slot, :, 0, 0] = first * c * c + second * s * s
+        out[slot, :, 1, 1] = first * s * s + second * c * c
+        out[slot, :, 0, 1] = out[slot, :, 1, 0] = (first - second) * c * s
+    return out[0], out[1]

@@ -1,31 +1,36 @@
-"""One scan's points kept for the surface-motion test and the registration of tracks.
+"""One scan's points kept as a registration reference for the tracks.
 
-:func:`surface_motion` measures how many of a cluster's points left the outline an
-earlier scan showed (the static/dynamic test of :mod:`zcbf_gym.perception.tracking`);
-:class:`ScanSurface` holds a scan's points with their KD-tree, labels, track ids and
-(on demand) outline normals for :mod:`zcbf_gym.perception.registration`.
+:class:`ScanSurface` holds a scan's points (world frame, beam order), cluster labels,
+the track id, centre and semi-axes of each cluster, and (on demand) the outline normals
+:mod:`zcbf_gym.perception.registration` needs. The tracker keeps the last
+``motion_span`` of them.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from zcbf_gym.perception import registration
 
 
 class ScanSurface:
-    """One scan's points (world frame, beam order) for the surface-motion test.
+    """One scan's points (world frame, beam order), a registration reference.
 
-    ``track_ids[j]`` is the track cluster ``j`` was assigned to (set after the step).
+    ``track_ids[j]`` is the track cluster ``j`` was assigned to, ``centers[j]`` and
+    ``shapes[j]`` its ellipse centre and semi-axes [m] (set by the tracker); ``time`` [s]
+    is the scan's stamp.
     """
 
-    def __init__(self, points: np.ndarray, labels: np.ndarray, n_clusters: int) -> None:
+    def __init__(
+        self, points: np.ndarray, labels: np.ndarray, n_clusters: int, time: float = 0.0
+    ) -> None:
+        self.time = time
         self.points = points
         self.labels = labels
         self.n_clusters = n_clusters
-        self.tree = cKDTree(points) if points.shape[0] else None
         self.track_ids = np.zeros(0, dtype=np.int64)
+        self.centers = np.zeros((n_clusters, 2))
+        self.shapes = np.zeros((n_clusters, 2))
         self._outline: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def outline(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -46,42 +51,3 @@ class ScanSurface:
         found = self.track_ids[order[position]] == ids
         out[found] = order[position[found]]
         return out
-
-
-def surface_motion(
-    points: np.ndarray,
-    labels: np.ndarray,
-    n_clusters: int,
-    reference: ScanSurface,
-    tolerance: float,
-) -> np.ndarray:
-    """Share of each cluster's points that lie off a past scan's surface, ``(n_clusters,)``.
-
-    A point is "on" the past surface when it is within ``tolerance`` [m] of the polyline
-    through the reference scan's points of one cluster (the nearest reference point and
-    its beam-order neighbours in the same cluster). Points of a static obstacle stay on
-    its surface however its visible part (and so its ellipse centre) changes; points of an
-    obstacle that moved by more than ``tolerance`` normal to its surface do not.
-    """
-    clustered = labels >= 0
-    if n_clusters == 0:
-        return np.zeros(0)
-    if reference.tree is None or not clustered.any():
-        return np.ones(n_clusters)
-    query = points[clustered]
-    distance, nearest = reference.tree.query(query, k=1)
-    ref, ref_labels = reference.points, reference.labels
-    # Both beam-order neighbours of the nearest reference point at once: (2, q) segments.
-    neighbour = np.stack((np.maximum(nearest - 1, 0), np.minimum(nearest + 1, ref.shape[0] - 1)))
-    same = (ref_labels[neighbour] == ref_labels[nearest]) & (ref_labels[nearest] >= 0)
-    start = ref[nearest]
-    edge = ref[neighbour] - start
-    offset = query - start
-    length2 = np.maximum(np.einsum("kqi,kqi->kq", edge, edge), 1e-18)
-    u = np.clip(np.einsum("qi,kqi->kq", offset, edge) / length2, 0.0, 1.0)
-    gap = offset - u[:, :, None] * edge
-    to_segment = np.sqrt(np.einsum("kqi,kqi->kq", gap, gap))
-    distance = np.minimum(distance, np.where(same, to_segment, np.inf).min(axis=0))
-    off = np.bincount(labels[clustered], distance > tolerance, n_clusters)
-    count = np.bincount(labels[clustered], minlength=n_clusters)
-    return off / np.maximum(count, 1)

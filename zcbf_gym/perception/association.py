@@ -1,0 +1,38 @@
+"""Gated Kuhn-Munkres association of track centres with detections (step 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+
+def associate(
+    track_centers: np.ndarray, detection_centers: np.ndarray, gate: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gated Kuhn-Munkres assignment on centre distances.
+
+    Pairs farther apart than ``gate`` are never matched. Distances above the gate are
+    replaced by a cost larger than any sum of admissible ones, so the assignment first
+    maximises the number of admissible pairs, then minimises their total distance.
+
+    Args:
+        track_centers: ``(n, 2)`` predicted track centres [m].
+        detection_centers: ``(m, 2)`` detected ellipse centres [m].
+        gate: ``d_max`` [m].
+
+    Returns:
+        ``(rows, cols)``: track ``rows[i]`` continues as detection ``cols[i]``.
+    """
+    n, m = track_centers.shape[0], detection_centers.shape[0]
+    if n == 0 or m == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
+    distance = np.hypot(
+        track_centers[:, None, 0] - detection_centers[None, :, 0],
+        track_centers[:, None, 1] - detection_centers[None, :, 1],
+    )
+    admissible = distance <= gate
+    cost = np.where(admissible, distance, gate * (min(n, m) + 1))
+    rows, cols = linear_sum_assignment(cost)
+    keep = admissible[rows, cols]
+    return rows[keep], cols[keep]

@@ -1,0 +1,170 @@
+"""Static/dynamic evidence of tracks from their registered velocities (step 4, made robust).
+
+The paper calls an ellipse static when its centre moved less than ``d_min`` since the last
+frame. The centre of a minimum bounding ellipse jitters by about a centimetre per scan and
+drifts while the robot drives round a partly seen obstacle (faces appear and vanish), so
+neither a single-frame centre test nor a windowed one separates an obstacle creeping at
+0.07 m/s (7 mm per scan) from a static one. The points do not drift: every scan each
+track is registered onto an earlier scan (:mod:`zcbf_gym.perception.reference_scans`,
+up to ``motion_span`` scans back, so that a slow motion moves the surface several times
+the registration error), which measures the velocity ``v_k`` of its surface with an
+information matrix ``J_k`` (none along a flat face sliding along itself). Over the last
+``motion_window`` scans the information-weighted mean
+
+    v_bar = (sum J_k)^-1 sum J_k v_k,   chi2 = v_s^T (sum J_k) v_s,
+
+with ``v_s`` = ``v_bar`` shrunk towards zero by ``min_dynamic_speed``, tests "the surface
+moves faster than the floor" against "it is still": a scan gives "moving" evidence when
+``chi2 > motion_chi2`` for the whole window and for every window without one of its
+scans (a single bad registration cannot move a static track), "still" evidence otherwise,
+and none before ``motion_min_scans`` measured scans. The floor keeps a large number of
+scans of a static obstacle from making a millimetre bias significant. The jitter of a
+static obstacle averages out in the window while a steady slow motion accumulates.
+Consecutive measurements share reference scans whose noise enters them with opposite
+signs, so the window's true standard error is smaller than ``(sum J_k)^-1`` says: the
+test is conservative.
+
+Hysteresis: ``dynamic_confirm_scans`` consecutive "moving" verdicts turn a track dynamic,
+``static_confirm_scans`` "still" verdicts turn it back; a re-segmentation (shape jump)
+clears the track's window. Known blind spot: a flat face sliding along itself carries no
+information along the face, so it reads as static (measured on ``paper-dynamic``: a
+0.3 m box crossing at 0.1 m/s, face-on to the robot, turns dynamic only once it shows
+a second face).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from zcbf_gym.perception.config import PerceptionConfig
+
+_RIDGE = 1e-2
+
+
+class MotionEvidence:
+    """Windowed registered-velocity evidence and the votes of every track (parallel rows).
+
+    Row order follows the :class:`~zcbf_gym.perception.tracking.TrackTable`; it calls
+    :meth:`keep` and :meth:`append` whenever its rows change.
+
+    Args:
+        config: the perception parameters (``motion_*``, ``min_dynamic_speed``, the
+            confirmation counts).
+    """
+
+    def __init__(self, config: PerceptionConfig) -> None:
+        self.config = config
+        self._chi2 = config.motion_chi2
+        self._speed = config.min_dynamic_speed
+        self.reset()
+
+    def reset(self) -> None:
+        """No tracks."""
+        window = self.config.motion_window
+        self._slot = 0
+        # Per track and window slot: J (xx, xy, yy), J v (x, y) and whether it is measured.
+        self._information = np.zeros((0, window, 3))
+        self._weighted = np.zeros((0, window, 2))
+        self._measured = np.zeros((0, window), dtype=bool)
+        self.moving_votes = np.zeros(0, dtype=np.int64)
+        self.still_votes = np.zeros(0, dtype=np.int64)
+
+    def advance(self) -> None:
+        """Start a new scan: the oldest window slot is cleared for every track."""
+        self._slot = (self._slot + 1) % self.config.motion_window
+        self._information[:, self._slot] = 0.0
+        self._weighted[:, self._slot] = 0.0
+        self._measured[:, self._slot] = False
+
+    def record(self, rows: np.ndarray, velocity: np.ndarray, information: np.ndarray) -> None:
+        """This scan's velocities ``(r, 2)`` [m/s] with information ``(r, 2, 2)`` [s^2/m^2]."""
+        xx, xy, yy = information[:, 0, 0], information[:, 0, 1], information[:, 1, 1]
+        slot = self._slot
+        self._information[rows, slot] = np.column_stack((xx, xy, yy))
+        self._weighted[rows, slot, 0] = xx * velocity[:, 0] + xy * velocity[:, 1]
+        self._weighted[rows, slot, 1] = xy * velocity[:, 0] + yy * velocity[:, 1]
+        self._measured[rows, slot] = True
+
+    def clear(self, rows: np.ndarray) -> None:
+        """Forget the window of ``rows`` (re-segmentation: its motion is not the obstacle's)."""
+        self._information[rows] = 0.0
+        self._weighted[rows] = 0.0
+        self._measured[rows] = False
+
+    def mean_velocity(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(v_bar (r, 2) [m/s], chi2 (r,), measured scans (r,))`` over the window."""
+        velocity, chi2 = _weighted_mean(
+            self._information[rows].sum(axis=1), self._weighted[rows].sum(axis=1)
+        )
+        return velocity, chi2, self._measured[rows].sum(axis=1)
+
+    def vote(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Update the votes of ``rows``; return ``(moving_votes, still_votes, v_bar)``.
+
+        "Moving" must hold for the whole window and for the window without any one of
+        its scans: a single bad registration (wrong correspondences after an occlusion
+        or a re-segmentation the shape test missed) cannot make a static track move.
+        Any other judged window is "still". (Measured: asking "still" for evidence of rest
+        -- speed plus two standard errors below twice the floor -- kept wall chunks that
+        flipped dynamic for seconds, since along a wall there is no information.)
+        """
+        information, weighted = self._information[rows], self._weighted[rows]
+        total_information = information.sum(axis=1)
+        total_weighted = weighted.sum(axis=1)
+        velocity, chi2 = _weighted_mean(total_information, total_weighted)
+        moving = self._is_moving(velocity, chi2)
+        # Leave-one-out windows, (r, W), in the same closed form.
+        loo_velocity, loo_chi2 = _weighted_mean(
+            total_information[:, None] - information, total_weighted[:, None] - weighted
+        )
+        moving &= self._is_moving(loo_velocity, loo_chi2).all(axis=1)
+        decided = self._measured[rows].sum(axis=1) >= self.config.motion_min_scans
+        moving &= decided
+        moving_votes = np.where(moving, self.moving_votes[rows] + 1, 0)
+        still_votes = np.where(moving, 0, self.still_votes[rows] + 1)
+        # Undecided windows hold the votes.
+        moving_votes = np.where(decided, moving_votes, self.moving_votes[rows])
+        still_votes = np.where(decided, still_votes, self.still_votes[rows])
+        self.moving_votes[rows] = moving_votes
+        self.still_votes[rows] = still_votes
+        return moving_votes, still_votes, velocity
+
+    def _is_moving(self, velocity: np.ndarray, chi2: np.ndarray) -> np.ndarray:
+        # chi2 of v_bar shrunk towards zero by the speed floor: the motion must be
+        # significantly faster than min_dynamic_speed, not merely non-zero.
+        speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 1] ** 2)
+        shrink = np.maximum(1.0 - self._speed / np.maximum(speed, 1e-12), 0.0)
+        return chi2 * shrink * shrink > self._chi2
+
+    def keep(self, keep: np.ndarray) -> None:
+        """Keep only the rows ``keep`` (bool mask)."""
+        for name in self._ARRAYS:
+            setattr(self, name, getattr(self, name)[keep])
+
+    def append(self, k: int) -> None:
+        """Append ``k`` rows without evidence."""
+        window = self.config.motion_window
+        new = {
+            "_information": np.zeros((k, window, 3)),
+            "_weighted": np.zeros((k, window, 2)),
+            "_measured": np.zeros((k, window), dtype=bool),
+            "moving_votes": np.zeros(k, dtype=np.int64),
+            "still_votes": np.zeros(k, dtype=np.int64),
+        }
+        for name in self._ARRAYS:
+            setattr(self, name, np.concatenate((getattr(self, name), new[name])))
+
+    _ARRAYS = ("_information", "_weighted", "_measured", "moving_votes", "still_votes")
+
+
+def _weighted_mean(information: np.ndarray, weighted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``v = J^-1 g`` and ``chi2 = g^T J^-1 g`` from ``J (..., 3)`` as (xx, xy, yy) and
+    ``g (..., 2)``, in closed form."""
+    # The ridge [s^2/m^2] (a velocity std of 10 m/s) only keeps J invertible where it has
+    # no information in some direction (a flat face); v_bar is zero there.
+    xx, xy, yy = information[..., 0] + _RIDGE, information[..., 1], information[..., 2] + _RIDGE
+    gx, gy = weighted[..., 0], weighted[..., 1]
+    determinant = np.maximum(xx * yy - xy * xy, 1e-300)
+    vx = (yy * gx - xy * gy) / determinant
+    vy = (xx * gy - xy * gx) / determinant
+    return np.stack((vx, vy), axis=-1), vx * gx + vy * gy
