@@ -94,8 +94,8 @@ def run(method: str, discs: np.ndarray, steps: int) -> dict[str, float]:
 
 def mpc_solve_times(steps: int) -> tuple[float, float]:
     """Median warm solve [ms] of the backup SafeMPC (5 obstacles) and of NominalMPC."""
-    config = MPCConfig()
-    backup, nominal = SafeMPC(ROBOT, config, max_obstacles=5), NominalMPC(ROBOT, config)
+    config = FilterConfig().mpc  # the backup exactly as the filter builds it
+    backup, nominal = SafeMPC(ROBOT, config, max_obstacles=5), NominalMPC(ROBOT, MPCConfig())
     ellipses = np.array([[0.9, 0.05, 0.2, 0.1, 0.3], [1.6, -0.45, 0.15, 0.1, 1.0],
                          [2.3, 0.4, 0.25, 0.12, -0.4], [1.2, 0.9, 0.2, 0.15, 0.0],
                          [2.0, -1.2, 0.18, 0.1, 0.8]])  # fmt: skip

@@ -11,6 +11,9 @@ from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
 from zcbf_gym.perception.config import PerceptionConfig
 
+BACKUP_MPC_TOLERANCE = 1e-4
+"""Default solver tolerance of the backup MPC (see ``FilterConfig.mpc``)."""
+
 
 @dataclass(frozen=True)
 class FilterConfig:
@@ -50,7 +53,12 @@ class FilterConfig:
             released when the robot leaves every zone.
         override_tolerance: ``||u_s - u_nom||`` above this means the safety controller
             overrides the nominal input (for stuck logging) (> 0).
-        mpc: parameters of the backup MPC; defaults to ``MPCConfig(lookahead=lookahead)``.
+        mpc: parameters of the backup MPC; defaults to ``MPCConfig(lookahead=lookahead,
+            tolerance=1e-4)``: the backup's D-CBF rows need far less accuracy than the
+            ``buffer_margin`` they sit inside, and 1e-4 instead of 1e-6 took 6 instead of 8
+            FATROP iterations (4.9 vs 5.6 ms median at horizon 20 with 5 obstacles,
+            ``scripts/benchmark_filter.py``). ``MPCConfig(jit=True)`` compiles the problem
+            (1.7 ms per solve measured, after an ~18 s build).
         mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the nearest tracks go in.
         detour_reach: distance [m] (> 0) of the free waypoint the stuck robot's backup MPC
             heads for instead of the goal (``cbf-zone`` with a goal; see :mod:`detour`).
@@ -87,7 +95,8 @@ class FilterConfig:
         if not isinstance(self.perception, PerceptionConfig):
             raise TypeError("FilterConfig.perception must be a PerceptionConfig")
         if self.mpc is None:
-            object.__setattr__(self, "mpc", MPCConfig(lookahead=self.lookahead))
+            backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE)
+            object.__setattr__(self, "mpc", backup)
         if not isinstance(self.mpc, MPCConfig):
             raise TypeError("FilterConfig.mpc must be an MPCConfig or None")
         rules = {
