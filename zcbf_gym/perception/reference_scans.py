@@ -72,6 +72,7 @@ class ReferenceScans:
     def measure(
         self,
         rows: np.ndarray,
+        young: np.ndarray,
         dynamic_rows: np.ndarray,
         filters: TrackFilters,
         cols: np.ndarray,
@@ -127,7 +128,7 @@ class ReferenceScans:
         # also onto the previous one (used where the oldest has too few matched points:
         # an obstacle coming into view or range); dynamic rows onto the previous one (the
         # Kalman measurement).
-        second = np.flatnonzero(oldest != previous)
+        second = np.flatnonzero((oldest != previous) & young)
         job_row = np.concatenate((np.arange(r), second, dynamic))
         n_second = second.shape[0]
         choice = np.concatenate((oldest, np.full(n_second + dynamic.shape[0], previous)))

@@ -120,8 +120,11 @@ class TrackTable:
         surface = ScanSurface(points, labels, detections.shape[0], time)
         surface.centers, surface.shapes = detections[:, :2], detections[:, 2:4]
         start = perf_counter()
+        # Only tracks younger than two motion windows need the fallback registration onto
+        # the previous scan (they may have come into view or range just now).
+        young = self.ages[rows] < 2 * c.motion_window
         measurements = self.references.measure(
-            rows, self.is_dynamic[rows], self.filters, cols, matched, surface, jumped
+            rows, young, self.is_dynamic[rows], self.filters, cols, matched, surface, jumped
         )
         self.time_registration = perf_counter() - start
         evidence_velocity, information, measured, velocity, covariance, registered = measurements
