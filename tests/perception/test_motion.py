@@ -39,7 +39,7 @@ def test_mean_is_the_information_weighted_mean_and_chi2_its_norm() -> None:
         evidence.record(np.array([0]), velocity[None], info)
     total = sum(info[0] for info in infos)
     weighted = sum(info[0] @ v for info, v in zip(infos, velocities, strict=True))
-    expected = np.linalg.solve(total + 1e-2 * np.eye(2), weighted)
+    expected = np.linalg.solve(total + 5.0 * np.eye(2), weighted)  # with the prior
     mean, chi2, count = evidence.mean_velocity(np.array([0]))
     np.testing.assert_allclose(mean[0], expected, rtol=1e-9)
     assert chi2[0] == pytest.approx(expected @ weighted, rel=1e-9)

@@ -38,7 +38,13 @@ import numpy as np
 
 from zcbf_gym.perception.config import PerceptionConfig
 
-_RIDGE = 1e-2
+# Prior information [s^2/m^2] on the window's velocity in every direction (a prior std of
+# 0.45 m/s): where the window has next to no information (a wall chunk: many rank-one
+# measurements whose normals differ by a degree) the mean stays near zero instead of
+# taking an arbitrary along-wall value that the tiny information then makes
+# "significant" (measured: a wall chunk on paper-static-10 flipped with 1e-2; 25 delayed
+# an obstacle entering the range at 0.3 m/s to 1.5 s).
+_RIDGE = 5.0
 
 
 class MotionEvidence:
@@ -160,8 +166,6 @@ class MotionEvidence:
 def _weighted_mean(information: np.ndarray, weighted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``v = J^-1 g`` and ``chi2 = g^T J^-1 g`` from ``J (..., 3)`` as (xx, xy, yy) and
     ``g (..., 2)``, in closed form."""
-    # The ridge [s^2/m^2] (a velocity std of 10 m/s) only keeps J invertible where it has
-    # no information in some direction (a flat face); v_bar is zero there.
     xx, xy, yy = information[..., 0] + _RIDGE, information[..., 1], information[..., 2] + _RIDGE
     gx, gy = weighted[..., 0], weighted[..., 1]
     determinant = np.maximum(xx * yy - xy * xy, 1e-300)

@@ -191,7 +191,9 @@ class ReferenceScans:
         pick[second[better]] = retry[better]
         measured = usable[pick] & ~jumped
         evidence_velocity = velocity[pick]
-        evidence_information = normal_only_if_thin(information[pick], matched, c.thin_axis_ratio)
+        evidence_velocity, evidence_information = normal_only_if_thin(
+            evidence_velocity, information[pick], matched, c.thin_axis_ratio
+        )
         evidence_information[~measured] = 0.0
         kalman = slice(r + n_second, None)
         kalman_velocity[dynamic] = translation[kalman] / span[kalman, None]
@@ -222,9 +224,10 @@ class ReferenceScans:
         """Information ``(r, 2, 2)`` [1/m^2] of the shift of two ellipse centres: two
         independent centres across the major axis; along it scaled by ``(b / a)^2``, since
         the centre of a partly seen elongated outline (a wall piece seen through a gap)
-        slides along it as the viewpoint moves. (Measured: telling such a piece from a
-        small box sliding along its face by shadowed ends cost wall flips and did not
-        detect the box: the known blind spot below.)"""
+        slides along it as the viewpoint moves. (Measured: no information along it for
+        ``b < a / 2`` removes the last wall flip on ``paper-static-20`` -- a 3-6 point wall
+        piece in a gap -- but delays small far obstacles of the synthetic scenes to
+        1.5-2.3 s; telling such pieces by shadowed ends did not work either.)"""
         cos_t, sin_t = np.cos(ellipses[:, 4]), np.sin(ellipses[:, 4])
         along = self._center_information * (ellipses[:, 3] / ellipses[:, 2]) ** 2
         across = np.full(ellipses.shape[0], self._center_information)
@@ -235,20 +238,25 @@ class ReferenceScans:
         return out
 
 
-def normal_only_if_thin(information: np.ndarray, ellipses: np.ndarray, ratio: float) -> np.ndarray:
-    """``information (r, 2, 2)`` with, for thin ellipses (``b < ratio * a``), only its
-    component along the minor axis (the outline's normal) kept.
+def normal_only_if_thin(
+    velocity: np.ndarray, information: np.ndarray, ellipses: np.ndarray, ratio: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``velocity (r, 2)`` and ``information (r, 2, 2)`` with, for thin ellipses
+    (``b < ratio * a``), only their components along the minor axis (the outline's
+    normal) kept.
 
     A nearly straight outline (a wall chunk, one face of a box) constrains its normal;
     whatever information it has along its length comes from a few points at its ends or
     at bumps, where chunk re-cuts, shadow edges and mixed returns are (measured on the
-    recorded bag: wall chunks flipped dynamic on along-wall "motion"). The cost: a thin
-    outline sliding along itself shows no motion, the blind spot the registration has
-    for a perfectly flat face anyway.
+    recorded bag: wall chunks flipped dynamic on along-wall "motion"). The velocity is
+    projected too: the registration's along-wall estimate is arbitrary, and a degree of
+    tilt between the ellipse axis and the fitted normals would leak it into the normal.
+    The cost: a thin outline sliding along itself shows no motion, the blind spot the
+    registration has for a perfectly flat face anyway.
     """
     thin = ellipses[:, 3] < ratio * ellipses[:, 2]
     if not thin.any():
-        return information
+        return velocity, information
     nx, ny = -np.sin(ellipses[thin, 4]), np.cos(ellipses[thin, 4])
     block = information[thin]
     along_normal = (
@@ -258,4 +266,7 @@ def normal_only_if_thin(information: np.ndarray, ellipses: np.ndarray, ratio: fl
     out[thin, 0, 0] = along_normal * nx * nx
     out[thin, 1, 1] = along_normal * ny * ny
     out[thin, 0, 1] = out[thin, 1, 0] = along_normal * nx * ny
-    return out
+    projected = velocity.copy()
+    normal_speed = nx * velocity[thin, 0] + ny * velocity[thin, 1]
+    projected[thin, 0], projected[thin, 1] = normal_speed * nx, normal_speed * ny
+    return projected, out
