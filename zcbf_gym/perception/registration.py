@@ -113,44 +113,54 @@ def register_translations(
     offset = np.zeros((max(int(previous_group.max()), int(group_reference.max())) + 1, 2))
     offset[:, 0] = _TRACK_OFFSET * np.arange(offset.shape[0])
     tree = cKDTree(previous + offset[previous_group])
-    shifted_current = current + offset[target]
-    count = np.zeros(k)
+    target_offset = offset[target]
+    shifted_current = current + target_offset
+    # Everything an iteration reads at the matched previous points, packed so that one
+    # fancy index gathers it (normal x, y; point x, y; 2 / chord^2; matchable; group),
+    # plus a last row for "no match" (distance inf, index q) that never matches.
+    q = previous.shape[0]
+    table = np.zeros((q + 1, 7))
+    table[:q, 0:2] = previous_normals
+    table[:q, 2:4] = previous
+    table[:q, 4] = 2.0 / np.maximum(previous_chords, 1e-3) ** 2
+    table[:q, 5] = ~previous_ends
+    table[:q, 6] = previous_group
+    table[q, 6] = -1.0
     # All per-group sums of one iteration in a single bincount: column j of group g at
     # g * 7 + j (n_x^2, n_x n_y, n_y^2, n_x r, n_y r, 1, 2 / chord^2).
     slots = (current_group[:, None] * 7 + np.arange(7)).ravel()
     terms = np.empty((current.shape[0], 7))
     point_gate: float | np.ndarray = gate
+    sums = np.zeros((k, 7))
     for iteration in range(iterations):
         if iteration == iterations - 1 and final_gate is not None and iteration > 0:
             step = translation - initial
             small = np.einsum("ki,ki->k", step, step) <= final_gate**2
             point_gate = np.where(small, min(gate, final_gate), gate)[current_group]
         query = shifted_current - translation[current_group]
-        distance, nearest = tree.query(query, k=1, distance_upper_bound=_TRACK_OFFSET / 2)
-        found = np.isfinite(distance)
-        nearest = np.where(found, nearest, 0)
-        normal = previous_normals[nearest]
-        residual = np.einsum("pi,pi->p", query - previous[nearest] - offset[target], normal)
-        weight = found & ~previous_ends[nearest] & (np.abs(residual) <= point_gate)
-        weight &= previous_group[nearest] == target
+        nearest = tree.query(query, k=1, distance_upper_bound=_TRACK_OFFSET / 2)[1]
+        matched = table[nearest]
+        normal = matched[:, 0:2]
+        residual = np.einsum("pi,pi->p", query - matched[:, 2:4] - target_offset, normal)
+        weight = (matched[:, 5] != 0.0) & (np.abs(residual) <= point_gate)
+        weight &= matched[:, 6] == target
         w = weight.astype(np.float64)
         wn = w[:, None] * normal
-        terms[:, 0] = wn[:, 0] * normal[:, 0]
-        terms[:, 1] = wn[:, 0] * normal[:, 1]
+        terms[:, 0:2] = wn[:, 0:1] * normal
         terms[:, 2] = wn[:, 1] * normal[:, 1]
         terms[:, 3:5] = wn * residual[:, None]
         terms[:, 5] = w
-        terms[:, 6] = w * 2.0 / np.maximum(previous_chords[nearest], 1e-3) ** 2
+        terms[:, 6] = w * matched[:, 4]
         sums = np.bincount(slots, terms.ravel(), 7 * k).reshape(k, 7)
         nxx, nxy, nyy = sums[:, 0], sums[:, 1], sums[:, 2]
-        information[:, 0, 0], information[:, 0, 1] = nxx, nxy
-        information[:, 1, 0], information[:, 1, 1] = nxy, nyy
-        count, normal_noise = sums[:, 5], sums[:, 6]
         # Closed-form solve of the regularised 2x2 normal equations.
         axx, ayy = nxx + _REGULARISATION, nyy + _REGULARISATION
         determinant = axx * ayy - nxy * nxy
         translation[:, 0] += (ayy * sums[:, 3] - nxy * sums[:, 4]) / determinant
         translation[:, 1] += (axx * sums[:, 4] - nxy * sums[:, 3]) / determinant
+    information[:, 0, 0], information[:, 0, 1] = sums[:, 0], sums[:, 1]
+    information[:, 1, 0], information[:, 1, 1] = sums[:, 1], sums[:, 2]
+    count, normal_noise = sums[:, 5], sums[:, 6]
     return translation, information, normal_noise, count >= min_points
 
 
