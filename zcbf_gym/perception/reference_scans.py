@@ -159,16 +159,18 @@ class ReferenceScans:
             point_parts.append(surface.points[keep])
         points = np.concatenate(point_parts)
         group = np.concatenate(group_parts)
-        used, reference_index = np.unique(choice, return_inverse=True)
-        references = []
-        for slot in used:
-            scan = self._surfaces[slot]
-            references.append((scan.points, scan.labels, scan.outline()))
+        # The used slots in increasing order and each job's rank among them (np.unique
+        # with return_inverse, cheaper on a few small integers).
+        present = np.zeros(slots, dtype=bool)
+        present[choice] = True
+        used = np.flatnonzero(present)
+        reference_index = (np.cumsum(present) - 1)[choice]
+        tables = [self._surfaces[slot].reference_table() for slot in used]
         c = self.config
-        translation, cov, info, valid = registration.register_onto_scans(
+        translation, cov, info, valid = registration.register_onto_tables(
             points,
             group,
-            references,
+            tables,
             reference_index,
             initial,
             gate=c.registration_gate,

@@ -101,31 +101,92 @@ def register_translations(
         points, times the residual variance, is the share of ``information`` that noisy
         normals fake in any direction (see :func:`translation_covariance`).
     """
+    table = np.zeros((previous.shape[0] + 1, TABLE_COLUMNS))
+    table[:-1, 0:2] = previous_normals
+    table[:-1, 2:4] = previous
+    table[:-1, 4] = 2.0 / np.maximum(previous_chords, 1e-3) ** 2
+    table[:-1, 5] = ~previous_ends
+    table[:-1, 6] = previous_group
+    table[-1, 6] = -1.0
+    if group_reference is None:
+        group_reference = np.arange(initial.shape[0])
+    n_blocks = int(group_reference.max(initial=0)) + 1
+    if previous.shape[0]:
+        n_blocks = max(n_blocks, int(previous_group.max()) + 1)
+    return _register_table(
+        current,
+        current_group,
+        table,
+        n_blocks,
+        initial,
+        iterations=iterations,
+        gate=gate,
+        min_points=min_points,
+        group_reference=group_reference,
+        final_gate=final_gate,
+    )
+
+
+def reference_table(
+    points: np.ndarray, labels: np.ndarray, outline: tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> np.ndarray:
+    """What the registration reads of a reference scan's clustered points, ``(q, 7)``.
+
+    Columns: outline normal x, y; point x, y; ``2 / chord^2`` [1/m^2] (chords clipped at
+    1 mm); 1 where the point may be matched (not an outline end), else 0; group (0, set
+    by :func:`register_onto_tables`). Noise points (label -1) are left out. A scan is a
+    reference for several later scans: :class:`~zcbf_gym.perception.surfaces.ScanSurface`
+    keeps its table.
+
+    Args:
+        points: ``(m, 2)`` the scan's points (beam order), ``labels (m,)`` their clusters.
+        outline: their :func:`outline_normals`.
+    """
+    normals, ends, chords = outline
+    keep = labels >= 0
+    table = np.zeros((int(np.count_nonzero(keep)), TABLE_COLUMNS))
+    table[:, 0:2] = normals[keep]
+    table[:, 2:4] = points[keep]
+    table[:, 4] = 2.0 / np.maximum(chords[keep], 1e-3) ** 2
+    table[:, 5] = ~ends[keep]
+    return table
+
+
+#: Columns of :func:`reference_table`.
+TABLE_COLUMNS = 7
+# The "no match" row (index q of a table with q points: cKDTree's missing neighbour).
+_NO_MATCH = np.zeros((1, TABLE_COLUMNS))
+_NO_MATCH[0, 6] = -1.0
+
+
+def _register_table(
+    current: np.ndarray,
+    current_group: np.ndarray,
+    table: np.ndarray,
+    n_blocks: int,
+    initial: np.ndarray,
+    *,
+    iterations: int,
+    gate: float,
+    min_points: int | np.ndarray,
+    group_reference: np.ndarray,
+    final_gate: float | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`register_translations` on ``table`` (``(q + 1, 7)``: :func:`reference_table`
+    rows with their groups in ``0 .. n_blocks - 1``, then the no-match row)."""
     k = initial.shape[0]
     translation = np.array(initial, dtype=np.float64, copy=True)
     information = np.zeros((k, 2, 2))
     normal_noise = np.zeros(k)
-    if k == 0 or current.shape[0] == 0 or previous.shape[0] == 0:
+    q = table.shape[0] - 1
+    if k == 0 or current.shape[0] == 0 or q == 0:
         return translation, information, normal_noise, np.zeros(k, dtype=bool)
-    if group_reference is None:
-        group_reference = np.arange(k)
     target = group_reference[current_group]
-    offset = np.zeros((max(int(previous_group.max()), int(group_reference.max())) + 1, 2))
-    offset[:, 0] = _TRACK_OFFSET * np.arange(offset.shape[0])
-    tree = cKDTree(previous + offset[previous_group])
+    offset = np.zeros((n_blocks, 2))
+    offset[:, 0] = _TRACK_OFFSET * np.arange(n_blocks)
+    tree = cKDTree(table[:q, 2:4] + offset[table[:q, 6].astype(np.int64)])
     target_offset = offset[target]
     shifted_current = current + target_offset
-    # Everything an iteration reads at the matched previous points, packed so that one
-    # fancy index gathers it (normal x, y; point x, y; 2 / chord^2; matchable; group),
-    # plus a last row for "no match" (distance inf, index q) that never matches.
-    q = previous.shape[0]
-    table = np.zeros((q + 1, 7))
-    table[:q, 0:2] = previous_normals
-    table[:q, 2:4] = previous
-    table[:q, 4] = 2.0 / np.maximum(previous_chords, 1e-3) ** 2
-    table[:q, 5] = ~previous_ends
-    table[:q, 6] = previous_group
-    table[q, 6] = -1.0
     # All per-group sums of one iteration in a single bincount: column j of group g at
     # g * 7 + j (n_x^2, n_x n_y, n_y^2, n_x r, n_y r, 1, 2 / chord^2).
     slots = (current_group[:, None] * 7 + np.arange(7)).ravel()
@@ -199,19 +260,43 @@ def register_onto_scans(
         directions fewer than :data:`MIN_DIRECTION_NORMALS` unit normals constrain),
         valid (k,))``.
     """
-    parts: list[list[np.ndarray]] = [[], [], [], [], []]
-    for index, (points, labels, (normals, ends, chords)) in enumerate(references):
-        keep = labels >= 0
-        scan = np.full(int(keep.sum()), index, dtype=np.int64)
-        for part, array in zip(parts, (points, scan, normals, ends, chords), strict=True):
-            part.append(array[keep] if array is not scan else scan)
-    previous = [np.concatenate(part) if len(part) > 1 else part[0] for part in parts]
+    tables = [reference_table(points, labels, outline) for points, labels, outline in references]
+    return register_onto_tables(
+        current_points,
+        current_group,
+        tables,
+        group_reference,
+        initial,
+        gate=gate,
+        residual_std=residual_std,
+        min_points=min_points,
+    )
+
+
+def register_onto_tables(
+    current_points: np.ndarray,
+    current_group: np.ndarray,
+    tables: list[np.ndarray],
+    group_reference: np.ndarray,
+    initial: np.ndarray,
+    *,
+    gate: float,
+    residual_std: float,
+    min_points: int | np.ndarray = 6,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`register_onto_scans` with each reference scan given by its
+    :func:`reference_table` (kept with the scan, built once for all the scans it serves)."""
+    table = np.concatenate((*tables, _NO_MATCH))
+    sizes = [part.shape[0] for part in tables]
+    table[:-1, 6] = np.repeat(np.arange(len(tables), dtype=np.float64), sizes)
     in_current = current_group >= 0
-    translation, information, normal_noise, valid = register_translations(
+    translation, information, normal_noise, valid = _register_table(
         current_points[in_current],
         current_group[in_current],
-        *previous,
+        table,
+        max(len(tables), int(group_reference.max(initial=0)) + 1),
         initial,
+        iterations=2,
         gate=gate,
         min_points=min_points,
         group_reference=group_reference,

@@ -32,12 +32,22 @@ class ScanSurface:
         self.centers = np.zeros((n_clusters, 2))
         self.shapes = np.zeros((n_clusters, 2))
         self._outline: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._reference_table: np.ndarray | None = None
 
     def outline(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outline normals, end flags and chords of the points (computed once, on demand)."""
         if self._outline is None:
             self._outline = registration.outline_normals(self.points, self.labels)
         return self._outline
+
+    def reference_table(self) -> np.ndarray:
+        """:func:`~zcbf_gym.perception.registration.reference_table` of the scan (computed
+        once: the scan is the reference of up to ``motion_span`` later scans)."""
+        if self._reference_table is None:
+            self._reference_table = registration.reference_table(
+                self.points, self.labels, self.outline()
+            )
+        return self._reference_table
 
     def cluster_of_tracks(self, ids: np.ndarray) -> np.ndarray:
         """Cluster label of this scan that each track id in ``ids`` was assigned to (-1)."""
