@@ -68,9 +68,9 @@ class MotionEvidence:
         """No tracks."""
         window = self.config.motion_window
         self._slot = 0
-        # Per track and window slot: J (xx, xy, yy), J v (x, y) and whether it is measured.
-        self._information = np.zeros((0, window, 3))
-        self._weighted = np.zeros((0, window, 2))
+        # Per track and window slot: J (xx, xy, yy) and J v (x, y) in one array (one
+        # index per update instead of two), and whether it is measured.
+        self._evidence = np.zeros((0, window, 5))
         self._measured = np.zeros((0, window), dtype=bool)
         self.moving_votes = np.zeros(0, dtype=np.int64)
         self.still_votes = np.zeros(0, dtype=np.int64)
@@ -78,30 +78,28 @@ class MotionEvidence:
     def advance(self) -> None:
         """Start a new scan: the oldest window slot is cleared for every track."""
         self._slot = (self._slot + 1) % self.config.motion_window
-        self._information[:, self._slot] = 0.0
-        self._weighted[:, self._slot] = 0.0
+        self._evidence[:, self._slot] = 0.0
         self._measured[:, self._slot] = False
 
     def record(self, rows: np.ndarray, velocity: np.ndarray, information: np.ndarray) -> None:
         """This scan's velocities ``(r, 2)`` [m/s] with information ``(r, 2, 2)`` [s^2/m^2]."""
         xx, xy, yy = information[:, 0, 0], information[:, 0, 1], information[:, 1, 1]
         slot = self._slot
-        self._information[rows, slot] = np.column_stack((xx, xy, yy))
-        self._weighted[rows, slot, 0] = xx * velocity[:, 0] + xy * velocity[:, 1]
-        self._weighted[rows, slot, 1] = xy * velocity[:, 0] + yy * velocity[:, 1]
+        entry = np.empty((rows.shape[0], 5))
+        entry[:, 0], entry[:, 1], entry[:, 2] = xx, xy, yy
+        entry[:, 3] = xx * velocity[:, 0] + xy * velocity[:, 1]
+        entry[:, 4] = xy * velocity[:, 0] + yy * velocity[:, 1]
+        self._evidence[rows, slot] = entry
         self._measured[rows, slot] = True
 
     def clear(self, rows: np.ndarray) -> None:
         """Forget the window of ``rows`` (re-segmentation: its motion is not the obstacle's)."""
-        self._information[rows] = 0.0
-        self._weighted[rows] = 0.0
+        self._evidence[rows] = 0.0
         self._measured[rows] = False
 
     def mean_velocity(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(v_bar (r, 2) [m/s], chi2 (r,), measured scans (r,))`` over the window."""
-        velocity, chi2 = _weighted_mean(
-            self._information[rows].sum(axis=1), self._weighted[rows].sum(axis=1)
-        )
+        velocity, chi2 = _weighted_mean(self._evidence[rows].sum(axis=1))
         return velocity, chi2, self._measured[rows].sum(axis=1)
 
     def vote(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -114,15 +112,12 @@ class MotionEvidence:
         -- speed plus two standard errors below twice the floor -- kept wall chunks that
         flipped dynamic for seconds, since along a wall there is no information.)
         """
-        information, weighted = self._information[rows], self._weighted[rows]
-        total_information = information.sum(axis=1)
-        total_weighted = weighted.sum(axis=1)
-        velocity, chi2 = _weighted_mean(total_information, total_weighted)
+        evidence = self._evidence[rows]
+        total = evidence.sum(axis=1)
+        velocity, chi2 = _weighted_mean(total)
         moving = self._is_moving(velocity, chi2)
         # Leave-one-out windows, (r, W), in the same closed form.
-        loo_velocity, loo_chi2 = _weighted_mean(
-            total_information[:, None] - information, total_weighted[:, None] - weighted
-        )
+        loo_velocity, loo_chi2 = _weighted_mean(total[:, None] - evidence)
         moving &= self._is_moving(loo_velocity, loo_chi2).all(axis=1)
         decided = self._measured[rows].sum(axis=1) >= self.config.motion_min_scans
         moving &= decided
@@ -151,8 +146,7 @@ class MotionEvidence:
         """Append ``k`` rows without evidence."""
         window = self.config.motion_window
         new = {
-            "_information": np.zeros((k, window, 3)),
-            "_weighted": np.zeros((k, window, 2)),
+            "_evidence": np.zeros((k, window, 5)),
             "_measured": np.zeros((k, window), dtype=bool),
             "moving_votes": np.zeros(k, dtype=np.int64),
             "still_votes": np.zeros(k, dtype=np.int64),
@@ -160,14 +154,14 @@ class MotionEvidence:
         for name in self._ARRAYS:
             setattr(self, name, np.concatenate((getattr(self, name), new[name])))
 
-    _ARRAYS = ("_information", "_weighted", "_measured", "moving_votes", "still_votes")
+    _ARRAYS = ("_evidence", "_measured", "moving_votes", "still_votes")
 
 
-def _weighted_mean(information: np.ndarray, weighted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``v = J^-1 g`` and ``chi2 = g^T J^-1 g`` from ``J (..., 3)`` as (xx, xy, yy) and
-    ``g (..., 2)``, in closed form."""
-    xx, xy, yy = information[..., 0] + _RIDGE, information[..., 1], information[..., 2] + _RIDGE
-    gx, gy = weighted[..., 0], weighted[..., 1]
+def _weighted_mean(evidence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``v = J^-1 g`` and ``chi2 = g^T J^-1 g`` from ``(..., 5)``: ``J`` as (xx, xy, yy),
+    then ``g`` (x, y); in closed form."""
+    xx, xy, yy = evidence[..., 0] + _RIDGE, evidence[..., 1], evidence[..., 2] + _RIDGE
+    gx, gy = evidence[..., 3], evidence[..., 4]
     determinant = np.maximum(xx * yy - xy * xy, 1e-300)
     vx = (yy * gx - xy * gy) / determinant
     vy = (xx * gy - xy * gx) / determinant
