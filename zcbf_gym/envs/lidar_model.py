@@ -1,0 +1,171 @@
+"""The LiDAR's sensor model: beam layout, range limits, noise and dropouts.
+
+:class:`LidarConfig` says what the sensor is; :class:`ScanOutput` turns first-hit distances
+from either ray caster (:mod:`zcbf_gym.envs.lidar`) into a ROS-convention
+:class:`~zcbf_gym.common.LaserScan`: ``+inf`` when nothing is hit within ``range_max``,
+``-inf`` when the hit is closer than ``range_min``, ``NaN`` for a dropout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from zcbf_gym.common import LaserScan
+from zcbf_gym.envs.world import World
+
+TWO_PI = 2.0 * math.pi
+LIDAR_BACKENDS = ("vectorized", "pymunk")
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Beam layout, range limits and noise of the simulated LiDAR (default: LDS-01).
+
+    Beam ``i`` points at ``angle_min + i * angle_increment`` [rad] in the robot frame. A
+    full circle (``fov = 2 pi``) spaces ``num_beams`` beams by ``fov / num_beams`` (no beam
+    is repeated at ``2 pi``); a partial field of view puts the first and last beams on its
+    edges, ``fov / (num_beams - 1)`` apart.
+
+    Args:
+        num_beams: beams per scan, >= 1.
+        fov: angular field of view [rad], in ``(0, 2 pi]``.
+        angle_min: angle of the first beam [rad]; default ``0.0`` for a full circle (the
+            LDS-01 convention) and ``-fov / 2`` (``+fov / 2`` if ``clockwise``) otherwise.
+        range_min: smallest valid range [m], >= 0; closer hits read ``-inf``.
+        range_max: largest range [m], > ``range_min``; farther targets read ``+inf``.
+        noise_std: standard deviation of additive Gaussian range noise [m], >= 0; noisy
+            readings are clipped to ``[range_min, range_max]``.
+        dropout_prob: probability in ``[0, 1]`` that a reading is replaced by ``NaN``.
+        clockwise: scan clockwise (negative ``angle_increment``).
+        backend: ``"vectorized"`` (numpy over all beams, the default) or ``"pymunk"`` (one
+            ``segment_query_first`` per beam: the same scan, ~10x slower; for checks and
+            benchmarks).
+    """
+
+    num_beams: int = 360
+    fov: float = TWO_PI
+    angle_min: float | None = None
+    range_min: float = 0.12
+    range_max: float = 3.5
+    noise_std: float = 0.0
+    dropout_prob: float = 0.0
+    clockwise: bool = False
+    backend: str = "vectorized"
+
+    def __post_init__(self) -> None:
+        if self.backend not in LIDAR_BACKENDS:
+            raise ValueError(
+                f"LidarConfig.backend must be one of {LIDAR_BACKENDS}, got {self.backend!r}"
+            )
+        if isinstance(self.num_beams, bool) or not isinstance(self.num_beams, (int, np.integer)):
+            raise TypeError(f"LidarConfig.num_beams must be an int >= 1, got {self.num_beams!r}")
+        if self.num_beams < 1:
+            raise ValueError(f"LidarConfig.num_beams must be >= 1, got {self.num_beams}")
+        for name in ("fov", "range_min", "range_max", "noise_std", "dropout_prob"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+                raise TypeError(f"LidarConfig.{name} must be a real number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"LidarConfig.{name} must be finite, got {value}")
+        if not 0.0 < self.fov <= TWO_PI + 1e-12:
+            raise ValueError(f"LidarConfig.fov must be in (0, 2 pi] [rad], got {self.fov}")
+        if self.range_min < 0.0:
+            raise ValueError(f"LidarConfig.range_min must be >= 0 [m], got {self.range_min}")
+        if self.range_max <= self.range_min:
+            raise ValueError(
+                f"LidarConfig.range_max must be > range_min ({self.range_min}) [m], "
+                f"got {self.range_max}"
+            )
+        if self.noise_std < 0.0:
+            raise ValueError(f"LidarConfig.noise_std must be >= 0 [m], got {self.noise_std}")
+        if not 0.0 <= self.dropout_prob <= 1.0:
+            raise ValueError(f"LidarConfig.dropout_prob must be in [0, 1], got {self.dropout_prob}")
+        if not isinstance(self.clockwise, bool):
+            raise TypeError(f"LidarConfig.clockwise must be a bool, got {self.clockwise!r}")
+        if self.angle_min is None:
+            default = (
+                0.0 if self.full_circle else 0.5 * self.fov * (1.0 if self.clockwise else -1.0)
+            )
+            object.__setattr__(self, "angle_min", default)
+        elif isinstance(self.angle_min, bool) or not math.isfinite(self.angle_min):
+            raise ValueError(
+                f"LidarConfig.angle_min must be a finite angle [rad], got {self.angle_min}"
+            )
+        object.__setattr__(self, "angle_min", float(self.angle_min))
+
+    @property
+    def full_circle(self) -> bool:
+        """Whether the beams cover the whole circle."""
+        return abs(self.fov - TWO_PI) <= 1e-12
+
+    @property
+    def angle_increment(self) -> float:
+        """Angle between consecutive beams [rad] (negative when ``clockwise``)."""
+        gaps = self.num_beams if self.full_circle or self.num_beams == 1 else self.num_beams - 1
+        step = self.fov / gaps
+        return -step if self.clockwise else step
+
+    @property
+    def angles(self) -> np.ndarray:
+        """Beam angles in the robot frame ``(num_beams,)`` [rad]."""
+        return self.angle_min + self.angle_increment * np.arange(self.num_beams)
+
+
+class ScanOutput:
+    """Turns raw first-hit distances into a ROS-convention :class:`LaserScan`."""
+
+    def __init__(self, config: LidarConfig, world: World) -> None:
+        self.config = config
+        self.world = world
+        angles = config.angles
+        self._cos, self._sin = np.cos(angles), np.sin(angles)
+        n = config.num_beams
+        self.dir_x, self.dir_y = np.empty(n), np.empty(n)
+        self._tmp = np.empty(n)
+        self._noise = np.empty(n)
+        self._mask = np.empty(n, dtype=bool)
+
+    def beam_directions(self, theta: float) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame unit beam directions for heading ``theta`` (into reused buffers)."""
+        c, s = math.cos(theta), math.sin(theta)
+        np.multiply(self._cos, c, out=self.dir_x)
+        np.multiply(self._sin, s, out=self._tmp)
+        self.dir_x -= self._tmp
+        np.multiply(self._cos, s, out=self.dir_y)
+        np.multiply(self._sin, c, out=self._tmp)
+        self.dir_y += self._tmp
+        return self.dir_x, self.dir_y
+
+    def finish(self, ranges: np.ndarray, rng: np.random.Generator | None) -> LaserScan:
+        """Apply the range limits, noise and dropout to first-hit distances ``ranges`` [m]
+        (in place) and wrap a copy of them in a :class:`LaserScan`."""
+        cfg = self.config
+        mask = self._mask
+        np.copyto(ranges, np.inf, where=np.greater(ranges, cfg.range_max, out=mask))
+        np.copyto(ranges, -np.inf, where=np.less(ranges, cfg.range_min, out=mask))
+        if cfg.noise_std > 0.0 or cfg.dropout_prob > 0.0:
+            if rng is None:
+                raise ValueError("Lidar.scan needs an rng when noise_std or dropout_prob > 0")
+            self._perturb(ranges, rng)
+        return LaserScan(
+            angle_min=cfg.angle_min,
+            angle_increment=cfg.angle_increment,
+            range_min=cfg.range_min,
+            range_max=cfg.range_max,
+            ranges=ranges,
+        )
+
+    def _perturb(self, ranges: np.ndarray, rng: np.random.Generator) -> None:
+        cfg = self.config
+        if cfg.noise_std > 0.0:
+            np.isfinite(ranges, out=self._mask)
+            rng.standard_normal(out=self._noise)
+            self._noise *= cfg.noise_std
+            np.add(ranges, self._noise, out=ranges, where=self._mask)
+            np.clip(ranges, cfg.range_min, cfg.range_max, out=ranges, where=self._mask)
+        if cfg.dropout_prob > 0.0:
+            rng.random(out=self._noise)
+            np.copyto(ranges, np.nan, where=np.less(self._noise, cfg.dropout_prob, out=self._mask))
