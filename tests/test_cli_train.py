@@ -110,6 +110,17 @@ def test_tiny_unfiltered_run_saves_model_logs_checkpoints_and_enjoys(tmp_path, c
     assert filtered["filter"] == "cbf-zone" and filtered["steps"] == 8
     assert sum(filtered["mode_steps"].values()) == 8
     assert (tmp_path / "e2" / "paper-static-1.png").exists()
+    # ... and through `evaluate`, on the random suite, with and without the filter.
+    results = tmp_path / "evaluation"
+    args = ["evaluate", "--out", str(results), "--suite", "random", "--density", "3,1"]
+    args += ["--count", "2", "--first-seed", "7", "--max-steps", "6", "--workers", "1"]
+    args += ["--methods", "cbf-zone,none", "--policy", str(run / "model.zip"), "-q"]
+    assert cli.main(args) == 0
+    index = json.loads((results / "index.json").read_text())
+    assert len(index) == 4 and {row["seed"] for row in index} == {7, 8}
+    assert {row["policy"] for row in index} == {f"ppo:{(run / 'model.zip').resolve()}"}
+    assert {row["scenario"] for row in index} == {"random-s3-d1"}
+    assert (results / "tables" / "random_suite.md").exists()
 
 
 @pytest.mark.slow

@@ -6,11 +6,12 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from zcbf_gym import cli
-from zcbf_gym.evaluation import runner
-from zcbf_gym.evaluation.runner import Job, job_key, run_jobs, strip_timings
+from zcbf_gym.evaluation import POLICIES, register_policy, runner
+from zcbf_gym.evaluation.runner import Job, episode_path, job_key, run_jobs, strip_timings
 from zcbf_gym.evaluation.suites import random_jobs
 
 STEPS = 25
@@ -138,3 +139,40 @@ def test_job_validation_names_the_field() -> None:
         Job("none", "paper-static-1", 0, 0)
     with pytest.raises(ValueError, match="backend"):
         run_jobs([], "unused", backend="threads")
+    with pytest.raises(ValueError, match=r"Job\.policy: method 'mpc-base' plans"):
+        Job("mpc-base", "paper-static-1", 0, 10, policy="clf")
+
+
+class _Spin:
+    """Turns on the spot at full rate: unlike any built-in policy at a goal straight ahead."""
+
+    def predict(self, observation, state=None, episode_start=None):
+        return np.array([-1.0, 1.0], dtype=np.float32), state
+
+
+def test_policy_override_drives_the_episode_and_changes_the_key(tmp_path: Path) -> None:
+    register_policy("test-spin", lambda env: _Spin())
+    try:
+        default = Job("none", "paper-static-1", 0, 4)
+        spin = Job("none", "paper-static-1", 0, 4, policy="test-spin")
+        assert job_key(default) == job_key(Job("none", "paper-static-1", 0, 4, policy=""))
+        assert job_key(default) != job_key(spin)
+        assert Job.from_dict(spin.to_dict()) == spin
+        report = run_jobs([default, spin], tmp_path, backend="serial", progress=False)
+    finally:
+        POLICIES.pop("test-spin")
+    rows = {row["key"]: row for row in report.index}
+    assert rows[job_key(default)]["policy"] == "mpc"
+    assert rows[job_key(spin)]["policy"] == "test-spin"
+    steps = json.loads(episode_path(tmp_path, job_key(spin)).read_text())["steps"]
+    assert steps["w_nominal"] == pytest.approx([2.84] * 4)  # burger's w_max [rad/s]
+    assert max(steps["v_nominal"]) <= 0.0
+
+
+def test_saved_model_keys_follow_the_file_content(tmp_path: Path) -> None:
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"first")
+    job = Job("none", "paper-static-1", 0, 4, policy=f"ppo:{model}")
+    first = job_key(job)
+    model.write_bytes(b"second")
+    assert job_key(job) != first

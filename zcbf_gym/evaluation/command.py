@@ -6,12 +6,16 @@ and CSV) to ``results/paper/tables`` and the figures to ``results/paper/figures`
 episodes are not rerun, so an interrupted evaluation resumes where it stopped and adding
 seeds or methods only runs the new episodes. ``--suite random`` runs the random-scenario
 benchmark instead; ``--ray local`` or ``--ray ADDRESS`` runs the episodes as Ray tasks.
+``--policy runs/ppo/model.zip`` drives the filtering methods with a trained model instead
+of the built-in MPC: ``zcbf-gym evaluate --suite random --density 10,2 --methods
+cbf-zone,none --policy runs/ppo/model.zip`` evaluates PPO as it was trained.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 
@@ -34,10 +38,48 @@ def _names(text: str) -> list[str]:
     return [name.strip() for name in text.split(",") if name.strip()]
 
 
+def _density(text: str) -> tuple[int, int]:
+    """``"10,2"`` -> (10 static, 2 moving obstacles)."""
+    try:
+        n_static, n_dynamic = (int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a density is 'STATIC,MOVING' like '10,2', got {text!r}"
+        ) from None
+    if n_static < 0 or n_dynamic < 0 or n_static + n_dynamic < 1:
+        raise argparse.ArgumentTypeError(f"a density needs counts >= 0, not both 0: {text!r}")
+    return n_static, n_dynamic
+
+
+def _policy(text: str) -> str:
+    """``--policy``: a saved model (a path ending in .zip) or a registered policy name."""
+    from zcbf_gym.evaluation.policies import MODEL_POLICY_PREFIX, POLICIES
+
+    if not text:
+        return ""
+    if text.endswith(".zip") or text.startswith(MODEL_POLICY_PREFIX):
+        path = Path(text.removeprefix(MODEL_POLICY_PREFIX))
+        if not path.is_file():
+            raise SystemExit(f"--policy: model file {str(path)!r} does not exist")
+        # Absolute: worker processes may run elsewhere (Ray) and the key must not
+        # depend on the working directory spelling.
+        return f"{MODEL_POLICY_PREFIX}{path.resolve()}"
+    if text not in POLICIES:
+        raise SystemExit(f"--policy {text!r}: not a .zip model nor one of {sorted(POLICIES)}")
+    return text
+
+
 def evaluate_command(args: argparse.Namespace) -> int:
     """Handler of ``zcbf-gym evaluate``."""
+    from zcbf_gym.evaluation.episode_store import nominal_methods
     from zcbf_gym.evaluation.methods import METHODS, PAPER_METHODS
-    from zcbf_gym.evaluation.suites import PAPER_SCENARIOS, evaluate, paper_jobs, random_jobs
+    from zcbf_gym.evaluation.suites import (
+        PAPER_SCENARIOS,
+        RANDOM_DENSITIES,
+        evaluate,
+        paper_jobs,
+        random_jobs,
+    )
 
     methods = list(PAPER_METHODS) if args.methods == "paper" else _names(args.methods)
     if args.methods == "all":
@@ -47,11 +89,21 @@ def evaluate_command(args: argparse.Namespace) -> int:
         raise SystemExit(f"unknown methods {unknown}; known: {', '.join(METHODS)}")
     if args.max_steps < 1:
         raise SystemExit(f"--max-steps must be >= 1, got {args.max_steps}")
+    policy = _policy(args.policy)
+    if policy and (fixed := [m for m in methods if m not in nominal_methods()]):
+        raise SystemExit(
+            f"--policy replaces the nominal input, which {fixed} do not use; "
+            f"choose among {', '.join(nominal_methods())}"
+        )
     if args.suite == "random":
-        jobs = random_jobs(methods, args.count, args.max_steps)
+        densities = args.density or RANDOM_DENSITIES
+        if args.count < 1 or args.first_seed < 0:
+            raise SystemExit("--count must be >= 1 and --first-seed >= 0")
+        jobs = random_jobs(methods, args.count, args.max_steps, densities, args.first_seed,
+                           policy)  # fmt: skip
     else:
         scenarios = _names(args.scenarios) if args.scenarios else list(PAPER_SCENARIOS)
-        jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios)
+        jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios, policy)
     backend = "ray" if args.ray else ("serial" if args.workers == 1 else "process")
     result = evaluate(jobs, args.out, backend=backend, workers=args.workers,
                       ray_address=args.ray, figures=not args.no_figures,
@@ -84,6 +136,22 @@ def add_evaluate_parser(commands: Any) -> None:
     parser.add_argument("--seeds", type=_seeds, default=[0], help="paper suite: '0,1' or '0-4'")
     parser.add_argument(
         "--count", type=int, default=100, help="random suite: scenarios per density"
+    )
+    parser.add_argument(
+        "--density",
+        type=_density,
+        action="append",
+        metavar="STATIC,MOVING",
+        help="random suite: obstacle counts, repeatable (default: 5/20/40 static x 0/5 moving)",
+    )
+    parser.add_argument(
+        "--first-seed", type=int, default=0, help="random suite: seed of the first scenario"
+    )
+    parser.add_argument(
+        "--policy",
+        default="",
+        help="nominal policy of the filtering methods: a model .zip saved by 'zcbf-gym "
+        "train' or a built-in name (mpc, clf, go-to-goal); default: each method's own",
     )
     parser.add_argument("--max-steps", type=int, default=3000, help="time limit per episode")
     parser.add_argument(

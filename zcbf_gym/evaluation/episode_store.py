@@ -51,6 +51,10 @@ class Job:
         generator: settings of the random generator (``n_static``, ``n_dynamic``, ...);
             empty for named layouts and files. With settings the env's scenario is
             ``"random"`` and ``scenario`` is only the label.
+        policy: the nominal policy, replacing the method's own (``""``: keep it): a
+            :data:`~zcbf_gym.evaluation.POLICIES` name or ``"ppo:<model.zip>"`` for a
+            model saved by ``zcbf-gym train``. Only for the methods that filter a nominal
+            input (``cbf-zone``, ``mpc-zone``, ``cbf-all``, ``none``).
     """
 
     method: str
@@ -58,11 +62,19 @@ class Job:
     seed: int
     max_steps: int
     generator: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
+    policy: str = ""
 
     def __post_init__(self) -> None:
         from zcbf_gym.evaluation.methods import get_method
 
-        get_method(self.method)
+        spec = get_method(self.method)
+        if not isinstance(self.policy, str):
+            raise TypeError(f"Job.policy must be a str, got {type(self.policy).__name__}")
+        if self.policy and not spec.nominal_counts:
+            raise ValueError(
+                f"Job.policy: method {self.method!r} plans toward the goal itself and takes no "
+                f"nominal policy; a policy applies to {', '.join(nominal_methods())}"
+            )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"Job.seed must be an int >= 0, got {self.seed!r}")
         if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
@@ -84,7 +96,28 @@ class Job:
             int(data["seed"]),
             int(data["max_steps"]),
             tuple(dict(data.get("generator", {})).items()),
+            str(data.get("policy", "")),
         )
+
+
+def nominal_methods() -> list[str]:
+    """The methods that filter a nominal policy's input (and so accept ``Job.policy``)."""
+    from zcbf_gym.evaluation.methods import METHODS
+
+    return [name for name, spec in METHODS.items() if spec.nominal_counts]
+
+
+def _policy_settings(policy: str) -> str:
+    """A saved model's content hash: retraining into the same path changes the key."""
+    from zcbf_gym.evaluation.policies import MODEL_POLICY_PREFIX
+
+    if not policy.startswith(MODEL_POLICY_PREFIX):
+        return policy
+    model = Path(policy[len(MODEL_POLICY_PREFIX) :])
+    try:
+        return hashlib.sha1(model.read_bytes()).hexdigest()
+    except OSError:
+        return policy
 
 
 def _method_settings(method: str) -> str:
@@ -100,7 +133,13 @@ def _method_settings(method: str) -> str:
 
 def job_key(job: Job) -> str:
     """File-safe key ``<method>__<scenario>__s<seed>__<hash>`` of the job and its settings."""
-    text = json.dumps(job.to_dict(), sort_keys=True) + _method_settings(job.method)
+    data = job.to_dict()
+    if not data["policy"]:
+        # Jobs without a policy override keep the keys they had before the field existed.
+        del data["policy"]
+    text = json.dumps(data, sort_keys=True) + _method_settings(job.method)
+    if job.policy:
+        text += "|" + _policy_settings(job.policy)
     digest = hashlib.sha1(text.encode()).hexdigest()[:10]
     scenario = "".join(c if c.isalnum() or c in "-_." else "_" for c in Path(job.scenario).stem)
     return f"{job.method}__{scenario}__s{job.seed}__{digest}"
@@ -144,7 +183,7 @@ def load_episode(out: Path, key: str) -> dict[str, Any] | None:
 
 
 INDEX_COLUMNS = (
-    "key", "method", "label", "scenario", "seed", "max_steps", "success", "collisions",
+    "key", "method", "label", "policy", "scenario", "seed", "max_steps", "success", "collisions",
     "goals_reached", "num_goals", "time", "lower_bound_time", "time_ratio", "min_clearance",
     "interventions", "intervention_rate", "controller_time_mean", "filter_solve_time_mean",
     "filter_step_time_mean", "goal_times",

@@ -27,6 +27,9 @@ class Policy(Protocol):
 
 
 PolicyFactory = Callable[[gym.Env], Policy]
+#: Prefix of the policy names of saved models (``"ppo:runs/ppo/model.zip"``); see
+#: :func:`zcbf_gym.training.policy.register_model_policy`.
+MODEL_POLICY_PREFIX = "ppo:"
 
 
 class GoToGoalPolicy:
@@ -77,7 +80,15 @@ def register_policy(name: str, factory: PolicyFactory) -> None:
 
 
 def make_policy(name: str, env: gym.Env) -> Policy:
-    """Build the policy called ``name`` for ``env``."""
+    """Build the policy called ``name`` for ``env``.
+
+    ``"ppo:<model.zip>"`` names not registered yet (a fresh worker process) are registered
+    on first use, so jobs may name saved models; that needs the ``rl`` extra.
+    """
+    if name.startswith(MODEL_POLICY_PREFIX) and name not in POLICIES:
+        from zcbf_gym.training.policy import register_model_policy
+
+        register_model_policy(name[len(MODEL_POLICY_PREFIX) :], name=name)
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; known: {sorted(POLICIES)}")
     return POLICIES[name](env)

@@ -150,7 +150,7 @@ def run_job(job_data: dict[str, Any]) -> dict[str, Any]:
     spec = get_method(job.method)
     env = make_job_env(job)
     try:
-        policy = _SnapshotPolicy(make_policy(spec.policy, env), env)
+        policy = _SnapshotPolicy(make_policy(job.policy or spec.policy, env), env)
         record = run_episode(env, policy, seed=job.seed)
         robot = env.unwrapped.robot
         start = np.asarray(env.unwrapped.scenario.start[:2], dtype=np.float64)
@@ -166,6 +166,7 @@ def run_job(job_data: dict[str, Any]) -> dict[str, Any]:
     summary.update(
         method=job.method,
         label=spec.label,
+        policy=job.policy or spec.policy,
         scenario=job.scenario,
         controller_time=_stats(controller),
         lower_bound_time=lower_bound,

@@ -28,10 +28,11 @@ SUITES = ("paper", "random")
 
 def paper_jobs(
     methods: Sequence[str], seeds: Sequence[int], max_steps: int,
-    scenarios: Sequence[str] = PAPER_SCENARIOS,
+    scenarios: Sequence[str] = PAPER_SCENARIOS, policy: str = "",
 ) -> list[Job]:  # fmt: skip
-    """Every method on every scenario with every seed."""
-    return [Job(m, s, int(seed), max_steps) for s in scenarios for m in methods for seed in seeds]
+    """Every method on every scenario with every seed (``policy``: see :class:`Job`)."""
+    return [Job(m, s, int(seed), max_steps, policy=policy)
+            for s in scenarios for m in methods for seed in seeds]  # fmt: skip
 
 
 def random_jobs(
@@ -40,14 +41,19 @@ def random_jobs(
     max_steps: int,
     densities: Sequence[tuple[int, int]] = RANDOM_DENSITIES,
     first_seed: int = 0,
+    policy: str = "",
 ) -> list[Job]:
     """``count`` seeded random scenarios per density, every method on each.
 
-    The generator's arena is sized for the density (10 x 10 m up to 20 obstacles, 14 x 14 m
-    beyond) so the generator's gap rules stay satisfiable.
+    The generator's arena is sized for the density (10 x 10 m up to 25 obstacles, as in
+    ``zcbf-gym train``; 14 x 14 m beyond) so the generator's gap rules stay satisfiable.
+    Seeds ``first_seed, ..., first_seed + count - 1`` draw the scenarios. ``policy``
+    replaces the methods' nominal policy (see :class:`Job`).
     """
     if count < 1:
         raise ValueError(f"count must be >= 1, got {count}")
+    if first_seed < 0:
+        raise ValueError(f"first_seed must be >= 0, got {first_seed}")
     jobs = []
     for n_static, n_dynamic in densities:
         size = 10.0 if n_static + n_dynamic <= 25 else 14.0
@@ -55,7 +61,7 @@ def random_jobs(
                      ("arena_size", (size, size)))  # fmt: skip
         label = f"random-s{n_static}-d{n_dynamic}"
         for seed in range(first_seed, first_seed + count):
-            jobs += [Job(m, label, seed, max_steps, generator) for m in methods]
+            jobs += [Job(m, label, seed, max_steps, generator, policy) for m in methods]
     return jobs
 
 

@@ -14,8 +14,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-#: Prefix of the policy names that :func:`register_model_policy` gives saved models.
-MODEL_POLICY_PREFIX = "ppo:"
+from zcbf_gym.evaluation.policies import MODEL_POLICY_PREFIX
+
+__all__ = ["MODEL_POLICY_PREFIX", "SB3Policy", "load_model_policy", "register_model_policy",
+           "trained_filter_method"]  # fmt: skip
 
 
 class SB3Policy:
