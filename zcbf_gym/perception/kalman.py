@@ -38,6 +38,8 @@ VELOCITY_MEASUREMENT_DIM = 7
 #: State indices that are measured: x, y, a, b, theta.
 MEASURED = np.array([0, 1, 6, 7, 8])
 _EYE = np.eye(STATE_DIM)
+_DIAGONAL = np.arange(MEASUREMENT_DIM)
+_SWAPPED = np.array([0, 1, 3, 2, 4])  # [x, y, b, a, theta]
 
 
 def wrap_half_pi(angle: np.ndarray | float) -> np.ndarray:
@@ -97,13 +99,21 @@ def measurement_noise(
     The orientation variance grows as the ellipse becomes circular: the major-axis
     direction of a cluster is determined to about ``shape_std / (a - b)`` rad.
     """
-    m = ellipses.shape[0]
-    R = np.zeros((m, MEASUREMENT_DIM, MEASUREMENT_DIM))
-    R[:, 0, 0] = R[:, 1, 1] = center_std**2
-    R[:, 2, 2] = R[:, 3, 3] = shape_std**2
-    axis_gap = np.maximum(np.abs(ellipses[:, 2] - ellipses[:, 3]), 1e-6)
-    R[:, 4, 4] = angle_std**2 + (shape_std / axis_gap) ** 2
+    R = np.zeros((ellipses.shape[0], MEASUREMENT_DIM, MEASUREMENT_DIM))
+    R[:, _DIAGONAL, _DIAGONAL] = measurement_variances(ellipses, center_std, shape_std, angle_std)
     return R
+
+
+def measurement_variances(
+    ellipses: np.ndarray, center_std: float, shape_std: float, angle_std: float
+) -> np.ndarray:
+    """The diagonal ``(m, 5)`` of :func:`measurement_noise` (``R`` is diagonal)."""
+    variances = np.empty((ellipses.shape[0], MEASUREMENT_DIM))
+    variances[:, 0:2] = center_std**2
+    variances[:, 2:4] = shape_std**2
+    axis_gap = np.maximum(np.abs(ellipses[:, 2] - ellipses[:, 3]), 1e-6)
+    variances[:, 4] = angle_std**2 + (shape_std / axis_gap) ** 2
+    return variances
 
 
 def align_measurements(z: np.ndarray, x_pred: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -113,20 +123,20 @@ def align_measurements(z: np.ndarray, x_pred: np.ndarray, R: np.ndarray) -> np.n
     with its orientation innovation wrapped to ``(-pi/2, pi/2]``; the one with the smaller
     innovation, normalised by ``R`` (m, 5, 5), is returned. Centres are unchanged.
     """
+    return align_to_prediction(z, x_pred, R.diagonal(axis1=1, axis2=2))
+
+
+def align_to_prediction(z: np.ndarray, x_pred: np.ndarray, variances: np.ndarray) -> np.ndarray:
+    """:func:`align_measurements` with the diagonal ``(m, 5)`` of ``R``."""
     pred = x_pred[:, MEASURED]
-    out = z.copy()
-    swapped = z.copy()
-    swapped[:, 2], swapped[:, 3] = z[:, 3], z[:, 2]
-    swapped[:, 4] = z[:, 4] + np.pi / 2
-    shape_var = R[:, 2:4, 2:4].diagonal(axis1=1, axis2=2)
-    costs = []
-    for candidate in (out, swapped):
-        candidate[:, 4] = pred[:, 4] + wrap_half_pi(candidate[:, 4] - pred[:, 4])
-        shape_cost = ((candidate[:, 2:4] - pred[:, 2:4]) ** 2 / shape_var).sum(axis=1)
-        costs.append(shape_cost + (candidate[:, 4] - pred[:, 4]) ** 2 / R[:, 4, 4])
-    use_swapped = costs[1] < costs[0]
-    out[use_swapped] = swapped[use_swapped]
-    return out
+    # Both candidates at once: (2, m, 5), the measurement and its swapped form.
+    candidates = np.stack((z, z[:, _SWAPPED]))
+    candidates[1, :, 4] += np.pi / 2
+    angle = pred[:, 4] + wrap_half_pi(candidates[:, :, 4] - pred[:, 4])
+    candidates[:, :, 4] = angle
+    shape_cost = ((candidates[:, :, 2:4] - pred[:, 2:4]) ** 2 / variances[:, 2:4]).sum(axis=2)
+    costs = shape_cost + (angle - pred[:, 4]) ** 2 / variances[:, 4]
+    return np.where((costs[1] < costs[0])[:, None], candidates[1], candidates[0])
 
 
 def batch_predict(

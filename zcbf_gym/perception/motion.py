@@ -45,6 +45,8 @@ from zcbf_gym.perception.config import PerceptionConfig
 # "significant" (measured: a wall chunk on paper-static-10 flipped with 1e-2; 25 delayed
 # an obstacle entering the range at 0.3 m/s to 1.5 s).
 _RIDGE = 5.0
+# Flat indices of J's (xx, xy, yy) in a row-major 2x2 matrix.
+_UPPER = np.array([0, 1, 3])
 
 
 class MotionEvidence:
@@ -82,15 +84,16 @@ class MotionEvidence:
         self._measured[:, self._slot] = False
 
     def record(self, rows: np.ndarray, velocity: np.ndarray, information: np.ndarray) -> None:
-        """This scan's velocities ``(r, 2)`` [m/s] with information ``(r, 2, 2)`` [s^2/m^2]."""
-        xx, xy, yy = information[:, 0, 0], information[:, 0, 1], information[:, 1, 1]
-        slot = self._slot
+        """This scan's velocities ``(r, 2)`` [m/s] with (symmetric) information
+        ``(r, 2, 2)`` [s^2/m^2]."""
         entry = np.empty((rows.shape[0], 5))
-        entry[:, 0], entry[:, 1], entry[:, 2] = xx, xy, yy
-        entry[:, 3] = xx * velocity[:, 0] + xy * velocity[:, 1]
-        entry[:, 4] = xy * velocity[:, 0] + yy * velocity[:, 1]
-        self._evidence[rows, slot] = entry
-        self._measured[rows, slot] = True
+        entry[:, 0:3] = information.reshape(-1, 4)[:, _UPPER]
+        # J v, both rows at once (J is symmetric: J[1, 0] == J[0, 1]).
+        entry[:, 3:5] = (
+            information[:, :, 0] * velocity[:, 0:1] + information[:, :, 1] * velocity[:, 1:2]
+        )
+        self._evidence[rows, self._slot] = entry
+        self._measured[rows, self._slot] = True
 
     def clear(self, rows: np.ndarray) -> None:
         """Forget the window of ``rows`` (re-segmentation: its motion is not the obstacle's)."""
@@ -113,22 +116,23 @@ class MotionEvidence:
         flipped dynamic for seconds, since along a wall there is no information.)
         """
         evidence = self._evidence[rows]
-        total = evidence.sum(axis=1)
-        velocity, chi2 = _weighted_mean(total)
-        moving = self._is_moving(velocity, chi2)
-        # Leave-one-out windows, (r, W), in the same closed form.
-        loo_velocity, loo_chi2 = _weighted_mean(total[:, None] - evidence)
-        moving &= self._is_moving(loo_velocity, loo_chi2).all(axis=1)
+        # The whole window (index 0) and the leave-one-out windows (1..W) in one array,
+        # one closed-form pass.
+        windows = np.empty((evidence.shape[0], evidence.shape[1] + 1, 5))
+        total = np.sum(evidence, axis=1, out=windows[:, 0])
+        np.subtract(total[:, None], evidence, out=windows[:, 1:])
+        velocity, chi2 = _weighted_mean(windows)
         decided = self._measured[rows].sum(axis=1) >= self.config.motion_min_scans
-        moving &= decided
-        moving_votes = np.where(moving, self.moving_votes[rows] + 1, 0)
-        still_votes = np.where(moving, 0, self.still_votes[rows] + 1)
+        moving = self._is_moving(velocity, chi2).all(axis=1) & decided
+        moving_votes, still_votes = self.moving_votes[rows], self.still_votes[rows]
         # Undecided windows hold the votes.
-        moving_votes = np.where(decided, moving_votes, self.moving_votes[rows])
-        still_votes = np.where(decided, still_votes, self.still_votes[rows])
+        moving_votes = np.where(moving, moving_votes + 1, np.where(decided, 0, moving_votes))
+        still_votes = np.where(
+            decided & ~moving, still_votes + 1, np.where(decided, 0, still_votes)
+        )
         self.moving_votes[rows] = moving_votes
         self.still_votes[rows] = still_votes
-        return moving_votes, still_votes, velocity
+        return moving_votes, still_votes, velocity[:, 0]
 
     def _is_moving(self, velocity: np.ndarray, chi2: np.ndarray) -> np.ndarray:
         # chi2 of v_bar shrunk towards zero by the speed floor: the motion must be

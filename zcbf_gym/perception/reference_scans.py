@@ -41,11 +41,13 @@ class ReferenceScans:
         span = self.config.motion_span
         self._slot = 0
         self._surfaces: list[ScanSurface | None] = [None] * span
+        # Per ring slot (Python lists: a handful of scalars, cheaper than numpy calls).
+        self._times: list[float] = [0.0] * span
+        self._kept = [False] * span
         self._slot_times = np.zeros(span)
-        self._kept = np.zeros(span, dtype=bool)
         self._cluster_history = np.zeros((0, span), dtype=np.int64)
-        self._center_history = np.zeros((0, span, 2))
-        self._shape_history = np.zeros((0, span, 2))
+        # Per track row and slot: the detected ellipse's centre and semi-axes [m].
+        self._ellipse_history = np.zeros((0, span, 4))
 
     def forget(self, rows: np.ndarray) -> None:
         """No reference before now for ``rows`` (a re-segmentation)."""
@@ -53,21 +55,16 @@ class ReferenceScans:
 
     def keep(self, keep: np.ndarray) -> None:
         """Keep only the rows ``keep`` (bool mask)."""
-        for name in self._ARRAYS:
-            setattr(self, name, getattr(self, name)[keep])
+        self._cluster_history = self._cluster_history[keep]
+        self._ellipse_history = self._ellipse_history[keep]
 
     def append(self, k: int) -> None:
         """Append ``k`` rows without history."""
         span = self.config.motion_span
-        new = {
-            "_cluster_history": np.full((k, span), -1, dtype=np.int64),
-            "_center_history": np.zeros((k, span, 2)),
-            "_shape_history": np.zeros((k, span, 2)),
-        }
-        for name in self._ARRAYS:
-            setattr(self, name, np.concatenate((getattr(self, name), new[name])))
-
-    _ARRAYS = ("_cluster_history", "_center_history", "_shape_history")
+        self._cluster_history = np.concatenate(
+            (self._cluster_history, np.full((k, span), -1, dtype=np.int64))
+        )
+        self._ellipse_history = np.concatenate((self._ellipse_history, np.zeros((k, span, 4))))
 
     def measure(
         self,
@@ -87,12 +84,12 @@ class ReferenceScans:
         slow motion moves the surface ``s`` times farther than in one period while the
         registration error stays that of one registration. Where that has too few
         matched points (an obstacle coming into view or range), the registration onto the
-        previous scan is used, else the shift of the ellipse centre since the reference
-        (:meth:`_center_shift_information`) if the track had about the same shape there
-        (``motion_shape_tolerance``); after a shape jump there is no evidence. Kalman
-        measurement (dynamic tracks): registered onto the previous scan, the mean
-        velocity over the last scan period. All onto the whole reference scan
-        (:func:`~zcbf_gym.perception.registration.register_onto_scans`).
+        previous scan is used (for ``young`` rows only), else the shift of the ellipse
+        centre since the reference (:meth:`_center_shift_information`) if the track had
+        about the same shape there (``motion_shape_tolerance``); after a shape jump there
+        is no evidence. Kalman measurement (dynamic tracks): registered onto the previous
+        scan, the mean velocity over the last scan period. All onto the whole reference
+        scan (:func:`~zcbf_gym.perception.registration.register_onto_tables`).
 
         Args:
             rows: ``(r,)`` the matched track rows, ``dynamic_rows (r,)`` whether each is
@@ -102,125 +99,128 @@ class ReferenceScans:
             surface: this scan.
 
         Returns ``(velocity (r, 2) [m/s], information (r, 2, 2) [s^2/m^2], measured (r,))``
-        of the evidence and ``(velocity (r, 2) [m/s], covariance (r, 2, 2) [m^2/s^2],
-        registered (r,))`` of the Kalman measurement (meaningful where ``registered``).
+        of the evidence (meaningful where ``measured``) and, for the dynamic rows only (in
+        row order), ``(velocity (d, 2) [m/s], covariance (d, 2, 2) [m^2/s^2], registered
+        (d,))`` of the Kalman measurement (meaningful where ``registered``).
         """
         r = rows.shape[0]
-        evidence_velocity = np.zeros((r, 2))
-        evidence_information = np.zeros((r, 2, 2))
-        measured = np.zeros(r, dtype=bool)
-        kalman_velocity = np.zeros((r, 2))
-        kalman_covariance = np.zeros((r, 2, 2))
-        registered = np.zeros(r, dtype=bool)
-        empty = (evidence_velocity, evidence_information, measured)
-        empty += (kalman_velocity, kalman_covariance, registered)
-        previous = self._slot
-        slots = self.config.motion_span
-        # Ring slots from the oldest kept scan to the previous one (earlier than now).
-        order = (previous + 1 + np.arange(slots)) % slots
-        order = order[(self._slot_times[order] < surface.time) & self._kept[order]]
-        if r == 0 or order.shape[0] == 0:
-            return empty
         dynamic = np.flatnonzero(dynamic_rows)
-        detected = self._cluster_history[rows][:, order] >= 0
-        oldest = np.where(detected.any(axis=1), order[detected.argmax(axis=1)], order[0])
-        # Jobs: every row onto its oldest scan; rows whose oldest is not the previous scan
-        # also onto the previous one (used where the oldest has too few matched points:
-        # an obstacle coming into view or range); dynamic rows onto the previous one (the
-        # Kalman measurement).
+        n_dynamic = dynamic.shape[0]
+        previous = self._slot
+        span_slots = self.config.motion_span
+        # Ring slots from the oldest kept scan to the previous one (earlier than now).
+        order = [
+            slot
+            for slot in ((previous + 1 + i) % span_slots for i in range(span_slots))
+            if self._kept[slot] and self._times[slot] < surface.time
+        ]
+        if r == 0 or not order:
+            return (
+                np.zeros((r, 2)),
+                np.zeros((r, 2, 2)),
+                np.zeros(r, dtype=bool),
+                np.zeros((n_dynamic, 2)),
+                np.zeros((n_dynamic, 2, 2)),
+                np.zeros(n_dynamic, dtype=bool),
+            )
+        if len(order) == 1:
+            oldest = np.full(r, order[0])
+        else:
+            slots = np.array(order)
+            detected = self._cluster_history[rows[:, None], slots] >= 0
+            oldest = np.where(detected.any(axis=1), slots[detected.argmax(axis=1)], order[0])
+        # Jobs: every row onto its oldest scan; young rows whose oldest is not the previous
+        # scan also onto the previous one (used where the oldest has too few matched
+        # points: an obstacle coming into view or range); dynamic rows onto the previous
+        # one (the Kalman measurement).
         second = np.flatnonzero((oldest != previous) & young)
-        job_row = np.concatenate((np.arange(r), second, dynamic))
         n_second = second.shape[0]
-        choice = np.concatenate((oldest, np.full(n_second + dynamic.shape[0], previous)))
+        n_evidence = r + n_second
+        job_row = np.concatenate((np.arange(r), second, dynamic))
+        choice = np.concatenate((oldest, np.full(n_second + n_dynamic, previous)))
+        job_track = rows[job_row]
         span = surface.time - self._slot_times[choice]
-        cluster = self._cluster_history[rows[job_row], choice]
-        center_shift = matched[job_row, :2] - self._center_history[rows[job_row], choice]
-        shape_change = np.abs(
-            matched[job_row, 2:4] - self._shape_history[rows[job_row], choice]
-        ).max(axis=1)
-        has_center = (cluster >= 0) & (shape_change <= self.config.motion_shape_tolerance)
-        center_shift = np.where(has_center[:, None], center_shift, 0.0)
         # Initial translations: the filter's predicted displacement for dynamic tracks,
         # zero for static ones. Not the centre shift: along a wall chunk it is the chunk
         # sliding, ICP keeps the start in the unobservable direction, and noisy normals
         # leak it into the measured one (measured: wall chunks flipped dynamic).
-        dynamic_job = dynamic_rows[job_row]
-        initial = np.where(dynamic_job[:, None], filters.displacement(rows[job_row], span), 0.0)
-        # Current points: each matched cluster once per job of its row.
-        group_parts = []
-        point_parts = []
-        for start, job_rows in ((0, np.arange(r)), (r, second), (r + n_second, dynamic)):
-            of_detection = np.full(surface.n_clusters + 1, -1, dtype=np.int64)
-            of_detection[cols[job_rows]] = start + np.arange(job_rows.shape[0])
-            # Noise points (label -1) index the extra last entry, which stays -1.
-            job_group = of_detection[surface.labels]
-            keep = job_group >= 0 if start else slice(None)
-            group_parts.append(job_group[keep])
-            point_parts.append(surface.points[keep])
-        points = np.concatenate(point_parts)
-        group = np.concatenate(group_parts)
-        # The used slots in increasing order and each job's rank among them (np.unique
-        # with return_inverse, cheaper on a few small integers).
-        present = np.zeros(slots, dtype=bool)
+        if n_dynamic:
+            displacement = filters.displacement(job_track, span)
+            initial = np.where(dynamic_rows[job_row][:, None], displacement, 0.0)
+        else:
+            initial = np.zeros((job_row.shape[0], 2))
+        points, group = _job_points(surface, cols[job_row])
+        # The used slots in increasing order and each job's rank among them.
+        present = np.zeros(span_slots, dtype=bool)
         present[choice] = True
         used = np.flatnonzero(present)
         reference_index = (np.cumsum(present) - 1)[choice]
-        tables = [self._surfaces[slot].reference_table() for slot in used]
         c = self.config
+        # Evidence: a few points are enough, their information says how little they pin;
+        # the Kalman measurement keeps the stricter minimum (measured: 4 there raised the
+        # velocity error on the synthetic scenes from 0.05 to 0.07 m/s).
+        min_points = np.full(job_row.shape[0], 4)
+        min_points[n_evidence:] = 6
         translation, cov, info, valid = registration.register_onto_tables(
             points,
             group,
-            tables,
+            [self._surfaces[slot].reference_table() for slot in used],
             reference_index,
             initial,
             gate=c.registration_gate,
             residual_std=c.registration_std,
-            # Evidence: a few points are enough, their information says how little they
-            # pin; the Kalman measurement keeps the stricter minimum (measured: 4 there
-            # raised the velocity error on the synthetic scenes from 0.05 to 0.07 m/s).
-            min_points=np.where(np.arange(job_row.shape[0]) < r + n_second, 4, 6),
+            min_points=min_points,
         )
         valid &= ~jumped[job_row]
-        span2 = (span * span)[:, None, None]
-        velocity = np.where(valid[:, None], translation, center_shift) / span[:, None]
-        fallback = self._center_shift_information(matched[job_row])
-        information = np.where(valid[:, None, None], info, fallback) * span2
-        usable = valid | has_center
         # Evidence per row: the oldest reference, else the previous scan's registration.
-        pick = np.arange(r)
-        retry = r + np.arange(n_second)
-        better = ~valid[second] & valid[retry]
-        pick[second[better]] = retry[better]
-        measured = usable[pick] & ~jumped
-        evidence_velocity = velocity[pick]
-        evidence_velocity, evidence_information = normal_only_if_thin(
-            evidence_velocity, information[pick], matched, c.thin_axis_ratio
+        if n_second:
+            pick = np.arange(r)
+            retry = r + np.arange(n_second)
+            better = ~valid[second] & valid[retry]
+            pick[second[better]] = retry[better]
+        else:
+            pick = slice(0, r)
+        picked, picked_span = valid[pick], span[pick]
+        # Fallback: the centre shift since the reference, where the shape is about the same.
+        picked_track, picked_slot = job_track[pick], choice[pick]
+        past = self._ellipse_history[picked_track, picked_slot]
+        shape_change = np.abs(matched[:, 2:4] - past[:, 2:4]).max(axis=1)
+        has_center = (self._cluster_history[picked_track, picked_slot] >= 0) & (
+            shape_change <= c.motion_shape_tolerance
         )
-        evidence_information[~measured] = 0.0
-        kalman = slice(r + n_second, None)
-        kalman_velocity[dynamic] = translation[kalman] / span[kalman, None]
-        kalman_covariance[dynamic] = cov[kalman] / span2[kalman]
-        registered[dynamic] = valid[kalman]
+        center_shift = matched[:, :2] - past[:, :2]
+        velocity = np.where(picked[:, None], translation[pick], center_shift)
+        velocity /= picked_span[:, None]
+        fallback = self._center_shift_information(matched)
+        information = np.where(picked[:, None, None], info[pick], fallback)
+        information *= (picked_span * picked_span)[:, None, None]
+        measured = (picked | has_center) & ~jumped
+        evidence_velocity, evidence_information = normal_only_if_thin(
+            velocity, information, matched, c.thin_axis_ratio
+        )
+        kalman = slice(n_evidence, None)
+        kalman_span = span[kalman]
         return (
             evidence_velocity,
             evidence_information,
             measured,
-            kalman_velocity,
-            kalman_covariance,
-            registered,
+            translation[kalman] / kalman_span[:, None],
+            cov[kalman] / (kalman_span * kalman_span)[:, None, None],
+            valid[kalman],
         )
 
     def remember(self, rows: np.ndarray, cols: np.ndarray, surface: ScanSurface) -> None:
-        """Store this scan as the newest registration reference (ring of motion_span)."""
-        self._slot = (self._slot + 1) % self.config.motion_span
-        slot = self._slot
+        """Store this scan as the newest registration reference (ring of motion_span):
+        track row ``rows[i]`` was detected as cluster ``cols[i]`` of ``surface``."""
+        self._slot = slot = (self._slot + 1) % self.config.motion_span
         self._surfaces[slot] = surface
         self._kept[slot] = True
+        self._times[slot] = surface.time
         self._slot_times[slot] = surface.time
         self._cluster_history[:, slot] = -1
         self._cluster_history[rows, slot] = cols
-        self._center_history[rows, slot] = surface.centers[cols]
-        self._shape_history[rows, slot] = surface.shapes[cols]
+        self._ellipse_history[rows, slot, :2] = surface.centers[cols]
+        self._ellipse_history[rows, slot, 2:] = surface.shapes[cols]
 
     def _center_shift_information(self, ellipses: np.ndarray) -> np.ndarray:
         """Information ``(r, 2, 2)`` [1/m^2] of the shift of two ellipse centres: two
@@ -272,3 +272,14 @@ def normal_only_if_thin(
     normal_speed = nx * velocity[thin, 0] + ny * velocity[thin, 1]
     projected[thin, 0], projected[thin, 1] = normal_speed * nx, normal_speed * ny
     return projected, out
+
+
+def _job_points(surface: ScanSurface, clusters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of cluster ``clusters[j]`` of ``surface`` for every job ``j``, job after
+    job (beam order within each), and their job index: one gather whatever the number
+    of jobs (the points sorted by label once, each job a run of that order)."""
+    by_label, first, counts = surface.label_runs()
+    lengths = counts[clusters]
+    ends = np.cumsum(lengths)
+    index = np.arange(ends[-1]) + np.repeat(first[clusters] - (ends - lengths), lengths)
+    return surface.points[by_label[index]], np.repeat(np.arange(clusters.shape[0]), lengths)

@@ -101,13 +101,7 @@ def register_translations(
         points, times the residual variance, is the share of ``information`` that noisy
         normals fake in any direction (see :func:`translation_covariance`).
     """
-    table = np.zeros((previous.shape[0] + 1, TABLE_COLUMNS))
-    table[:-1, 0:2] = previous_normals
-    table[:-1, 2:4] = previous
-    table[:-1, 4] = 2.0 / np.maximum(previous_chords, 1e-3) ** 2
-    table[:-1, 5] = ~previous_ends
-    table[:-1, 6] = previous_group
-    table[-1, 6] = -1.0
+    table = _new_table(previous, previous_normals, previous_ends, previous_chords)
     if group_reference is None:
         group_reference = np.arange(initial.shape[0])
     n_blocks = int(group_reference.max(initial=0)) + 1
@@ -117,6 +111,7 @@ def register_translations(
         current,
         current_group,
         table,
+        np.asarray(previous_group, dtype=np.int64),
         n_blocks,
         initial,
         iterations=iterations,
@@ -130,13 +125,15 @@ def register_translations(
 def reference_table(
     points: np.ndarray, labels: np.ndarray, outline: tuple[np.ndarray, np.ndarray, np.ndarray]
 ) -> np.ndarray:
-    """What the registration reads of a reference scan's clustered points, ``(q, 7)``.
+    """What the registration reads of a reference scan's clustered points, ``(q, 13)``.
 
-    Columns: outline normal x, y; point x, y; ``2 / chord^2`` [1/m^2] (chords clipped at
-    1 mm); 1 where the point may be matched (not an outline end), else 0; group (0, set
-    by :func:`register_onto_tables`). Noise points (label -1) are left out. A scan is a
-    reference for several later scans: :class:`~zcbf_gym.perception.surfaces.ScanSurface`
-    keeps its table.
+    Columns: outline normal x, y; point x, y; the per-point terms of the normal equations
+    ``n_x^2, n_x n_y, n_y^2, n_x, n_y, 1, 2 / chord^2`` [1/m^2] (chords clipped at 1 mm;
+    precomputed, so an ICP iteration gathers them in one index instead of forming them);
+    1 where the point may be matched (not an outline end), else 0; and a scratch column
+    (the point's group if matchable, else -1) that the registration fills in its own copy.
+    Noise points (label -1) are left out. A scan is a reference for several later scans:
+    :class:`~zcbf_gym.perception.surfaces.ScanSurface` keeps its table.
 
     Args:
         points: ``(m, 2)`` the scan's points (beam order), ``labels (m,)`` their clusters.
@@ -144,25 +141,39 @@ def reference_table(
     """
     normals, ends, chords = outline
     keep = labels >= 0
-    table = np.zeros((int(np.count_nonzero(keep)), TABLE_COLUMNS))
-    table[:, 0:2] = normals[keep]
-    table[:, 2:4] = points[keep]
-    table[:, 4] = 2.0 / np.maximum(chords[keep], 1e-3) ** 2
-    table[:, 5] = ~ends[keep]
-    return table
+    return _new_table(points[keep], normals[keep], ends[keep], chords[keep])
 
 
 #: Columns of :func:`reference_table`.
-TABLE_COLUMNS = 7
-# The "no match" row (index q of a table with q points: cKDTree's missing neighbour).
-_NO_MATCH = np.zeros((1, TABLE_COLUMNS))
-_NO_MATCH[0, 6] = -1.0
+TABLE_COLUMNS = 13
+_TERMS = slice(4, 11)  # the 7 per-point terms, in the order of the per-group sums
+_MATCHABLE = 11
+_MATCH_GROUP = 12
+
+
+def _new_table(
+    points: np.ndarray, normals: np.ndarray, ends: np.ndarray, chords: np.ndarray
+) -> np.ndarray:
+    table = np.empty((points.shape[0], TABLE_COLUMNS))
+    table[:, 0:2] = normals
+    table[:, 2:4] = points
+    nx, ny = normals[:, 0], normals[:, 1]
+    table[:, 4] = nx * nx
+    table[:, 5] = nx * ny
+    table[:, 6] = ny * ny
+    table[:, 7:9] = normals
+    table[:, 9] = 1.0
+    table[:, 10] = 2.0 / np.maximum(chords, 1e-3) ** 2
+    table[:, _MATCHABLE] = ~ends
+    table[:, _MATCH_GROUP] = -1.0
+    return table
 
 
 def _register_table(
     current: np.ndarray,
     current_group: np.ndarray,
     table: np.ndarray,
+    block: np.ndarray,
     n_blocks: int,
     initial: np.ndarray,
     *,
@@ -172,25 +183,32 @@ def _register_table(
     group_reference: np.ndarray,
     final_gate: float | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`register_translations` on ``table`` (``(q + 1, 7)``: :func:`reference_table`
-    rows with their groups in ``0 .. n_blocks - 1``, then the no-match row)."""
+    """:func:`register_translations` on ``table`` (``(q, 13)`` :func:`reference_table`
+    rows, a scratch copy: its last column is overwritten) whose points belong to the
+    reference groups ``block (q,)`` in ``0 .. n_blocks - 1``."""
     k = initial.shape[0]
     translation = np.array(initial, dtype=np.float64, copy=True)
     information = np.zeros((k, 2, 2))
-    normal_noise = np.zeros(k)
-    q = table.shape[0] - 1
+    q = table.shape[0]
     if k == 0 or current.shape[0] == 0 or q == 0:
-        return translation, information, normal_noise, np.zeros(k, dtype=bool)
+        return translation, information, np.zeros(k), np.zeros(k, dtype=bool)
     target = group_reference[current_group]
-    offset = np.zeros((n_blocks, 2))
-    offset[:, 0] = _TRACK_OFFSET * np.arange(n_blocks)
-    tree = cKDTree(table[:q, 2:4] + offset[table[:q, 6].astype(np.int64)])
-    target_offset = offset[target]
+    block_offset = _TRACK_OFFSET * np.arange(n_blocks)
+    # An unbalanced tree builds faster and queries as fast at a few hundred points; no
+    # distance bound: a point whose block has no points gets a neighbour of another block,
+    # which the group test below rejects.
+    tree = cKDTree(
+        np.column_stack((table[:, 2] + block_offset[block], table[:, 3])),
+        balanced_tree=False,
+        compact_nodes=False,
+    )
+    table[:, _MATCH_GROUP] = np.where(table[:, _MATCHABLE] != 0.0, block, -1)
+    target_offset = np.zeros((current.shape[0], 2))
+    target_offset[:, 0] = block_offset[target]
     shifted_current = current + target_offset
     # All per-group sums of one iteration in a single bincount: column j of group g at
     # g * 7 + j (n_x^2, n_x n_y, n_y^2, n_x r, n_y r, 1, 2 / chord^2).
     slots = (current_group[:, None] * 7 + np.arange(7)).ravel()
-    terms = np.empty((current.shape[0], 7))
     point_gate: float | np.ndarray = gate
     sums = np.zeros((k, 7))
     for iteration in range(iterations):
@@ -199,19 +217,13 @@ def _register_table(
             small = np.einsum("ki,ki->k", step, step) <= final_gate**2
             point_gate = np.where(small, min(gate, final_gate), gate)[current_group]
         query = shifted_current - translation[current_group]
-        nearest = tree.query(query, k=1, distance_upper_bound=_TRACK_OFFSET / 2)[1]
-        matched = table[nearest]
+        matched = table[tree.query(query)[1]]
         normal = matched[:, 0:2]
         residual = np.einsum("pi,pi->p", query - matched[:, 2:4] - target_offset, normal)
-        weight = (matched[:, 5] != 0.0) & (np.abs(residual) <= point_gate)
-        weight &= matched[:, 6] == target
-        w = weight.astype(np.float64)
-        wn = w[:, None] * normal
-        terms[:, 0:2] = wn[:, 0:1] * normal
-        terms[:, 2] = wn[:, 1] * normal[:, 1]
-        terms[:, 3:5] = wn * residual[:, None]
-        terms[:, 5] = w
-        terms[:, 6] = w * matched[:, 4]
+        # The weight is 0 or 1, so multiplying the precomputed terms by it is exact.
+        weight = (matched[:, _MATCH_GROUP] == target) & (np.abs(residual) <= point_gate)
+        terms = matched[:, _TERMS] * weight[:, None]
+        terms[:, 3:5] *= residual[:, None]
         sums = np.bincount(slots, terms.ravel(), 7 * k).reshape(k, 7)
         nxx, nxy, nyy = sums[:, 0], sums[:, 1], sums[:, 2]
         # Closed-form solve of the regularised 2x2 normal equations.
@@ -221,8 +233,7 @@ def _register_table(
         translation[:, 1] += (axx * sums[:, 4] - nxy * sums[:, 3]) / determinant
     information[:, 0, 0], information[:, 0, 1] = sums[:, 0], sums[:, 1]
     information[:, 1, 0], information[:, 1, 1] = sums[:, 1], sums[:, 2]
-    count, normal_noise = sums[:, 5], sums[:, 6]
-    return translation, information, normal_noise, count >= min_points
+    return translation, information, sums[:, 6], sums[:, 5] >= min_points
 
 
 def register_onto_scans(
@@ -286,14 +297,16 @@ def register_onto_tables(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`register_onto_scans` with each reference scan given by its
     :func:`reference_table` (kept with the scan, built once for all the scans it serves)."""
-    table = np.concatenate((*tables, _NO_MATCH))
-    sizes = [part.shape[0] for part in tables]
-    table[:-1, 6] = np.repeat(np.arange(len(tables), dtype=np.float64), sizes)
-    in_current = current_group >= 0
+    table = np.concatenate(tables)
+    block = np.repeat(np.arange(len(tables)), [part.shape[0] for part in tables])
+    if current_group.min(initial=0) < 0:
+        in_current = current_group >= 0
+        current_points, current_group = current_points[in_current], current_group[in_current]
     translation, information, normal_noise, valid = _register_table(
-        current_points[in_current],
-        current_group[in_current],
+        current_points,
+        current_group,
         table,
+        block,
         max(len(tables), int(group_reference.max(initial=0)) + 1),
         initial,
         iterations=2,
@@ -343,10 +356,11 @@ def _uncertainty(
     # measured: their correspondences are the least reliable of the outline.
     measured = np.where(useful >= MIN_DIRECTION_NORMALS, useful, 0.0) / residual_std**2
     c, s = np.cos(angle), np.sin(angle)
+    # Both matrices at once: weights (2, k, 2), (variance, measured) x (larger, smaller).
+    weights = np.stack((variance, measured))
+    first, second = weights[..., 0], weights[..., 1]
     out = np.empty((2, information.shape[0], 2, 2))
-    for slot, weights in enumerate((variance, measured)):
-        first, second = weights[:, 0], weights[:, 1]
-        out[slot, :, 0, 0] = first * c * c + second * s * s
-        out[slot, :, 1, 1] = first * s * s + second * c * c
-        out[slot, :, 0, 1] = out[slot, :, 1, 0] = (first - second) * c * s
+    out[:, :, 0, 0] = first * c * c + second * s * s
+    out[:, :, 1, 1] = first * s * s + second * c * c
+    out[:, :, 0, 1] = out[:, :, 1, 0] = (first - second) * c * s
     return out[0], out[1]

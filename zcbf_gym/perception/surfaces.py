@@ -49,6 +49,15 @@ class ScanSurface:
             )
         return self._reference_table
 
+    def label_runs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(order, first, counts)``: the point indices sorted by cluster (stable, so beam
+        order within each), and for every cluster ``j`` (not noise) the start and length of
+        its run in ``order``."""
+        order = np.argsort(self.labels, kind="stable")
+        counts = np.bincount(self.labels + 1, minlength=self.n_clusters + 1)
+        first = np.cumsum(counts) - counts
+        return order, first[1:], counts[1:]
+
     def cluster_of_tracks(self, ids: np.ndarray) -> np.ndarray:
         """Cluster label of this scan that each track id in ``ids`` was assigned to (-1)."""
         out = np.full(ids.shape[0], -1, dtype=np.int64)

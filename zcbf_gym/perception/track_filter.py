@@ -14,6 +14,8 @@ import numpy as np
 from zcbf_gym.perception import kalman
 from zcbf_gym.perception.config import PerceptionConfig
 
+_DIAGONAL5 = np.arange(kalman.MEASUREMENT_DIM)
+
 
 class TrackFilters:
     """Batched constant-acceleration Kalman filters, one row per track.
@@ -68,9 +70,10 @@ class TrackFilters:
     def predict(self, rows: np.ndarray, dt: float) -> np.ndarray:
         """Predict ``rows`` (mask or indices) by ``dt`` [s]; return their centre shifts."""
         F, Q, _ = self._model(dt)
-        before = self.x[rows, :2]
-        self.x[rows], self.P[rows] = kalman.batch_predict(self.x[rows], self.P[rows], F, Q)
-        return self.x[rows, :2] - before
+        x = self.x[rows]
+        predicted, self.P[rows] = kalman.batch_predict(x, self.P[rows], F, Q)
+        self.x[rows] = predicted
+        return predicted[:, :2] - x[:, :2]
 
     def displacement(self, rows: np.ndarray, dt: np.ndarray | float) -> np.ndarray:
         """Centre displacement ``(r, 2)`` [m] over the last ``dt`` [s] (scalar or ``(r,)``)
@@ -105,32 +108,56 @@ class TrackFilters:
         use_velocity: np.ndarray,
     ) -> None:
         """Kalman update of ``rows`` with their ellipses ``(r, 5)`` and, where
-        ``use_velocity (r,)`` (empty: nowhere), the registered velocities ``(r, 2)`` [m/s]
-        with covariance ``(r, 2, 2)``."""
+        ``use_velocity (r,)`` (empty: nowhere; nowhere either if ``dt`` [s] is not > 0),
+        the registered velocities ``(r, 2)`` [m/s] with covariance ``(r, 2, 2)``."""
         if rows.shape[0] == 0:
             return
-        R = kalman.measurement_noise(matched, *self._measurement_std)
-        z = kalman.align_measurements(matched, self.x[rows], R)
-        if use_velocity.shape[0] == 0 or dt <= 0.0:
-            use_velocity = np.zeros(rows.shape[0], dtype=bool)
-        plain = rows[~use_velocity]
-        if plain.shape[0]:
-            self.x[plain], self.P[plain] = kalman.batch_update(
-                self.x[plain], self.P[plain], z[~use_velocity], R[~use_velocity]
-            )
-        if use_velocity.any():
-            k = int(use_velocity.sum())
-            dim = kalman.VELOCITY_MEASUREMENT_DIM
-            z7 = np.concatenate((z[use_velocity], velocity[use_velocity]), axis=1)
-            R7 = np.zeros((k, dim, dim))
-            R7[:, :5, :5] = R[use_velocity]
-            R7[:, 5:, 5:] = velocity_covariance[use_velocity]
-            fit = rows[use_velocity]
-            self.x[fit], self.P[fit] = kalman.batch_update(
-                self.x[fit], self.P[fit], z7, R7, self._model(dt)[2]
+        x, P = self.x[rows], self.P[rows]
+        variances = kalman.measurement_variances(matched, *self._measurement_std)
+        z = kalman.align_to_prediction(matched, x, variances)
+        n_velocity = int(np.count_nonzero(use_velocity)) if dt > 0.0 else 0
+        if n_velocity == rows.shape[0]:
+            x, P = self._update_with_velocity(x, P, z, variances, velocity, velocity_covariance, dt)
+        elif n_velocity == 0:
+            R = np.zeros((rows.shape[0], kalman.MEASUREMENT_DIM, kalman.MEASUREMENT_DIM))
+            R[:, _DIAGONAL5, _DIAGONAL5] = variances
+            x, P = kalman.batch_update(x, P, z, R)
+        else:
+            plain = ~use_velocity
+            R = np.zeros((rows.shape[0], kalman.MEASUREMENT_DIM, kalman.MEASUREMENT_DIM))
+            R[:, _DIAGONAL5, _DIAGONAL5] = variances
+            x[plain], P[plain] = kalman.batch_update(x[plain], P[plain], z[plain], R[plain])
+            fit = use_velocity
+            x[fit], P[fit] = self._update_with_velocity(
+                x[fit],
+                P[fit],
+                z[fit],
+                variances[fit],
+                velocity[fit],
+                velocity_covariance[fit],
+                dt,
             )
         # theta is pi-periodic: keep the state's copy near (-pi/2, pi/2] (P is unaffected).
-        self.x[rows, 8] = kalman.wrap_half_pi(self.x[rows, 8])
+        x[:, 8] = kalman.wrap_half_pi(x[:, 8])
+        self.x[rows], self.P[rows] = x, P
+
+    def _update_with_velocity(
+        self,
+        x: np.ndarray,
+        P: np.ndarray,
+        z: np.ndarray,
+        variances: np.ndarray,
+        velocity: np.ndarray,
+        velocity_covariance: np.ndarray,
+        dt: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        k = x.shape[0]
+        dim = kalman.VELOCITY_MEASUREMENT_DIM
+        z7 = np.concatenate((z, velocity), axis=1)
+        R7 = np.zeros((k, dim, dim))
+        R7[:, _DIAGONAL5, _DIAGONAL5] = variances
+        R7[:, 5:, 5:] = velocity_covariance
+        return kalman.batch_update(x, P, z7, R7, self._model(dt)[2])
 
     def horizon_displacements(self, rows: np.ndarray, steps: int, dt: float) -> np.ndarray:
         """Centre displacements ``(r, steps, 2)`` [m] of ``rows`` after ``1..steps``

@@ -105,10 +105,12 @@ class TrackTable:
         c = self.config
         dt = 0.0 if self._time is None else time - self._time
         self._time = time
-        if dt > 0.0 and self.is_dynamic.any():
+        dynamic_rows = self.is_dynamic
+        any_dynamic = bool(dynamic_rows.any())
+        if dt > 0.0 and any_dynamic:
             # Reported ellipses move with the filter's predicted displacement until their
             # next detection (coasting, and the centres the association compares).
-            self.ellipses[self.is_dynamic, :2] += self.filters.predict(self.is_dynamic, dt)
+            self.ellipses[dynamic_rows, :2] += self.filters.predict(dynamic_rows, dt)
         rows, cols = associate(self.ellipses[:, :2], detections[:, :2], c.association_gate)
         matched = detections[cols]
         self.ages += 1
@@ -117,77 +119,103 @@ class TrackTable:
         # A shape jump is a re-segmentation: the motion it suggests is not the obstacle's.
         jumped = np.abs(matched[:, 2:4] - self._last_detection[rows, 2:4]).max(axis=1)
         jumped = jumped > c.shape_jump
+        any_jumped = bool(jumped.any())
         surface = ScanSurface(points, labels, detections.shape[0], time)
         surface.centers, surface.shapes = detections[:, :2], detections[:, 2:4]
         start = perf_counter()
         # Only tracks younger than two motion windows need the fallback registration onto
         # the previous scan (they may have come into view or range just now).
         young = self.ages[rows] < 2 * c.motion_window
+        dynamic = dynamic_rows[rows]
         measurements = self.references.measure(
-            rows, young, self.is_dynamic[rows], self.filters, cols, matched, surface, jumped
+            rows, young, dynamic, self.filters, cols, matched, surface, jumped
         )
         self.time_registration = perf_counter() - start
         evidence_velocity, information, measured, velocity, covariance, registered = measurements
-        turned_dynamic, mean_velocity = self._classify(
-            rows, jumped, evidence_velocity, information, measured
+        turned_static = self._classify(
+            rows, matched, jumped if any_jumped else None, evidence_velocity, information, measured
         )
-        dynamic = self.is_dynamic[rows]
-        # Tracks that just turned dynamic start their filter at this detection already.
-        self.filters.start(rows[turned_dynamic], matched[turned_dynamic], mean_velocity)
-        self.is_dynamic[rows[turned_dynamic]] = True
-        update = dynamic & ~turned_dynamic
-        use = registered[update] if c.velocity_registration else np.zeros(0, dtype=bool)
-        self.filters.update(
-            rows[update], matched[update], dt, velocity[update], covariance[update], use
-        )
+        if any_dynamic:
+            # Filter updates: the rows dynamic before this scan that stay dynamic (tracks
+            # that turned dynamic now started at this detection; the Kalman measurement
+            # comes for the rows dynamic before this scan, in row order).
+            update = dynamic
+            if turned_static is not None:
+                update = dynamic & ~turned_static
+                stays = ~turned_static[dynamic]
+                velocity, covariance, registered = (
+                    velocity[stays],
+                    covariance[stays],
+                    registered[stays],
+                )
+            if not c.velocity_registration:
+                registered = np.zeros(0, dtype=bool)
+            self.filters.update(rows[update], matched[update], dt, velocity, covariance, registered)
 
         # Every detected track reports its measured ellipse, which encloses all of this
         # scan's points of the obstacle; the filtered centre lags and jitters by a few cm
         # and would leave points outside. The filter supplies velocity and prediction.
         self.ellipses[rows] = matched
         self._last_detection[rows] = matched
-        self.references.forget(rows[jumped])  # no reference across a re-segmentation
-        detection_ids = np.empty(detections.shape[0], dtype=np.int64)
-        detection_ids[cols] = self.ids[rows]
-        unmatched = np.ones(detections.shape[0], dtype=bool)
-        unmatched[cols] = False
-        detection_ids[unmatched] = np.arange(self._next_id, self._next_id + unmatched.sum())
-        self._drop(self.missed > c.max_missed)
-        self._add(detections[unmatched])
-        surface.track_ids = detection_ids
+        if any_jumped:
+            self.references.forget(rows[jumped])  # no reference across a re-segmentation
         # A track's first detection is no reference: it is the scan in which it came into
         # view (from behind an occluder, into range), whose edge points are the least
         # reliable (measured on the recorded bag: reappearing wall chunks flipped dynamic).
-        detected = np.flatnonzero((self.missed == 0) & (self.ages > 0))
-        self.references.remember(detected, surface.cluster_of_tracks(self.ids[detected]), surface)
+        # So only the rows matched now (before new tracks are appended) are remembered.
+        self.references.remember(rows, cols, surface)
+        detection_ids = np.empty(detections.shape[0], dtype=np.int64)
+        detection_ids[cols] = self.ids[rows]
+        n_new = detections.shape[0] - cols.shape[0]
+        if n_new:
+            unmatched = np.ones(detections.shape[0], dtype=bool)
+            unmatched[cols] = False
+            detection_ids[unmatched] = np.arange(self._next_id, self._next_id + n_new)
+        drop = self.missed > c.max_missed
+        if drop.any():
+            self._drop(drop)
+        if n_new:
+            self._add(detections[unmatched])
+        surface.track_ids = detection_ids
         return detection_ids
 
     def _classify(
         self,
         rows: np.ndarray,
-        jumped: np.ndarray,
+        matched: np.ndarray,
+        jumped: np.ndarray | None,
         velocity: np.ndarray,
         information: np.ndarray,
         measured: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Vote on the matched tracks (:class:`~zcbf_gym.perception.motion.MotionEvidence`).
+    ) -> np.ndarray:
+        """Vote on the matched tracks (:class:`~zcbf_gym.perception.motion.MotionEvidence`)
+        and apply the verdicts: filters of tracks turning dynamic start at their detections
+        ``matched``, those of tracks turning static stop. ``jumped`` is ``None`` when no
+        shape jumped.
 
-        Returns which of them turn dynamic now (bool) and their window-mean velocities.
+        Returns which of them turned static now (bool), ``None`` if none did.
         """
         c = self.config
         evidence = self.evidence
         evidence.advance()
-        evidence.clear(rows[jumped])
+        if jumped is not None:
+            evidence.clear(rows[jumped])
         evidence.record(rows[measured], velocity[measured], information[measured])
         moving_votes, still_votes, mean_velocity = evidence.vote(rows)
         dynamic = self.is_dynamic[rows]
         turned_dynamic = ~dynamic & (moving_votes >= c.dynamic_confirm_scans)
         turned_static = dynamic & (still_votes >= c.static_confirm_scans)
-        self.n_to_dynamic = int(turned_dynamic.sum())
-        self.n_to_static = int(turned_static.sum())
-        self.is_dynamic[rows[turned_static]] = False
-        self.filters.stop(rows[turned_static])
-        return turned_dynamic, mean_velocity[turned_dynamic]
+        self.n_to_dynamic = int(np.count_nonzero(turned_dynamic))
+        self.n_to_static = int(np.count_nonzero(turned_static))
+        if self.n_to_static:
+            self.is_dynamic[rows[turned_static]] = False
+            self.filters.stop(rows[turned_static])
+        if self.n_to_dynamic:
+            # Tracks that just turned dynamic start their filter at this detection already.
+            started = rows[turned_dynamic]
+            self.filters.start(started, matched[turned_dynamic], mean_velocity[turned_dynamic])
+            self.is_dynamic[started] = True
+        return turned_static if self.n_to_static else None
 
     def _drop(self, drop: np.ndarray) -> None:
         if not drop.any():
