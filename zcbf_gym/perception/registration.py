@@ -43,18 +43,25 @@ def outline_normals(
     on both sides; ``chords (m,)`` [m] are the chord lengths.
     """
     m = points.shape[0]
+    # same[j]: beams j and j + 1 are of one cluster, padded with False on both sides so
+    # that the runs stop at the ends; a run of ``step`` same-cluster neighbours extends
+    # the chord by one beam (the same as walking out beam by beam).
+    same = np.zeros(m + 2 * reach, dtype=bool)
+    same[reach : reach + m - 1] = labels[1:] == labels[:-1]
+    ahead = same[reach : reach + m].copy()  # a neighbour 1 beam ahead
+    behind = same[reach - 1 : reach - 1 + m].copy()  # a neighbour 1 beam behind
+    ends = ~(ahead & behind)
     index = np.arange(m)
-    low, high = index.copy(), index.copy()
-    for step in range(1, reach + 1):
-        before = np.maximum(index - step, 0)
-        after = np.minimum(index + step, m - 1)
-        # Extend only while the run of same-cluster neighbours is unbroken.
-        low = np.where((low == index - step + 1) & (labels[before] == labels), before, low)
-        high = np.where((high == index + step - 1) & (labels[after] == labels), after, high)
+    high, low = index + ahead, index - behind
+    for step in range(1, reach):
+        ahead &= same[reach + step : reach + step + m]
+        behind &= same[reach - 1 - step : reach - 1 - step + m]
+        high += ahead
+        low -= behind
     tangent = points[high] - points[low]
     chord = np.hypot(tangent[:, 0], tangent[:, 1])
     normal = np.column_stack((-tangent[:, 1], tangent[:, 0])) / np.maximum(chord, 1e-12)[:, None]
-    return normal, (low == index) | (high == index), chord
+    return normal, ends, chord
 
 
 def register_translations(
@@ -139,9 +146,7 @@ def reference_table(
         points: ``(m, 2)`` the scan's points (beam order), ``labels (m,)`` their clusters.
         outline: their :func:`outline_normals`.
     """
-    normals, ends, chords = outline
-    keep = labels >= 0
-    return _new_table(points[keep], normals[keep], ends[keep], chords[keep])
+    return _new_table(points, *outline)[labels >= 0]
 
 
 #: Columns of :func:`reference_table`.
@@ -149,6 +154,8 @@ TABLE_COLUMNS = 13
 _TERMS = slice(4, 11)  # the 7 per-point terms, in the order of the per-group sums
 _MATCHABLE = 11
 _MATCH_GROUP = 12
+_FIRST, _SECOND = np.array([0, 0, 1]), np.array([0, 1, 1])
+_PLUS_MINUS = np.array([1.0, -1.0])
 
 
 def _new_table(
@@ -157,10 +164,7 @@ def _new_table(
     table = np.empty((points.shape[0], TABLE_COLUMNS))
     table[:, 0:2] = normals
     table[:, 2:4] = points
-    nx, ny = normals[:, 0], normals[:, 1]
-    table[:, 4] = nx * nx
-    table[:, 5] = nx * ny
-    table[:, 6] = ny * ny
+    table[:, 4:7] = normals[:, _FIRST] * normals[:, _SECOND]  # n_x^2, n_x n_y, n_y^2
     table[:, 7:9] = normals
     table[:, 9] = 1.0
     table[:, 10] = 2.0 / np.maximum(chords, 1e-3) ** 2
@@ -194,13 +198,10 @@ def _register_table(
         return translation, information, np.zeros(k), np.zeros(k, dtype=bool)
     target = group_reference[current_group]
     block_offset = _TRACK_OFFSET * np.arange(n_blocks)
-    # An unbalanced tree builds faster and queries as fast at a few hundred points; no
-    # distance bound: a point whose block has no points gets a neighbour of another block,
-    # which the group test below rejects.
+    # No distance bound: a point whose block has no points gets a neighbour of another
+    # block, which the group test below rejects.
     tree = cKDTree(
         np.column_stack((table[:, 2] + block_offset[block], table[:, 3])),
-        balanced_tree=False,
-        compact_nodes=False,
     )
     table[:, _MATCH_GROUP] = np.where(table[:, _MATCHABLE] != 0.0, block, -1)
     target_offset = np.zeros((current.shape[0], 2))
@@ -345,19 +346,23 @@ def _uncertainty(
     :data:`MIN_DIRECTION_NORMALS`), ``(k, 2, 2)`` each, from one closed-form 2x2 eigen-decomposition
     (``np.linalg.eigh`` costs more in call overhead than in arithmetic at this size)."""
     xx, xy, yy = information[:, 0, 0], information[:, 0, 1], information[:, 1, 1]
+    difference = xx - yy
     mean = 0.5 * (xx + yy)
-    radius = np.hypot(0.5 * (xx - yy), xy)
-    angle = 0.5 * np.arctan2(2.0 * xy, xx - yy)
-    # Eigenvalues (larger, smaller) and the larger's unit eigenvector (c, s).
-    eigenvalues = np.stack((mean + radius, mean - radius), axis=1)
+    radius = np.hypot(0.5 * difference, xy)
+    angle = 0.5 * np.arctan2(2.0 * xy, difference)
+    # Eigenvalues (larger, smaller) and the larger's unit eigenvector (c, s); x * -1 and
+    # a + (-b) are exact, so these are mean + radius and mean - radius.
+    eigenvalues = mean[:, None] + radius[:, None] * _PLUS_MINUS
     useful = np.maximum(eigenvalues - residual_std**2 * normal_noise[:, None], 0.0)
-    variance = residual_std**2 / (useful + _REGULARISATION)
+    # Both matrices at once: weights (2, k, 2), (variance, measured) x (larger, smaller).
+    weights = np.empty((2, *useful.shape))
+    np.divide(residual_std**2, useful + _REGULARISATION, out=weights[0])
     # A direction pinned by one or two points (a corner, the end of a wall chunk) is not
     # measured: their correspondences are the least reliable of the outline.
-    measured = np.where(useful >= MIN_DIRECTION_NORMALS, useful, 0.0) / residual_std**2
+    np.divide(
+        np.where(useful >= MIN_DIRECTION_NORMALS, useful, 0.0), residual_std**2, out=weights[1]
+    )
     c, s = np.cos(angle), np.sin(angle)
-    # Both matrices at once: weights (2, k, 2), (variance, measured) x (larger, smaller).
-    weights = np.stack((variance, measured))
     first, second = weights[..., 0], weights[..., 1]
     out = np.empty((2, information.shape[0], 2, 2))
     out[:, :, 0, 0] = first * c * c + second * s * s
