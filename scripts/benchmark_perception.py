@@ -9,7 +9,8 @@ track (the gain that justifies ``zcbf_gym.perception.kalman``), a 30x30 Hungaria
 assignment, and the per-scan time on the recorded bag (512 beams) when it is available.
 
 Timings are medians of wall-clock time; the machine may be shared, so treat them as rough.
-Usage: ``python scripts/benchmark_perception.py [--scans N]``.
+``--no-reference`` skips the reference pipeline (minutes) to time the default one alone.
+Usage: ``python scripts/benchmark_perception.py [--scans N] [--no-reference]``.
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ def time_pipeline(config: PerceptionConfig, scans: list, poses: np.ndarray) -> t
     return stages["time_total"], stages
 
 
-def bench_obstacles(n_scans: int) -> None:
+def bench_obstacles(n_scans: int, reference_too: bool = True) -> None:
     print(f"pipeline per scan, 360 beams, {n_scans} scans; default vs sklearn + khachiyan")
     print(
         f"{'obstacles':>9} {'clusters':>8} {'default [ms]':>12} {'cluster':>8} {'segment':>8} "
@@ -77,7 +78,7 @@ def bench_obstacles(n_scans: int) -> None:
         scans = [scene.raycast(t, rng)[0] for t in times]
         poses = np.array([scene.robot_pose(t) for t in times])
         fast, stages = time_pipeline(PerceptionConfig(), scans, poses)
-        reference, _ = time_pipeline(REFERENCE, scans, poses)
+        reference = time_pipeline(REFERENCE, scans, poses)[0] if reference_too else np.nan
         print(
             f"{n:9d} {stages['n_clusters']:8.0f} {1e3 * fast:12.3f} "
             f"{1e3 * stages['time_clustering']:8.3f} {1e3 * stages['time_segmentation']:8.3f} "
@@ -126,12 +127,13 @@ def bench_kalman(n_tracks: int = 20, repeats: int = 300) -> None:
     print(f"hungarian 30x30: {1e6 * t_hungarian:.1f} us")
 
 
-def bench_bag() -> None:
+def bench_bag(reference_too: bool = True) -> None:
     if not BAG.is_file():
         print(f"recorded bag: skipped ({BAG} missing)")
         return
     data = list(read_laser_scans(BAG))
-    for name, config in (("default", PerceptionConfig()), ("reference", REFERENCE)):
+    configs = [("default", PerceptionConfig()), ("reference", REFERENCE)]
+    for name, config in configs if reference_too else configs[:1]:
         perception = LocalPerception(config)
         totals = [
             perception.update(scan, np.zeros(3), t).diagnostics["time_total"] for t, scan in data
@@ -146,10 +148,13 @@ def bench_bag() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scans", type=int, default=110)
+    parser.add_argument(
+        "--no-reference", action="store_true", help="skip the (slow) reference pipeline"
+    )
     args = parser.parse_args()
-    bench_obstacles(args.scans)
+    bench_obstacles(args.scans, not args.no_reference)
     bench_kalman()
-    bench_bag()
+    bench_bag(not args.no_reference)
 
 
 if __name__ == "__main__":

@@ -193,3 +193,31 @@ def test_moved_arc_is_recovered_on_the_whole_scan_and_the_final_gate_drops_stray
         group_reference=np.zeros(2, dtype=np.int64),
     )
     assert abs(loose[1, 0]) > 0.004
+
+
+def _walked_chord_ends(labels: np.ndarray, reach: int) -> tuple[np.ndarray, np.ndarray]:
+    """The chord ends walked out beam by beam while the neighbours stay in the cluster."""
+    m = len(labels)
+    low, high = np.arange(m), np.arange(m)
+    for i in range(m):
+        while high[i] + 1 < m and high[i] - i < reach and labels[high[i] + 1] == labels[i]:
+            high[i] += 1
+        while low[i] > 0 and i - low[i] < reach and labels[low[i] - 1] == labels[i]:
+            low[i] -= 1
+    return low, high
+
+
+def test_outline_chords_reach_along_unbroken_same_cluster_runs() -> None:
+    rng = np.random.default_rng(7)
+    for m, reach in itertools.product([0, 1, 2, 3, 9, 40], [1, 2, 3]):
+        points = rng.normal(size=(m, 2))
+        labels = np.sort(rng.integers(-1, 4, size=m)) if m % 2 else rng.integers(-1, 3, size=m)
+        normals, ends, chords = outline_normals(points, labels, reach)
+        low, high = _walked_chord_ends(labels, reach)
+        np.testing.assert_array_equal(ends, (low == np.arange(m)) | (high == np.arange(m)))
+        tangent = points[high] - points[low]
+        np.testing.assert_allclose(chords, np.hypot(*tangent.T), atol=1e-15)
+        moving = chords > 0
+        np.testing.assert_allclose(
+            np.einsum("pi,pi->p", normals[moving], tangent[moving]), 0.0, atol=1e-12
+        )
