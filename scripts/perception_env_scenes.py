@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from zcbf_gym.common.robot_spec import TURTLEBOT3_BURGER
+from zcbf_gym.control.barriers import radial_barrier_values
 from zcbf_gym.envs.layouts import get_layout
 from zcbf_gym.envs.lidar import Lidar, LidarConfig
 from zcbf_gym.envs.scenario import Arena, Bounce, Box, Circle, Obstacle, Orbit, Scenario, Waypoints
@@ -144,13 +145,9 @@ def outline_distances(world: World, points: np.ndarray) -> np.ndarray:
 
 def outside_distance(points: np.ndarray, ellipse: np.ndarray) -> np.ndarray:
     """How far [m] each point lies outside the ellipse along the ray from its centre (0
-    inside); never smaller than the Euclidean distance to the ellipse."""
-    x_c, y_c, a, b, theta = ellipse
-    rel = points - (x_c, y_c)
-    c, s = np.cos(theta), np.sin(theta)
-    u, v = rel @ (c, s), rel @ (-s, c)
-    q = np.sqrt((u / a) ** 2 + (v / b) ** 2)
-    return np.where(q > 1, np.hypot(u, v) * (1 - 1 / np.maximum(q, 1e-12)), 0.0)
+    inside): the radial barrier without clearance, which is never below the Euclidean
+    distance to the ellipse."""
+    return np.maximum(radial_barrier_values(points, np.asarray(ellipse)[None], 0.0)[:, 0], 0.0)
 
 
 @dataclass

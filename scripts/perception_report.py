@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.control.barriers import radial_barrier_values
 from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.pipeline import LocalPerception
 
@@ -192,15 +193,11 @@ def make_scene(name: str, seed: int) -> Scene:
     return scene
 
 
-def _outside_distance(points: np.ndarray, ellipse: np.ndarray) -> np.ndarray:
+def outside_distance(points: np.ndarray, ellipse: np.ndarray) -> np.ndarray:
     """How far [m] each point lies outside the ellipse along the ray from its centre (0
-    inside); never smaller than the Euclidean distance to the ellipse."""
-    x_c, y_c, a, b, theta = ellipse
-    rel = points - (x_c, y_c)
-    c, s = np.cos(theta), np.sin(theta)
-    u, v = rel @ (c, s), rel @ (-s, c)
-    q = np.sqrt((u / a) ** 2 + (v / b) ** 2)
-    return np.where(q > 1, np.hypot(u, v) * (1 - 1 / np.maximum(q, 1e-12)), 0.0)
+    inside): the radial barrier without clearance, which is never below the Euclidean
+    distance to the ellipse."""
+    return np.maximum(radial_barrier_values(points, np.asarray(ellipse)[None], 0.0)[:, 0], 0.0)
 
 
 @dataclass
@@ -265,7 +262,7 @@ def run_scene(
             if row is None:  # the track was dropped in this very step (cannot happen)
                 continue
             dynamic = bool(result.is_dynamic[row])
-            outside = _outside_distance(result.points[members], result.ellipses[row])
+            outside = outside_distance(result.points[members], result.ellipses[row])
             metrics.points += int(members.sum())
             metrics.points_covered += int((outside <= tolerance).sum())
             metrics.max_outside = max(metrics.max_outside, float(outside.max()))
