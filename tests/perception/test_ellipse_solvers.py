@@ -87,17 +87,34 @@ def test_active_set_newton_certifies_and_matches_todd_yildirim(seed: int) -> Non
     np.testing.assert_allclose(log_det(raw), log_det(ty_raw), atol=1e-5)
 
 
-def test_active_set_newton_round_cap_and_frozen_warm_rows() -> None:
+def test_active_set_newton_round_cap_and_start_newton_steps() -> None:
     x, y, _, lifted = random_design(7, k=3, n=30)
     features = solvers.quadratic_features(x, y)
     start = np.tile(np.array([0, 1, 2, 3, 0, 0, 0, 0]), (3, 1))
     weights = np.tile(np.array([0.25, 0.25, 0.25, 0.25, 0, 0, 0, 0]), (3, 1))
     _, _, rounds = solvers.active_set_newton(features, lifted, start, weights, 1e-9, 2)
     assert rounds == 2
-    # Rows not marked warm are untouched by the warm Newton steps.
-    cold, _, _ = solvers.active_set_newton(features, lifted, start, weights, 1e-3, 100)
-    warm_rows = np.array([True, False, False])
-    mixed, _, _ = solvers.active_set_newton(
-        features, lifted, start, weights, 1e-3, 100, warm_rows, 2
-    )
-    np.testing.assert_array_equal(mixed[1:], cold[1:])
+    # With or without Newton steps on the start face: certified, same optimum of log det.
+    for steps in (0, 1, 3):
+        raw, largest, _ = solvers.active_set_newton(
+            features, lifted, start, weights, 1e-6, 100, start_newton_steps=steps
+        )
+        assert np.all(largest <= 3.0 + 2e-6)
+        _, _, sxx, sxy, syy = solvers.scatter(raw)
+        log_det = np.log(sxx * syy - sxy * sxy)
+        if steps == 0:
+            reference = log_det
+        np.testing.assert_allclose(log_det, reference, atol=1e-5)
+
+
+def test_start_newton_step_certifies_a_triangle_without_a_round() -> None:
+    # Three points: the start face is the support, one Newton step from the extreme-point
+    # start (one point weighted twice) reaches the Steiner weights 1/3.
+    x = np.array([[0.0, 1.0, 0.3]])
+    y = np.array([[0.0, 0.1, 0.8]])
+    features = solvers.quadratic_features(x, y)
+    lifted = np.stack((x, y, np.ones_like(x)), axis=2)
+    start = np.array([[0, 1, 2, 0, 0, 0, 0, 0]])
+    weights = np.array([[0.5, 0.25, 0.25, 0, 0, 0, 0, 0]])
+    _, largest, rounds = solvers.active_set_newton(features, lifted, start, weights, 1e-6, 10)
+    assert rounds == 0 and largest[0] <= 3.0 + 2e-6

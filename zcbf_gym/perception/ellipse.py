@@ -61,8 +61,6 @@ WARM_BAND = 0.05
 # 5-30 cm clusters the old support points' values scatter by tens of percent (measured:
 # 0.05-0.3 leave most rows cold; 0.5 gives the fewest rounds; all sectors give more).
 NEWTON_WARM_BAND = 0.5
-# Newton steps on a warm start's face before the first check (2 is no better).
-WARM_NEWTON_STEPS = 1
 _DIMENSION_PLUS_ONE = 3.0
 
 
@@ -113,16 +111,9 @@ def minimum_bounding_ellipses(
         return np.empty((0, 5))
     clusters = _PaddedClusters(points, labels, n_clusters)
     if method == "fast":
-        start, start_weights, warm = clusters.newton_start(warm_start)
+        start, start_weights = clusters.newton_start(warm_start)
         raw, _, _ = solvers.active_set_newton(
-            clusters.features,
-            clusters.lifted,
-            start,
-            start_weights,
-            tolerance,
-            max_iterations,
-            warm_rows=warm,
-            warm_newton_steps=WARM_NEWTON_STEPS,
+            clusters.features, clusters.lifted, start, start_weights, tolerance, max_iterations
         )
     else:
         if method == "khachiyan":
@@ -207,7 +198,7 @@ class _PaddedClusters:
         member = np.flatnonzero(labels >= 0)
         member_labels = labels[member]
         counts = np.bincount(member_labels, minlength=n_clusters)
-        if np.any(counts == 0):
+        if not counts.all():
             missing = int(np.flatnonzero(counts == 0)[0])
             raise ValueError(f"labels: cluster {missing} of n_clusters={n_clusters} has no points")
         order = member[np.argsort(member_labels, kind="stable")]
@@ -215,22 +206,24 @@ class _PaddedClusters:
         starts = np.cumsum(counts) - counts
         index = starts[:, None] + np.minimum(np.arange(p_max + 2), counts[:, None] - 1)
         index[:, p_max:] = starts[:, None]
-        gather = order[index]
-        self.raw_x, self.raw_y = points[:, 0][gather], points[:, 1][gather]
-        low_x, high_x = self.raw_x.min(axis=1), self.raw_x.max(axis=1)
-        low_y, high_y = self.raw_y.min(axis=1), self.raw_y.max(axis=1)
-        self.origin = np.column_stack((0.5 * (low_x + high_x), 0.5 * (low_y + high_y)))
-        half_size = 0.5 * np.maximum(high_x - low_x, high_y - low_y)
+        # (k, w, 2) in one gather; x and y below are views of it and of ``lifted``, so
+        # that every array is built with a few whole-batch operations (numpy's per-call
+        # overhead, not arithmetic, is the cost at this size).
+        self.raw = points[order[index]]
+        self.raw_x, self.raw_y = self.raw[:, :, 0], self.raw[:, :, 1]
+        low, high = self.raw.min(axis=1), self.raw.max(axis=1)
+        self.origin = 0.5 * (low + high)
+        half_size = 0.5 * (high - low).max(axis=1)
         # All points (numerically) identical: a circle; the solver runs on a dummy triangle.
         self.is_point = half_size <= 1e-9 * np.maximum(1.0, np.abs(self.origin).max(axis=1))
         self.scale = np.where(self.is_point, 1.0, half_size)
-        inverse_scale = (1.0 / self.scale)[:, None]
-        self.x = (self.raw_x - self.origin[:, 0:1]) * inverse_scale
-        self.y = (self.raw_y - self.origin[:, 1:2]) * inverse_scale
+        inverse_scale = (1.0 / self.scale)[:, None, None]
+        self.lifted = np.ones((*self.raw.shape[:2], 3))
+        self.lifted[:, :, :2] = (self.raw - self.origin[:, None]) * inverse_scale
+        self.x, self.y = self.lifted[:, :, 0], self.lifted[:, :, 1]
         self.counts = counts
-        self.features = solvers.quadratic_features(self.x, self.y)
+        self.features = solvers.lifted_features(self.lifted)
         self.start, self.start_weights = self._extreme_points(p_max)
-        self.lifted = np.stack((self.x, self.y, self.features[:, :, 5]), axis=2)
 
     def _extreme_points(self, p_max: int) -> tuple[np.ndarray, np.ndarray]:
         """Start candidates: the extreme points along the principal axes of the real
@@ -248,9 +241,9 @@ class _PaddedClusters:
         start[:, 4:] = start[:, :1]
         weights = np.zeros((k, solvers.SUPPORT_SLOTS))
         weights[:, :4] = 0.25
-        high, low = across[np.arange(k), start[:, 2]], across[np.arange(k), start[:, 3]]
+        high, low = across.max(axis=1), across.min(axis=1)
         collinear = (high - low < COLLINEAR_THICKNESS) | self.is_point
-        if np.any(collinear):
+        if collinear.any():
             self._add_virtual_points(collinear, along, high, low, cos_t[:, 0], sin_t[:, 0])
             start[collinear, 2:4] = [p_max, p_max + 1]
         return start, weights
@@ -272,12 +265,12 @@ class _PaddedClusters:
             across = mid_across + sign * 2.0 * COLLINEAR_THICKNESS
             self.x[collinear, column] = (mid_along * cos_t - across * sin_t)[collinear]
             self.y[collinear, column] = (mid_along * sin_t + across * cos_t)[collinear]
-        if np.any(self.is_point):
+        if self.is_point.any():
             self.x[self.is_point] = 1.0
             self.y[self.is_point] = 0.0
             self.x[self.is_point, -2:] = -1.0
             self.y[self.is_point, -2:] = [0.5, -0.5]
-        self.features[collinear] = solvers.quadratic_features(self.x[collinear], self.y[collinear])
+        self.features[collinear] = solvers.lifted_features(self.lifted[collinear])
 
     def warm_weights(self, warm_start: np.ndarray | None) -> np.ndarray:
         """Todd-Yildirim start: the extreme points, mixed 50/50 with the points near the
@@ -297,11 +290,8 @@ class _PaddedClusters:
         weights[has_prior] = 0.5 * weights[has_prior] + 0.5 * near / near.sum(axis=1)[:, None]
         return weights
 
-    def newton_start(
-        self, warm_start: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Start slots and weights of :func:`solvers.active_set_newton`, and the mask of
-        the warm rows (``None`` if there are none).
+    def newton_start(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """Start slots and weights of :func:`solvers.active_set_newton`.
 
         A warm row takes, in each of ``SUPPORT_SLOTS`` angular sectors of the track's
         previous ellipse, the point with the largest value under that ellipse, and weights
@@ -309,10 +299,10 @@ class _PaddedClusters:
         near the old boundary, around which the new support lies. Rows with fewer than
         three such points keep the cold start."""
         if warm_start is None:
-            return self.start, self.start_weights, None
+            return self.start, self.start_weights
         has_prior = ~np.isnan(warm_start).any(axis=1) & ~self.is_point
         if not np.any(has_prior):
-            return self.start, self.start_weights, None
+            return self.start, self.start_weights
         along, across = self._prior_frame(warm_start, has_prior)
         values = along * along + across * across
         sectors = solvers.SUPPORT_SLOTS
@@ -331,9 +321,7 @@ class _PaddedClusters:
         start, weights = self.start.copy(), self.start_weights.copy()
         start[rows] = best[usable]
         weights[rows] = near[usable] / count[usable, None]
-        warm = np.zeros(self.x.shape[0], dtype=bool)
-        warm[rows] = True
-        return start, weights, warm if rows.size else None
+        return start, weights
 
     def _prior_frame(
         self, warm_start: np.ndarray, has_prior: np.ndarray
@@ -363,7 +351,7 @@ class _PaddedClusters:
         rows[:, 2:4] *= (stretch * self.scale)[:, None]
         rows[:, :2] = rows[:, :2] * self.scale[:, None] + self.origin
         point = self.is_point
-        if np.any(point):
+        if point.any():
             offset_x = self.raw_x[point] - self.origin[point, 0:1]
             offset_y = self.raw_y[point] - self.origin[point, 1:2]
             radius = np.sqrt((offset_x * offset_x + offset_y * offset_y).max(axis=1))

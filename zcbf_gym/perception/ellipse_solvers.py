@@ -42,6 +42,10 @@ SUPPORT_SLOTS = 8
 # save rounds, but a Newton step costs about three checks (measured on 360-beam scans:
 # one step needs the fewest numpy calls in total).
 NEWTON_STEPS_PER_ROUND = 1
+# Newton steps on the starting face before the first check. Measured on the scans of
+# scripts/benchmark_perception.py and the recorded bag: one step certifies most clusters of
+# <= 4 hull points at once and saves about one round per scan; more steps save no rounds.
+START_NEWTON_STEPS = 1
 # Tikhonov term of the Newton system. (K o K) is singular when the face holds points that
 # do not change X independently (duplicates, >= 4 collinear, 6 on a conic); those null
 # directions are orthogonal to the right-hand side 1, so the ridge only picks the
@@ -56,6 +60,12 @@ def quadratic_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     the upper triangle of ``X(u)`` (off-diagonals doubled) and ``features @ coefficients``
     is ``q^T X^{-1} q`` for ``coefficients`` the upper triangle of ``X^{-1}``."""
     return np.stack((x * x, 2.0 * x * y, y * y, 2.0 * x, 2.0 * y, np.ones_like(x)), axis=2)
+
+
+def lifted_features(lifted: np.ndarray) -> np.ndarray:
+    """:func:`quadratic_features` from lifted points ``(k, w, 3)`` ``(x, y, 1)``: two
+    gathers and two products instead of six arrays stacked (same values)."""
+    return lifted[:, :, _FEATURE_FIRST] * lifted[:, :, _FEATURE_SECOND] * _FEATURE_FACTOR
 
 
 def scatter(raw: np.ndarray) -> Moments:
@@ -90,8 +100,7 @@ def active_set_newton(
     start_weights: np.ndarray,
     tolerance: float,
     max_rounds: int,
-    warm_rows: np.ndarray | None = None,
-    warm_newton_steps: int = 1,
+    start_newton_steps: int = START_NEWTON_STEPS,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Active-set Newton method on ``SUPPORT_SLOTS`` candidate points per cluster.
 
@@ -104,9 +113,9 @@ def active_set_newton(
             positive weight not all collinear).
         tolerance: certified relative area excess (> 0).
         max_rounds: cap on the enter/Newton/check rounds per cluster (>= 1).
-        warm_rows: ``(k,)`` mask of the rows whose start is warm: they take
-            ``warm_newton_steps`` Newton steps on the starting face before the first check
-            (worth it when the start holds the support). ``None``: no warm rows.
+        start_newton_steps: Newton steps on the starting face, every row, before the first
+            check (>= 0). The start holds the support of clusters of <= 4 hull points and
+            most of it otherwise, so one step saves about one round per scan.
 
     Returns:
         The raw moments ``u @ features`` of the final weights ``(k, 6)``, ``max_j M_j``
@@ -116,15 +125,13 @@ def active_set_newton(
     k = features.shape[0]
     every = np.arange(k)[:, None]
     candidates = start.copy()
-    weights = start_weights.copy()
+    weights = start_weights
     cand_features = features[every, candidates]
     cand_lifted = lifted[every, candidates]
-    done = np.zeros(k, dtype=bool)
     threshold = 3.0 + 2.0 * tolerance
-    if warm_rows is not None:
-        for _ in range(warm_newton_steps):
-            inverse = _inverse(weights, cand_features)
-            weights = _newton_step(cand_lifted, weights, ~warm_rows, inverse)
+    done = np.zeros(k, dtype=bool)
+    for _ in range(start_newton_steps):
+        weights = _newton_step(cand_lifted, weights, done, _inverse(weights, cand_features))
     rounds = 0
     while True:
         raw = raw_moments(weights, cand_features)
@@ -136,9 +143,10 @@ def active_set_newton(
             return raw, largest, rounds
         rounds += 1
         rows = np.flatnonzero(~done)
-        slot = _enter(candidates, weights, rows, worst[rows], largest[rows])
-        cand_features[rows, slot] = features[rows, worst[rows]]
-        cand_lifted[rows, slot] = lifted[rows, worst[rows]]
+        worst = worst[rows]
+        slot = _enter(candidates, weights, rows, worst, largest[rows])
+        cand_features[rows, slot] = features[rows, worst]
+        cand_lifted[rows, slot] = lifted[rows, worst]
         for _ in range(NEWTON_STEPS_PER_ROUND):
             weights = _newton_step(cand_lifted, weights, done, _inverse(weights, cand_features))
 
@@ -199,6 +207,10 @@ def _newton_step(
     return np.where(weights > DROP_WEIGHT, weights, 0.0)
 
 
+# Feature (x^2, 2xy, y^2, 2x, 2y, 1) = factor * lifted[first] * lifted[second].
+_FEATURE_FIRST = np.array([0, 0, 1, 0, 1, 2])
+_FEATURE_SECOND = np.array([0, 1, 1, 2, 2, 2])
+_FEATURE_FACTOR = np.array([1.0, 2.0, 1.0, 2.0, 2.0, 1.0])
 _EYE = np.eye(SUPPORT_SLOTS)
 _RIDGE_EYE = NEWTON_RIDGE * _EYE
 # Moment entries (00, 01, 11, 02, 12, 22) from raw moments (x^2, 2xy, y^2, 2x, 2y, 1), and
