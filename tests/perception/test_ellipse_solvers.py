@@ -118,3 +118,8 @@ def test_start_newton_step_certifies_a_triangle_without_a_round() -> None:
     weights = np.array([[0.5, 0.25, 0.25, 0, 0, 0, 0, 0]])
     _, largest, rounds = solvers.active_set_newton(features, lifted, start, weights, 1e-6, 10)
     assert rounds == 0 and largest[0] <= 3.0 + 2e-6
+
+
+def test_lifted_features_equal_quadratic_features() -> None:
+    x, y, _, lifted = random_design(3)
+    np.testing.assert_array_equal(solvers.lifted_features(lifted), solvers.quadratic_features(x, y))

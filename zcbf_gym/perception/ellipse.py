@@ -17,7 +17,10 @@ except the baseline, all stopped by the certificate above):
 
 - ``"fast"`` (default): an active-set Newton method on at most eight candidate points per
   cluster (the optimum has at most five support points), started from the extreme points
-  along the principal axes, or from the points near the track's previous ellipse.
+  along the principal axes, or from the points near the track's previous ellipse, with one
+  Newton step on that start face before the first check (a cluster of <= 4 hull points is
+  then usually certified without a round: 0.63 -> 0.24 ms per scan with one obstacle in
+  ``scripts/benchmark_perception.py``, same run).
   Measured 2-9x faster than ``"todd-yildirim"`` per 360-beam scan at tolerance 1e-3
   (``scripts/benchmark_clustering_ellipse.py``, shared machine). The warm start is
   supported but measured 1.4-1.7x slower than a cold start on that benchmark: the old
