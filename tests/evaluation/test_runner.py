@@ -176,3 +176,21 @@ def test_saved_model_keys_follow_the_file_content(tmp_path: Path) -> None:
     first = job_key(job)
     model.write_bytes(b"second")
     assert job_key(job) != first
+
+
+def test_outcome_table_averages_times_over_successes_only() -> None:
+    from zcbf_gym.evaluation.tables import OUTCOME_HEADER, outcome_table
+
+    def row(success: bool, time: float, ratio: float | None) -> dict:
+        return {"scenario": "s", "method": "none", "success": success, "collisions": 0,
+                "min_clearance": 0.5, "time": time, "time_ratio": ratio,
+                "intervention_rate": 0.0, "controller_time_mean": 0.001,
+                "filter_step_time_mean": 0.002}  # fmt: skip
+
+    header, body = outcome_table(
+        [row(True, 30.0, 1.5), row(False, 60.0, None), row(True, 40.0, 2.0)]
+    )
+    cells = dict(zip(header, body[0], strict=True))
+    assert header[2:] == OUTCOME_HEADER
+    assert cells["success rate"] == "0.67" and cells["time to goal [s]"] == "35"
+    assert cells["time / lower bound"] == "1.75"

@@ -7,7 +7,8 @@
 - Table III: time [s] at which each goal was reached, mean over the seeds that reached it;
   ``-`` where none did, ``(k/n)`` appended when only k of n seeds did.
 - Outcomes: per method and scenario, success rate, collisions, smallest clearance, time
-  over the straight-line lower bound (distance / v_max, successful episodes), intervention
+  to the last goal (mean over the successful episodes), that time over the straight-line
+  lower bound (distance / v_max, successful episodes), intervention
   rate, controller and whole filter step time.
 - Random suite: the outcome figures per obstacle density (``n_static``, ``n_dynamic``).
 
@@ -97,7 +98,7 @@ def table_iii(rows: Sequence[dict[str, Any]]) -> Table:
 
 
 OUTCOME_HEADER = ["episodes", "success rate", "collisions", "min clearance [m]",
-                  "time / lower bound", "intervention rate", "controller time [s]",
+                  "time to goal [s]", "time / lower bound", "intervention rate", "controller time [s]",
                   "filter step time [s]"]  # fmt: skip
 
 
@@ -108,6 +109,7 @@ def _outcomes(episodes: list[dict[str, Any]]) -> list[str]:
         f"{np.mean([bool(r['success']) for r in episodes]):.2f}",
         str(int(sum(r["collisions"] for r in episodes))),
         _fmt(float(np.min(clearances)) if clearances else None, 3),
+        _fmt(_mean([r["time"] for r in episodes if r["success"]]), 3),
         _fmt(_mean([r["time_ratio"] for r in episodes]), 3),
         _fmt(_mean([r["intervention_rate"] for r in episodes]), 3),
         _fmt(_mean([r["controller_time_mean"] for r in episodes])),
