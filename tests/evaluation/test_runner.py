@@ -194,3 +194,25 @@ def test_outcome_table_averages_times_over_successes_only() -> None:
     assert header[2:] == OUTCOME_HEADER
     assert cells["success rate"] == "0.67" and cells["time to goal [s]"] == "35"
     assert cells["time / lower bound"] == "1.75"
+
+
+def test_rebuild_indexes_what_several_runs_wrote(tmp_path: Path, capsys) -> None:
+    common = ["--out", str(tmp_path), "--scenarios", "paper-static-1", "--max-steps", "3"]
+    common += ["--workers", "1", "--no-figures", "-q"]
+    assert cli.main(["evaluate", *common, "--methods", "none", "--seeds", "0"]) == 0
+    assert cli.main(["evaluate", *common, "--methods", "cbf-zone", "--seeds", "0-1"]) == 0
+    last = json.loads((tmp_path / "index.json").read_text())
+    assert {row["method"] for row in last} == {"cbf-zone"}  # each run indexes its own jobs
+    capsys.readouterr()
+    assert cli.main(["evaluate", "--out", str(tmp_path), "--rebuild", "--no-figures"]) == 0
+    assert "3 episodes on disk" in capsys.readouterr().out
+    rows = json.loads((tmp_path / "index.json").read_text())
+    assert sorted((row["method"], row["seed"]) for row in rows) == [
+        ("cbf-zone", 0), ("cbf-zone", 1), ("none", 0)
+    ]  # fmt: skip
+    _, body = parse_markdown(tmp_path / "tables" / "outcomes.md")
+    assert sorted((row[1], row[2]) for row in body) == [
+        ("MPC-CBF-Zone", "2"), ("Nominal (unfiltered)", "1")
+    ]  # fmt: skip
+    with pytest.raises(FileNotFoundError, match="no episodes"):
+        cli.main(["evaluate", "--out", str(tmp_path / "empty"), "--rebuild"])

@@ -9,6 +9,8 @@ benchmark instead; ``--ray local`` or ``--ray ADDRESS`` runs the episodes as Ray
 ``--policy runs/ppo/model.zip`` drives the filtering methods with a trained model instead
 of the built-in MPC: ``zcbf-gym evaluate --suite random --density 10,2 --methods
 cbf-zone,none --policy runs/ppo/model.zip`` evaluates PPO as it was trained.
+``--rebuild`` runs nothing and indexes every episode in ``--out``, for results that several
+invocations (other methods, counts or machines) wrote into one folder.
 """
 
 from __future__ import annotations
@@ -79,8 +81,16 @@ def evaluate_command(args: argparse.Namespace) -> int:
         evaluate,
         paper_jobs,
         random_jobs,
+        rebuild,
     )
 
+    if args.rebuild:
+        result = rebuild(args.out, figures=not args.no_figures)
+        sys.stdout.write(
+            f"{len(result.report.index)} episodes on disk -> {args.out}; tables: "
+            f"{', '.join(str(p) for p in result.tables.values())}; {len(result.figures)} figures\n"
+        )
+        return 0
     methods = list(PAPER_METHODS) if args.methods == "paper" else _names(args.methods)
     if args.methods == "all":
         methods = list(METHODS)
@@ -164,5 +174,11 @@ def add_evaluate_parser(commands: Any) -> None:
         "--ray", default=None, metavar="ADDRESS", help="run on Ray: 'local' or a cluster address"
     )
     parser.add_argument("--no-figures", action="store_true", help="tables only")
+    parser.add_argument(
+        "--rebuild",
+        action="store_true",
+        help="run nothing: index, tables and figures of every episode already in --out "
+        "(gathers what several runs wrote into one folder)",
+    )
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=evaluate_command)

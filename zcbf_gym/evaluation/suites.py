@@ -85,12 +85,39 @@ def evaluate(
     progress: bool = True,
 ) -> EvaluationResult:
     """Run the jobs not yet in ``out``, then write ``out/tables`` and ``out/figures``."""
-    from zcbf_gym.evaluation.tables import write_tables
-
     out = Path(out)
     report = run_jobs(jobs, out, backend=backend, workers=workers, ray_address=ray_address,
                       progress=progress)  # fmt: skip
-    tables = write_tables(report.index, out / "tables")
+    tables, written = _write_outputs(out, report.index, figures)
+    return EvaluationResult(report, tables, written)
+
+
+def rebuild(out: Path | str, *, figures: bool = True) -> EvaluationResult:
+    """Index, tables and figures of every episode already in ``out``; runs nothing.
+
+    For results gathered by several invocations (different methods, counts or machines
+    writing into one folder): each invocation's index lists its own jobs only, this one
+    lists them all.
+    """
+    from zcbf_gym.evaluation.runner import index_row, write_index
+
+    out = Path(out)
+    files = sorted((out / "episodes").glob("*.json"))
+    if not files:
+        raise FileNotFoundError(f"no episodes in {str(out / 'episodes')!r}")
+    rows = [index_row(json.loads(path.read_text())) for path in files]
+    write_index(out, rows)
+    tables, written = _write_outputs(out, rows, figures)
+    report = RunReport(ran=[], skipped=[row["key"] for row in rows], index=rows, out=out)
+    return EvaluationResult(report, tables, written)
+
+
+def _write_outputs(
+    out: Path, rows: Sequence[dict], figures: bool
+) -> tuple[dict[str, Path], list[Path]]:
+    from zcbf_gym.evaluation.tables import write_tables
+
+    tables = write_tables(rows, out / "tables")
     written: list[Path] = []
     if figures:
         try:
@@ -99,6 +126,6 @@ def evaluate(
             logger.warning("matplotlib is missing: no figures (pip install 'zcbf_gym[plot]')")
         else:
             payloads = [json.loads(episode_path(out, row["key"]).read_text())
-                        for row in report.index if not row.get("generator")]  # fmt: skip
+                        for row in rows if not row.get("generator")]  # fmt: skip
             written = write_figures(payloads, out / "figures")
-    return EvaluationResult(report, tables, written)
+    return tables, written

@@ -98,8 +98,8 @@ def table_iii(rows: Sequence[dict[str, Any]]) -> Table:
 
 
 OUTCOME_HEADER = ["episodes", "success rate", "collisions", "min clearance [m]",
-                  "time to goal [s]", "time / lower bound", "intervention rate", "controller time [s]",
-                  "filter step time [s]"]  # fmt: skip
+                  "time to goal [s]", "time / lower bound", "intervention rate",
+                  "controller time [s]", "filter step time [s]"]  # fmt: skip
 
 
 def _outcomes(episodes: list[dict[str, Any]]) -> list[str]:
