@@ -143,13 +143,6 @@ def outline_distances(world: World, points: np.ndarray) -> np.ndarray:
     return out
 
 
-def outside_distance(points: np.ndarray, ellipse: np.ndarray) -> np.ndarray:
-    """How far [m] each point lies outside the ellipse along the ray from its centre (0
-    inside): the radial barrier without clearance, which is never below the Euclidean
-    distance to the ellipse."""
-    return np.maximum(radial_barrier_values(points, np.asarray(ellipse)[None], 0.0)[:, 0], 0.0)
-
-
 @dataclass
 class EnvMetrics:
     """Figures of one run (see the module docstring)."""
@@ -305,7 +298,12 @@ class _Sightings:
                 metrics.wall_correct += int(judged and not dynamic)
                 metrics.wall_flips += int(flipped)
                 continue
-            outside = outside_distance(result.points[members], result.ellipses[row])
+            # How far each point lies outside its ellipse along the ray from the centre:
+            # the radial barrier without clearance, never below the Euclidean distance.
+            outside = radial_barrier_values(
+                result.points[members], result.ellipses[row : row + 1], 0.0
+            )
+            outside = np.maximum(outside[:, 0], 0.0)
             metrics.points += int(members.sum())
             metrics.points_covered += int((outside <= tolerance).sum())
             metrics.max_outside = max(metrics.max_outside, float(outside.max()))

@@ -193,13 +193,6 @@ def make_scene(name: str, seed: int) -> Scene:
     return scene
 
 
-def outside_distance(points: np.ndarray, ellipse: np.ndarray) -> np.ndarray:
-    """How far [m] each point lies outside the ellipse along the ray from its centre (0
-    inside): the radial barrier without clearance, which is never below the Euclidean
-    distance to the ellipse."""
-    return np.maximum(radial_barrier_values(points, np.asarray(ellipse)[None], 0.0)[:, 0], 0.0)
-
-
 @dataclass
 class SceneMetrics:
     """Figures of one run (see the module docstring)."""
@@ -262,7 +255,12 @@ def run_scene(
             if row is None:  # the track was dropped in this very step (cannot happen)
                 continue
             dynamic = bool(result.is_dynamic[row])
-            outside = outside_distance(result.points[members], result.ellipses[row])
+            # How far each point lies outside its ellipse along the ray from the centre:
+            # the radial barrier without clearance, never below the Euclidean distance.
+            outside = radial_barrier_values(
+                result.points[members], result.ellipses[row : row + 1], 0.0
+            )
+            outside = np.maximum(outside[:, 0], 0.0)
             metrics.points += int(members.sum())
             metrics.points_covered += int((outside <= tolerance).sum())
             metrics.max_outside = max(metrics.max_outside, float(outside.max()))
