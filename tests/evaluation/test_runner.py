@@ -214,5 +214,7 @@ def test_rebuild_indexes_what_several_runs_wrote(tmp_path: Path, capsys) -> None
     assert sorted((row[1], row[2]) for row in body) == [
         ("MPC-CBF-Zone", "2"), ("Nominal (unfiltered)", "1")
     ]  # fmt: skip
-    with pytest.raises(FileNotFoundError, match="no episodes"):
+    with pytest.raises(SystemExit, match="no episodes"):
         cli.main(["evaluate", "--out", str(tmp_path / "empty"), "--rebuild"])
+    with pytest.raises(SystemExit, match="first_seed must be >= 0"):
+        cli.main(["evaluate", "--out", str(tmp_path), "--suite", "random", "--first-seed", "-1"])

@@ -85,7 +85,10 @@ def evaluate_command(args: argparse.Namespace) -> int:
     )
 
     if args.rebuild:
-        result = rebuild(args.out, figures=not args.no_figures)
+        try:
+            result = rebuild(args.out, figures=not args.no_figures)
+        except FileNotFoundError as error:
+            raise SystemExit(f"zcbf-gym evaluate --rebuild: {error}") from None
         sys.stdout.write(
             f"{len(result.report.index)} episodes on disk -> {args.out}; tables: "
             f"{', '.join(str(p) for p in result.tables.values())}; {len(result.figures)} figures\n"
@@ -105,15 +108,16 @@ def evaluate_command(args: argparse.Namespace) -> int:
             f"--policy replaces the nominal input, which {fixed} do not use; "
             f"choose among {', '.join(nominal_methods())}"
         )
-    if args.suite == "random":
-        densities = args.density or RANDOM_DENSITIES
-        if args.count < 1 or args.first_seed < 0:
-            raise SystemExit("--count must be >= 1 and --first-seed >= 0")
-        jobs = random_jobs(methods, args.count, args.max_steps, densities, args.first_seed,
-                           policy)  # fmt: skip
-    else:
-        scenarios = _names(args.scenarios) if args.scenarios else list(PAPER_SCENARIOS)
-        jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios, policy)
+    try:
+        if args.suite == "random":
+            densities = args.density or RANDOM_DENSITIES
+            jobs = random_jobs(methods, args.count, args.max_steps, densities, args.first_seed,
+                               policy)  # fmt: skip
+        else:
+            scenarios = _names(args.scenarios) if args.scenarios else list(PAPER_SCENARIOS)
+            jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios, policy)
+    except ValueError as error:  # random_jobs' and Job's checks name the bad value
+        raise SystemExit(f"zcbf-gym evaluate: {error}") from None
     backend = "ray" if args.ray else ("serial" if args.workers == 1 else "process")
     result = evaluate(jobs, args.out, backend=backend, workers=args.workers,
                       ray_address=args.ray, figures=not args.no_figures,
