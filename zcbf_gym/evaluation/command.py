@@ -73,7 +73,6 @@ def _policy(text: str) -> str:
 
 def evaluate_command(args: argparse.Namespace) -> int:
     """Handler of ``zcbf-gym evaluate``."""
-    from zcbf_gym.evaluation.episode_store import nominal_methods
     from zcbf_gym.evaluation.methods import METHODS, PAPER_METHODS
     from zcbf_gym.evaluation.suites import (
         PAPER_SCENARIOS,
@@ -103,11 +102,6 @@ def evaluate_command(args: argparse.Namespace) -> int:
     if args.max_steps < 1:
         raise SystemExit(f"--max-steps must be >= 1, got {args.max_steps}")
     policy = _policy(args.policy)
-    if policy and (fixed := [m for m in methods if m not in nominal_methods()]):
-        raise SystemExit(
-            f"--policy replaces the nominal input, which {fixed} do not use; "
-            f"choose among {', '.join(nominal_methods())}"
-        )
     try:
         if args.suite == "random":
             densities = args.density or RANDOM_DENSITIES
@@ -116,7 +110,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
         else:
             scenarios = _names(args.scenarios) if args.scenarios else list(PAPER_SCENARIOS)
             jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios, policy)
-    except ValueError as error:  # random_jobs' and Job's checks name the bad value
+    except ValueError as error:  # random_jobs' and Job's checks (count, seed, policy)
         raise SystemExit(f"zcbf-gym evaluate: {error}") from None
     backend = "ray" if args.ray else ("serial" if args.workers == 1 else "process")
     result = evaluate(jobs, args.out, backend=backend, workers=args.workers,

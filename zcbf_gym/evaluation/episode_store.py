@@ -12,6 +12,7 @@ Payloads are identical whichever backend ran them, except the wall-clock timing 
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import json
 import os
@@ -115,9 +116,17 @@ def _policy_settings(policy: str) -> str:
         return policy
     model = Path(policy[len(MODEL_POLICY_PREFIX) :])
     try:
-        return hashlib.sha1(model.read_bytes()).hexdigest()
+        stat = model.stat()
     except OSError:
         return policy
+    return _file_digest(str(model), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _file_digest(path: str, mtime_ns: int, size: int) -> str:
+    """SHA-1 of a file, read once per (path, modification time, size): every job of an
+    evaluation hashes the same model."""
+    return hashlib.sha1(Path(path).read_bytes()).hexdigest()
 
 
 def _method_settings(method: str) -> str:
