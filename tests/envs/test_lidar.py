@@ -213,14 +213,22 @@ def random_free_pose(world: World, rng: np.random.Generator) -> tuple[float, flo
     ids=["lds01", "fov270", "clockwise", "offset"],
 )
 def test_agrees_with_pymunk_on_random_worlds_and_poses(config: LidarConfig) -> None:
-    for seed in range(12):
+    compare_on_random_worlds(config, seeds=12, steps=15, teleport_every=3, rng_offset=1000)
+
+
+def compare_on_random_worlds(
+    config: LidarConfig, seeds: int, steps: int, teleport_every: int, rng_offset: int
+) -> None:
+    """Both ray casters on ``seeds`` random worlds while obstacles move and the robot jumps
+    to random poses (anywhere, even inside an obstacle) every ``teleport_every`` steps."""
+    for seed in range(seeds):
         world = World(grid_scenario(seed, moving=8), BURGER, np.random.default_rng(seed))
         lidar, oracle = Lidar(config, world), PymunkLidar(config, world)
-        rng = np.random.default_rng(1000 + seed)
-        for step in range(15):
+        rng = np.random.default_rng(rng_offset + seed)
+        for step in range(steps):
             world.step(rng.uniform([-0.2, -2.0], [0.5, 2.0]))  # obstacles move
-            if step % 3 == 0:
-                world.teleport_robot(random_free_pose(world, rng))  # anywhere, even inside
+            if step % teleport_every == 0:
+                world.teleport_robot(random_free_pose(world, rng))
             assert_scans_agree(lidar.scan().ranges, oracle.scan().ranges)
 
 
@@ -322,14 +330,7 @@ def test_backend_selects_the_implementation_and_rejects_unknown_names():
     ids=["1080", "one", "one-partial", "three-cw", "1080-cw-fov300"],
 )
 def test_agrees_with_pymunk_for_many_and_few_beams(config: LidarConfig) -> None:
-    for seed in range(4):
-        world = World(grid_scenario(seed, moving=8), BURGER, np.random.default_rng(seed))
-        lidar, oracle = Lidar(config, world), PymunkLidar(config, world)
-        rng = np.random.default_rng(2000 + seed)
-        for _ in range(10):
-            world.step(rng.uniform([-0.2, -2.0], [0.5, 2.0]))
-            world.teleport_robot(random_free_pose(world, rng))
-            assert_scans_agree(lidar.scan().ranges, oracle.scan().ranges)
+    compare_on_random_worlds(config, seeds=4, steps=10, teleport_every=1, rng_offset=2000)
 
 
 @pytest.mark.parametrize("clockwise", [False, True])
