@@ -96,3 +96,30 @@ def test_config_validation_names_the_field() -> None:
         LearnedCBFConfig(controller="svm")
     with pytest.raises(ValueError, match="dcbf_decay"):
         LearnedCBFConfig(dcbf_decay=0.0)
+
+
+def test_nmpc_solver_is_built_once_per_structure_and_shared_exactly() -> None:
+    from zcbf_gym.control import learned_cbf
+
+    first, second = LearnedCBFFilter(ROBOT), LearnedCBFFilter(ROBOT)
+    assert first._mpc._solver is second._mpc._solver
+    other_seed = LearnedCBFFilter(ROBOT, LearnedCBFConfig(seed=1))
+    assert other_seed._mpc._solver is not first._mpc._solver  # other features, other NLP
+
+    def run(lcbf: LearnedCBFFilter, other: LearnedCBFFilter | None = None) -> list[np.ndarray]:
+        pose, inputs = np.zeros(3), []
+        for _ in range(8):
+            step = lcbf.filter(np.zeros(2), wall_scan(0.8 - pose[0], pose[2]), pose,
+                               goal=np.array([2.0, 0.0]))  # fmt: skip
+            if other is not None:  # another problem on the same solver in between
+                other.filter(np.zeros(2), wall_scan(0.5), np.array([0.1, 0.2, 0.3]),
+                             goal=np.array([0.0, 2.0]))  # fmt: skip
+            inputs.append(step.u_safe)
+            pose = unicycle_step(pose, step.u_safe[0], step.u_safe[1], 0.1)
+        return inputs
+
+    shared = run(first, second)
+    learned_cbf._NMPC_SOLVERS.clear()
+    fresh = LearnedCBFFilter(ROBOT)
+    assert fresh._mpc._solver is not first._mpc._solver
+    np.testing.assert_array_equal(np.array(run(fresh)), np.array(shared))

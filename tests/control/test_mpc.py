@@ -312,3 +312,26 @@ def test_barrier_agrees_with_the_zone_filter_barrier() -> None:
         expected = radial_barrier(z, ellipse[None], clearance + L).value[0]
         value = float(ellipse_barrier(ca.DM(pose), ca.DM(ellipse), clearance, L))
         assert value == pytest.approx(expected, abs=1e-9)
+
+
+def test_equal_structures_share_the_nlp_graph_but_not_the_stateful_solver() -> None:
+    from zcbf_gym.control import mpc_problem
+
+    hits = mpc_problem._nlp_graph.cache_info().hits
+    first, second = SafeMPC(ROBOT, max_obstacles=2), SafeMPC(ROBOT, max_obstacles=2)
+    assert mpc_problem._nlp_graph.cache_info().hits >= hits + 1
+    assert first._problem._solver is not second._problem._solver
+    obstacles = np.stack([static([0.8, 0.1, 0.25, 0.1, 0.3]), static([1.2, -0.3, 0.2, 0.1, 0.0])])
+    pose, goal = np.zeros(3), np.array([2.0, 0.0])
+    interleaved = []
+    for _ in range(5):  # `second` solves another problem between `first`'s solves
+        interleaved.append(first.solve(pose, goal, np.zeros(2), obstacles, CLEARANCE).inputs)
+        second.solve(pose + 0.1, goal, np.zeros(2), obstacles[:1], CLEARANCE)
+        pose = unicycle_step(pose, *interleaved[-1][0], DT)
+    mpc_problem._nlp_graph.cache_clear()
+    alone = SafeMPC(ROBOT, max_obstacles=2)  # from a freshly built graph, never interleaved
+    pose = np.zeros(3)
+    for expected in interleaved:
+        inputs = alone.solve(pose, goal, np.zeros(2), obstacles, CLEARANCE).inputs
+        np.testing.assert_array_equal(inputs, expected)
+        pose = unicycle_step(pose, *inputs[0], DT)

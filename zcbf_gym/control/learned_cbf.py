@@ -23,6 +23,7 @@ barrier lags behind what the scan shows.
 
 from __future__ import annotations
 
+import hashlib
 import time as _time
 from dataclasses import dataclass
 
@@ -46,12 +47,87 @@ __all__ = [
 ]
 
 
+_NMPC_SOLVERS: dict[tuple, ca.Function] = {}
+
+
+def _compiled_nmpc(
+    config: LearnedCBFConfig,
+    robot_key: tuple[float, float, float],
+    features_key: tuple[str, float],
+    weights: np.ndarray,
+    offsets: np.ndarray,
+) -> ca.Function:
+    """The NMPC's IPOPT solver, built once per process for each ``(config, robot, features)``.
+
+    Building took ~0.6 s, paid once per episode before. The features are part of the key
+    (``features_key`` is their digest and scale). IPOPT's ``nlpsol`` keeps no state between
+    calls that changes its output (a test interleaves two controllers on one solver and
+    compares with a fresh one bit for bit; FATROP does keep state, see
+    :func:`~zcbf_gym.control.mpc_problem._nlp_graph`), so controllers with equal keys share
+    it; calls must not overlap in time (each reads ``stats()`` right after its own call).
+    """
+    key = (config, robot_key, features_key)
+    if key not in _NMPC_SOLVERS:
+        if len(_NMPC_SOLVERS) >= 16:  # a sweep over configs must not hold every solver
+            _NMPC_SOLVERS.clear()
+        _NMPC_SOLVERS[key] = _build_nmpc(config, robot_key, features_key[1], weights, offsets)
+    return _NMPC_SOLVERS[key]
+
+
+def _build_nmpc(
+    config: LearnedCBFConfig,
+    robot_key: tuple[float, float, float],
+    scale: float,
+    weights: np.ndarray,
+    offsets: np.ndarray,
+) -> ca.Function:
+    radius, v_max, w_max = robot_key
+    n, d = config.horizon, config.n_features
+    x_init, goal, u_prev = ca.SX.sym("x_init", 3), ca.SX.sym("goal", 2), ca.SX.sym("u_prev", 2)
+    coef, intercept = ca.SX.sym("coef", d), ca.SX.sym("intercept")
+    clearance = radius + config.safe_distance + config.lookahead
+    W, c = ca.DM(weights), ca.DM(offsets)
+
+    def h(state: ca.SX) -> ca.SX:
+        z = ca.vertcat(state[0] + config.lookahead * ca.cos(state[2]),
+                   state[1] + config.lookahead * ca.sin(state[2]))  # fmt: skip
+        return scale * ca.dot(coef, ca.cos(ca.mtimes(W.T, z) + c)) + intercept - clearance
+
+    states = [ca.SX.sym(f"x{k}", 3) for k in range(n + 1)]
+    inputs = [ca.SX.sym(f"u{k}", 2) for k in range(n)]
+    u_scale = ca.DM([v_max, w_max])
+    rows, cost, previous = [states[0] - x_init], 0.0, u_prev
+    for k in range(n):
+        x_next = unicycle_transition(ca.vertcat(states[k], 0, 0), inputs[k], config.dt)[:3]
+        rows.append(states[k + 1] - x_next)
+        rows.append(h(states[k + 1]) - (1.0 - config.dcbf_decay) * h(states[k]))
+        cost += config.input_rate_weight * ca.sumsqr((inputs[k] - previous) / u_scale)
+        cost += config.position_weight * ca.sumsqr(states[k + 1][:2] - goal)
+        previous = inputs[k]
+    cost += config.terminal_weight * ca.sumsqr(states[n][:2] - goal)
+    nlp = {
+        "x": ca.vertcat(*states, *inputs),
+        "p": ca.vertcat(x_init, goal, u_prev, coef, intercept),
+        "f": cost,
+        "g": ca.vertcat(*rows),
+    }
+    options = {
+        "expand": True,
+        "print_time": False,
+        "error_on_fail": False,
+        "ipopt": {"print_level": 0, "sb": "yes", "max_iter": config.max_iterations,
+              "tol": 1e-6, "acceptable_tol": 1e-4, "mu_init": 1e-2},
+    }  # fmt: skip
+    return ca.nlpsol("learned_cbf_nmpc", "ipopt", nlp, options)
+
+
 class LearnedBarrierMPC:
     """Goal-seeking NMPC with the discrete D-CBF on the learned barrier (CasADi + IPOPT).
 
     Decision variables ``[x_0..x_N, u_0..u_{N-1}]`` (multiple shooting, 3-state unicycle);
     parameters ``[x_init (3), goal (2), u_prev (2), coef (D), intercept]``. The features are
-    fixed per learner, so the solver is built once; each step only changes parameters.
+    fixed per learner, so the solver is built once per process and structure
+    (:func:`_compiled_nmpc`); each step only changes parameters.
 
     Args:
         robot: input box (variable bounds) and radius.
@@ -61,44 +137,16 @@ class LearnedBarrierMPC:
 
     def __init__(self, robot: RobotSpec, config: LearnedCBFConfig, barrier: LearnedBarrier) -> None:
         self.robot, self.config = robot, config
-        n, d = config.horizon, config.n_features
+        n = config.horizon
         weights, offsets, scale = barrier.features
-        x_init, goal, u_prev = ca.SX.sym("x_init", 3), ca.SX.sym("goal", 2), ca.SX.sym("u_prev", 2)
-        coef, intercept = ca.SX.sym("coef", d), ca.SX.sym("intercept")
-        clearance = robot.radius + config.safe_distance + config.lookahead
-        W, c = ca.DM(weights), ca.DM(offsets)
-
-        def h(state: ca.SX) -> ca.SX:
-            z = ca.vertcat(state[0] + config.lookahead * ca.cos(state[2]),
-                           state[1] + config.lookahead * ca.sin(state[2]))  # fmt: skip
-            return scale * ca.dot(coef, ca.cos(ca.mtimes(W.T, z) + c)) + intercept - clearance
-
-        states = [ca.SX.sym(f"x{k}", 3) for k in range(n + 1)]
-        inputs = [ca.SX.sym(f"u{k}", 2) for k in range(n)]
-        u_scale = ca.DM([robot.v_max, robot.w_max])
-        rows, cost, previous = [states[0] - x_init], 0.0, u_prev
-        for k in range(n):
-            x_next = unicycle_transition(ca.vertcat(states[k], 0, 0), inputs[k], config.dt)[:3]
-            rows.append(states[k + 1] - x_next)
-            rows.append(h(states[k + 1]) - (1.0 - config.dcbf_decay) * h(states[k]))
-            cost += config.input_rate_weight * ca.sumsqr((inputs[k] - previous) / u_scale)
-            cost += config.position_weight * ca.sumsqr(states[k + 1][:2] - goal)
-            previous = inputs[k]
-        cost += config.terminal_weight * ca.sumsqr(states[n][:2] - goal)
-        nlp = {
-            "x": ca.vertcat(*states, *inputs),
-            "p": ca.vertcat(x_init, goal, u_prev, coef, intercept),
-            "f": cost,
-            "g": ca.vertcat(*rows),
-        }
-        options = {
-            "expand": True,
-            "print_time": False,
-            "error_on_fail": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "max_iter": config.max_iterations,
-                      "tol": 1e-6, "acceptable_tol": 1e-4, "mu_init": 1e-2},
-        }  # fmt: skip
-        self._solver = ca.nlpsol("learned_cbf_nmpc", "ipopt", nlp, options)
+        features_key = hashlib.sha1(np.concatenate((weights.ravel(), offsets)).tobytes())
+        self._solver = _compiled_nmpc(
+            config,
+            (float(robot.radius), float(robot.v_max), float(robot.w_max)),
+            (features_key.hexdigest(), float(scale)),
+            weights,
+            offsets,
+        )
         n_x, n_u = 3 * (n + 1), 2 * n
         self._lbx, self._ubx = np.full(n_x + n_u, -np.inf), np.full(n_x + n_u, np.inf)
         self._lbx[n_x:], self._ubx[n_x:] = np.tile(robot.u_low, n), np.tile(robot.u_high, n)

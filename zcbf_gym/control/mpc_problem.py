@@ -1,12 +1,14 @@
 """The parametric receding-horizon problem behind :class:`~zcbf_gym.control.mpc.SafeMPC` and
 :class:`~zcbf_gym.control.mpc.NominalMPC`: solver, buffers, warm start, fallback plan.
 
-The NLP comes from :mod:`mpc_model` and is compiled once; each call only writes parameters,
+The NLP comes from :mod:`mpc_model` (its graph built once per process and problem structure)
+and is compiled once per instance; each call only writes parameters,
 bounds and the start guess (:mod:`mpc_guess`) into preallocated buffers.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 
@@ -29,6 +31,25 @@ logger = logging.getLogger(__name__)
 
 # Unused obstacle slots are parked this far from the robot (their rows are also unbounded).
 _PARKING_OFFSET = 1.0e3
+
+
+@functools.lru_cache(maxsize=32)
+def _nlp_graph(
+    config: MPCConfig,
+    scale: tuple[float, float],
+    extra_rows: tuple[tuple[float, ...], ...],
+    max_obstacles: int,
+) -> dict[str, ca.SX]:
+    """The symbolic NLP of one problem structure, built once per process.
+
+    Building the graph took ~0.3 s and was paid by every new env and policy, i.e. by every
+    evaluated episode. Only the graph is shared: each instance compiles its own solver from
+    it, because a FATROP ``nlpsol`` keeps state between calls (measured: a solve after
+    another problem's solve took 17 iterations instead of 15 and differed by 3e-5), so
+    instances sharing one would change each other's results.
+    """
+    extra_A = np.array(extra_rows, dtype=np.float64).reshape(len(extra_rows), INPUT_SIZE)
+    return build_nlp(config, scale, extra_A, max_obstacles)
 
 
 class _RecedingHorizonProblem:
@@ -54,9 +75,10 @@ class _RecedingHorizonProblem:
 
     # ---- construction -------------------------------------------------------------------
     def _build_solver(self) -> ca.Function:
+        scale = (float(self.robot.v_max), float(self.robot.w_max))
+        extra_rows = tuple(map(tuple, np.asarray(self._extra_A, dtype=np.float64).tolist()))
+        nlp = _nlp_graph(self.config, scale, extra_rows, self.max_obstacles)
         name, options = solver_options(self.config, self._stage_rows)
-        scale = (self.robot.v_max, self.robot.w_max)
-        nlp = build_nlp(self.config, scale, self._extra_A, self.max_obstacles)
         return ca.nlpsol(f"mpc_{name}", name, nlp, options)
 
     def _allocate_buffers(self) -> None:
