@@ -31,9 +31,16 @@ BAG = BAG / "demo_stationary_simple_environment.bag"
 REFERENCE = PerceptionConfig(clustering_method="sklearn", ellipse_method="khachiyan")
 
 
+#: Moving obstacles turn round every this many seconds, so that they stay in view however
+#: many scans run (at constant velocity the one obstacle of the 1-obstacle case left the
+#: 3.5 m range after ~10 s and the row timed an empty scan).
+TURN_PERIOD = 1.0
+
+
 def scene_in_view(n_obstacles: int, seed: int = 0) -> Scene:
     """``n`` circles (r = 0.1 m) in the annulus 0.8-3.3 m around a robot at the origin,
-    0.45 m apart; every third one moves at 0.3 m/s."""
+    0.45 m apart; every third one moves at 0.3 m/s (back and forth, see
+    :func:`scene_time`)."""
     rng = np.random.default_rng(seed)
     centers: list[np.ndarray] = []
     while len(centers) < n_obstacles:
@@ -48,6 +55,13 @@ def scene_in_view(n_obstacles: int, seed: int = 0) -> Scene:
     return Scene(
         circles, velocities, np.zeros((0, 5)), np.zeros((0, 2)), np.zeros(3), robot_speed=0.0
     )
+
+
+def scene_time(t: np.ndarray) -> np.ndarray:
+    """Scene time of scan time ``t`` [s]: a triangle wave, so each moving obstacle shuttles
+    0.3 m back and forth (the robot stands still, so only the obstacles see it)."""
+    phase = np.mod(t, 2 * TURN_PERIOD)
+    return np.where(phase < TURN_PERIOD, phase, 2 * TURN_PERIOD - phase)
 
 
 def time_pipeline(config: PerceptionConfig, scans: list, poses: np.ndarray) -> tuple[float, dict]:
@@ -74,7 +88,7 @@ def bench_obstacles(n_scans: int, reference_too: bool = True) -> None:
     for n in (1, 5, 10, 20, 50):
         scene = scene_in_view(n)
         rng = np.random.default_rng(n)
-        times = np.arange(n_scans) * scene.scan_period
+        times = scene_time(np.arange(n_scans) * scene.scan_period)
         scans = [scene.raycast(t, rng)[0] for t in times]
         poses = np.array([scene.robot_pose(t) for t in times])
         fast, stages = time_pipeline(PerceptionConfig(), scans, poses)
