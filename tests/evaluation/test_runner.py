@@ -130,6 +130,24 @@ def test_random_suite_jobs_and_table(tmp_path: Path) -> None:
                                          ["5", "5", "Nominal (unfiltered)", "2"]]  # fmt: skip
 
 
+def test_random_suite_summary_puts_densities_side_by_side() -> None:
+    from zcbf_gym.evaluation.tables import random_suite_summary
+
+    def row(method: str, static: int, success: bool, collisions: int = 0) -> dict:
+        return {"method": method, "success": success, "collisions": collisions,
+                "generator": {"n_static": static, "n_dynamic": 0}}  # fmt: skip
+
+    rows = [row("none", 5, True), row("none", 5, False, 1), row("none", 20, False, 2),
+            row("cbf-zone", 5, True), row("cbf-zone", 20, True), row("cbf-zone", 20, True),
+            {"method": "none", "success": True, "collisions": 9}]  # fmt: skip
+    header, body = random_suite_summary(rows)  # the last row is no random-suite episode
+    assert header == ["method", "episodes per density", "5 static, 0 moving",
+                      "20 static, 0 moving", "collisions"]  # fmt: skip
+    assert body == [["MPC-CBF-Zone", "1-2", "1.00", "1.00", "0"],
+                    ["Nominal (unfiltered)", "1-2", "0.50", "0.00", "3"]]  # fmt: skip
+    assert random_suite_summary([row("mpc-all", 40, True)])[1] == [["MPC-All", "1", "1.00", "0"]]
+
+
 def test_job_validation_names_the_field() -> None:
     with pytest.raises(ValueError, match="unknown method"):
         Job("teleport", "paper-static-1", 0, 10)

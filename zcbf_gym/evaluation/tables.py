@@ -10,7 +10,9 @@
   to the last goal (mean over the successful episodes), that time over the straight-line
   lower bound (distance / v_max, successful episodes), intervention
   rate, controller and whole filter step time.
-- Random suite: the outcome figures per obstacle density (``n_static``, ``n_dynamic``).
+- Random suite: the outcome figures per obstacle density (``n_static``, ``n_dynamic``), and
+  a summary with one row per method: its success rate at every density side by side, the
+  episodes per density and all its collisions.
 
 Each table is returned as ``(header, rows)`` of strings and written as Markdown and CSV.
 """
@@ -143,6 +145,31 @@ def random_suite_table(rows: Sequence[dict[str, Any]]) -> Table:
     return ["static", "moving", "method", *OUTCOME_HEADER], body
 
 
+def random_suite_summary(rows: Sequence[dict[str, Any]]) -> Table:
+    """One row per method: episodes per density (``min-max`` where they differ), the success
+    rate at each density (``-`` where it has none) and its collisions over all densities."""
+    suite = [r for r in rows if r.get("generator")]
+    groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
+    for row in suite:
+        settings = row["generator"]
+        groups[(row["method"], settings.get("n_static"), settings.get("n_dynamic"))].append(row)
+    densities = sorted({key[1:] for key in groups})
+    header = ["method", "episodes per density"]
+    header += [f"{static} static, {moving} moving" for static, moving in densities]
+    body = []
+    for method in _methods(suite):
+        cells = [groups.get((method, *density), []) for density in densities]
+        counts = sorted(len(episodes) for episodes in cells)
+        success = [
+            f"{np.mean([bool(r['success']) for r in episodes]):.2f}" if episodes else MISSING
+            for episodes in cells
+        ]
+        collisions = sum(r["collisions"] for episodes in cells for r in episodes)
+        count = str(counts[0]) if counts[0] == counts[-1] else f"{counts[0]}-{counts[-1]}"
+        body.append([_label(method), count, *success, str(int(collisions))])
+    return [*header, "collisions"], body
+
+
 def to_markdown(table: Table) -> str:
     header, body = table
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -173,12 +200,14 @@ def write_tables(rows: Sequence[dict[str, Any]], folder: Path | str) -> dict[str
         "table_iii": "Table III: time to reach each goal [s]",
         "outcomes": "Outcomes per scenario and method",
         "random_suite": "Random suite: outcomes per density",
+        "random_suite_summary": "Random suite: success rate per density",
     }
     wanted = {
         "table_ii": (table_ii, bool(scenarios & set(TABLE_II_LAYOUTS.values()))),
         "table_iii": (table_iii, bool(scenarios & set(TABLE_III_LAYOUTS))),
         "outcomes": (outcome_table, any(not r.get("generator") for r in rows)),
         "random_suite": (random_suite_table, any(r.get("generator") for r in rows)),
+        "random_suite_summary": (random_suite_summary, any(r.get("generator") for r in rows)),
     }
     for name, (build, present) in wanted.items():
         if present:
