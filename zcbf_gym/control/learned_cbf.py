@@ -90,7 +90,7 @@ def _build_nmpc(
 
     def h(state: ca.SX) -> ca.SX:
         z = ca.vertcat(state[0] + config.lookahead * ca.cos(state[2]),
-                   state[1] + config.lookahead * ca.sin(state[2]))  # fmt: skip
+                       state[1] + config.lookahead * ca.sin(state[2]))  # fmt: skip
         return scale * ca.dot(coef, ca.cos(ca.mtimes(W.T, z) + c)) + intercept - clearance
 
     states = [ca.SX.sym(f"x{k}", 3) for k in range(n + 1)]
@@ -116,7 +116,7 @@ def _build_nmpc(
         "print_time": False,
         "error_on_fail": False,
         "ipopt": {"print_level": 0, "sb": "yes", "max_iter": config.max_iterations,
-              "tol": 1e-6, "acceptable_tol": 1e-4, "mu_init": 1e-2},
+                  "tol": 1e-6, "acceptable_tol": 1e-4, "mu_init": 1e-2},
     }  # fmt: skip
     return ca.nlpsol("learned_cbf_nmpc", "ipopt", nlp, options)
 

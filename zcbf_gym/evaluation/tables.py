@@ -132,13 +132,19 @@ def outcome_table(rows: Sequence[dict[str, Any]]) -> Table:
     return ["scenario", "method", *OUTCOME_HEADER], body
 
 
+def _density_groups(rows: Sequence[dict[str, Any]]) -> dict[tuple, list[dict[str, Any]]]:
+    """Random-suite rows grouped by ``(n_static, n_dynamic, method)``."""
+    groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        if settings := row.get("generator"):
+            key = (settings.get("n_static"), settings.get("n_dynamic"), row["method"])
+            groups[key].append(row)
+    return groups
+
+
 def random_suite_table(rows: Sequence[dict[str, Any]]) -> Table:
     """Outcomes per random-suite density (``n_static``, ``n_dynamic``) and method."""
-    suite = [r for r in rows if r.get("generator")]
-    groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
-    for row in suite:
-        settings = row["generator"]
-        groups[(settings.get("n_static"), settings.get("n_dynamic"), row["method"])].append(row)
+    groups = _density_groups(rows)
     order = {name: i for i, name in enumerate(METHODS)}
     keys = sorted(groups, key=lambda k: (k[0], k[1], order.get(k[2], len(order)), k[2]))
     body = [[str(k[0]), str(k[1]), _label(k[2]), *_outcomes(groups[k])] for k in keys]
@@ -148,17 +154,13 @@ def random_suite_table(rows: Sequence[dict[str, Any]]) -> Table:
 def random_suite_summary(rows: Sequence[dict[str, Any]]) -> Table:
     """One row per method: episodes per density (``min-max`` where they differ), the success
     rate at each density (``-`` where it has none) and its collisions over all densities."""
-    suite = [r for r in rows if r.get("generator")]
-    groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
-    for row in suite:
-        settings = row["generator"]
-        groups[(row["method"], settings.get("n_static"), settings.get("n_dynamic"))].append(row)
-    densities = sorted({key[1:] for key in groups})
+    groups = _density_groups(rows)
+    densities = sorted({key[:2] for key in groups})
     header = ["method", "episodes per density"]
     header += [f"{static} static, {moving} moving" for static, moving in densities]
     body = []
-    for method in _methods(suite):
-        cells = [groups.get((method, *density), []) for density in densities]
+    for method in _methods([r for r in rows if r.get("generator")]):
+        cells = [groups.get((*density, method), []) for density in densities]
         counts = sorted(len(episodes) for episodes in cells)
         success = [
             f"{np.mean([bool(r['success']) for r in episodes]):.2f}" if episodes else MISSING
