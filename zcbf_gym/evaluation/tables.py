@@ -197,6 +197,7 @@ def write_tables(rows: Sequence[dict[str, Any]], folder: Path | str) -> dict[str
     folder = Path(folder)
     written: dict[str, Path] = {}
     scenarios = {r["scenario"] for r in rows}
+    random_suite = any(r.get("generator") for r in rows)
     titles = {
         "table_ii": "Table II: mean controller time per step [s]",
         "table_iii": "Table III: time to reach each goal [s]",
@@ -208,8 +209,8 @@ def write_tables(rows: Sequence[dict[str, Any]], folder: Path | str) -> dict[str
         "table_ii": (table_ii, bool(scenarios & set(TABLE_II_LAYOUTS.values()))),
         "table_iii": (table_iii, bool(scenarios & set(TABLE_III_LAYOUTS))),
         "outcomes": (outcome_table, any(not r.get("generator") for r in rows)),
-        "random_suite": (random_suite_table, any(r.get("generator") for r in rows)),
-        "random_suite_summary": (random_suite_summary, any(r.get("generator") for r in rows)),
+        "random_suite": (random_suite_table, random_suite),
+        "random_suite_summary": (random_suite_summary, random_suite),
     }
     for name, (build, present) in wanted.items():
         if present:
