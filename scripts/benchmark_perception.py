@@ -59,7 +59,8 @@ def scene_in_view(n_obstacles: int, seed: int = 0) -> Scene:
 
 def scene_time(t: np.ndarray) -> np.ndarray:
     """Scene time of scan time ``t`` [s]: a triangle wave, so each moving obstacle shuttles
-    0.3 m back and forth (the robot stands still, so only the obstacles see it)."""
+    0.3 m back and forth. Warping time is enough because the robot stands still: only the
+    obstacles' positions depend on it."""
     phase = np.mod(t, 2 * TURN_PERIOD)
     return np.where(phase < TURN_PERIOD, phase, 2 * TURN_PERIOD - phase)
 
