@@ -14,12 +14,19 @@ from dataclasses import dataclass, fields
 from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 
+BACKENDS = ("numba", "numpy")
+"""Implementations of the per-scan hot path: compiled kernels or the numpy reference."""
+
 
 @dataclass(frozen=True)
 class PerceptionConfig:
     """All parameters of :class:`~zcbf_gym.perception.pipeline.LocalPerception`.
 
     Args:
+        backend: ``"numba"`` (compiled kernels of :mod:`zcbf_gym.perception.kernels`, the
+            default) or ``"numpy"`` (the reference implementation the tests compare the
+            kernels with). Both give the same labels, tracks and classes, and ellipses to
+            1e-9 m.
         neighbour_distance: DBSCAN neighbour distance ``d_p`` [m]. 0.15 m joins beams that
             are 1 deg apart up to ~8 m away while keeping obstacles > 0.15 m apart separate.
         min_points: DBSCAN ``N_min``, the fewest points that form a cluster (>= 1). 3 rejects
@@ -126,6 +133,7 @@ class PerceptionConfig:
             moment (the acceleration starts at zero).
     """
 
+    backend: str = "numba"
     neighbour_distance: float = 0.15
     min_points: int = 3
     clustering_method: str = "fast"
@@ -220,6 +228,10 @@ class PerceptionConfig:
                 f"= {self.motion_window}, got {self.motion_min_scans}"
             )
         self._validate_segment_length()
+        if self.backend not in BACKENDS:
+            raise ValueError(
+                f"PerceptionConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
+            )
         if self.clustering_method not in CLUSTERING_METHODS:
             raise ValueError(
                 f"PerceptionConfig.clustering_method must be one of {CLUSTERING_METHODS}, "
