@@ -39,9 +39,7 @@ def test_chain_is_interpolated_at_the_stamp_and_composed_with_static_edges() -> 
     expected = compose(np.array([0.5, 0.0, math.pi / 4]), np.array([0.2, 0.0, 0.0]))
     np.testing.assert_allclose(pose, expected, atol=1e-12)
     # The inverse lookup gives the inverse transform.
-    np.testing.assert_allclose(
-        compose(buffer.lookup("laser", "odom", 0.5), pose), 0.0, atol=1e-12
-    )
+    np.testing.assert_allclose(compose(buffer.lookup("laser", "odom", 0.5), pose), 0.0, atol=1e-12)
 
 
 def test_yaw_is_interpolated_along_the_shorter_arc() -> None:

@@ -1,0 +1,200 @@
+"""Replay a real recording through the perception (and optionally the safety filter).
+
+``zcbf-gym replay <bag or log>`` calls :func:`replay`: every scan of a ROS bag or CARMEN
+log (:func:`zcbf_gym.perception.recording.read_recording`) goes through
+:class:`~zcbf_gym.perception.pipeline.LocalPerception` at its sensor pose, or through a
+:class:`~zcbf_gym.control.filter.SafetyFilter` holding a constant nominal command. It
+writes ``scans.csv`` (one row per scan: points, clusters, tracks, dynamic tracks, time),
+``summary.json`` (the share of dynamic track-frames, time per scan) and, with the ``plot``
+extra, ``tracks.png`` and ``tracks.gif``: the scan points with the tracked ellipses, green
+static and red dynamic.
+
+A recording without any pose (the shared bag of a standing robot) is replayed at
+``default_pose``; in a recording with poses, a scan whose pose is missing (before the
+first transform, in a gap) is skipped and counted.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.pipeline import LocalPerception
+from zcbf_gym.perception.recording import RecordedScan, read_recording
+from zcbf_gym.perception.types import PerceptionResult
+
+logger = logging.getLogger(__name__)
+
+CSV_FIELDS = (
+    "index",
+    "stamp",
+    "n_points",
+    "n_clusters",
+    "n_tracks",
+    "n_dynamic",
+    "time_ms",
+    "filter_mode",
+    "filter_status",
+    "v",
+    "w",
+)
+
+
+@dataclass
+class ReplayReport:
+    """What :func:`replay` measured and wrote."""
+
+    out: Path
+    summary: dict[str, Any]
+    rows: list[dict[str, Any]] = field(repr=False)
+
+
+def replay(
+    path: str | Path,
+    out: str | Path,
+    *,
+    config: PerceptionConfig | None = None,
+    robot: RobotSpec | None = None,
+    command: tuple[float, float] | None = None,
+    max_scans: int | None = None,
+    default_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    figures: bool = True,
+    frames: int = 150,
+    reader_options: dict[str, Any] | None = None,
+) -> ReplayReport:
+    """Run every scan of the recording at ``path`` through the perception; write to ``out``.
+
+    Args:
+        path: a ROS bag or CARMEN log.
+        out: output folder (created).
+        config: perception parameters (``PerceptionConfig()`` when ``None``).
+        robot: the robot for the filter (needed with ``command``).
+        command: a constant nominal ``(v [m/s], w [rad/s])`` to filter, or ``None`` for
+            perception only.
+        max_scans: stop after this many scans (>= 1), ``None`` for all.
+        default_pose: sensor pose for a recording without poses.
+        figures: write ``tracks.png`` and ``tracks.gif`` (needs matplotlib and pillow).
+        frames: most animation frames (>= 1); scans are subsampled evenly to fit.
+        reader_options: keywords for the reader (e.g. ``{"world_frame": "map"}``).
+    """
+    if max_scans is not None and (isinstance(max_scans, bool) or max_scans < 1):
+        raise ValueError(f"max_scans must be an int >= 1 or None, got {max_scans!r}")
+    if command is not None and robot is None:
+        raise ValueError("robot is needed to filter a command")
+    config = PerceptionConfig() if config is None else config
+    scans = list(_first(read_recording(path, **(reader_options or {})), max_scans))
+    if not scans:
+        raise ValueError(f"{path} holds no scans")
+    step = _stepper(config, robot, command)
+    any_pose = any(s.pose is not None for s in scans)
+    start_stamp = scans[0].stamp
+    rows, frames_kept, skipped = [], [], 0
+    keep_every = max(1, len(scans) // max(1, frames))
+    for index, recorded in enumerate(scans):
+        pose = recorded.pose if any_pose else np.asarray(default_pose, dtype=np.float64)
+        if pose is None:
+            skipped += 1
+            continue
+        result, extra = step(recorded, pose, recorded.stamp - start_stamp)
+        rows.append(_row(index, recorded, result, extra))
+        if figures and index % keep_every == 0:
+            frames_kept.append((pose, result))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = _summary(path, rows, skipped, any_pose, config)
+    _write(out, rows, summary)
+    if figures and frames_kept:
+        from zcbf_gym.evaluation.replay_figures import write_figures
+
+        write_figures(out, frames_kept)
+    return ReplayReport(out=out, summary=summary, rows=rows)
+
+
+def _first(scans: Any, limit: int | None) -> Any:
+    for index, recorded in enumerate(scans):
+        if limit is not None and index >= limit:
+            return
+        yield recorded
+
+
+def _stepper(config: PerceptionConfig, robot: RobotSpec | None, command: Any) -> Any:
+    if command is None:
+        perception = LocalPerception(config)
+
+        def perceive(recorded: RecordedScan, pose: np.ndarray, time: float) -> Any:
+            return perception.update(recorded.scan, pose, time), {}
+
+        return perceive
+    from zcbf_gym.control import FilterConfig, SafetyFilter
+
+    safety = SafetyFilter(robot, FilterConfig(perception=config))
+    u_nominal = np.asarray(command, dtype=np.float64)
+
+    def filtered(recorded: RecordedScan, pose: np.ndarray, time: float) -> Any:
+        u_safe, diagnostics = safety.filter(u_nominal, recorded.scan, pose, time)
+        extra = {
+            "filter_mode": diagnostics.mode,
+            "filter_status": diagnostics.status,
+            "v": float(u_safe[0]),
+            "w": float(u_safe[1]),
+            "time_total": diagnostics.total_time,
+        }
+        return diagnostics.perception, extra
+
+    return filtered
+
+
+def _row(index: int, recorded: RecordedScan, result: PerceptionResult | None, extra: dict) -> dict:
+    diagnostics = result.diagnostics if result is not None else {}
+    time_total = extra.pop("time_total", diagnostics.get("time_total", float("nan")))
+    return {
+        "index": index,
+        "stamp": recorded.stamp,
+        "n_points": diagnostics.get("n_points", 0),
+        "n_clusters": diagnostics.get("n_clusters", 0),
+        "n_tracks": 0 if result is None else result.num_tracks,
+        "n_dynamic": 0 if result is None else int(result.is_dynamic.sum()),
+        "time_ms": 1e3 * time_total,
+        **{key: extra.get(key, "") for key in ("filter_mode", "filter_status", "v", "w")},
+    }
+
+
+def _summary(
+    path: str | Path, rows: list[dict], skipped: int, any_pose: bool, config: PerceptionConfig
+) -> dict[str, Any]:
+    tracks = sum(r["n_tracks"] for r in rows)
+    dynamic = sum(r["n_dynamic"] for r in rows)
+    times = np.array([r["time_ms"] for r in rows])
+    stamps = np.array([r["stamp"] for r in rows])
+    return {
+        "recording": str(path),
+        "scans": len(rows),
+        "skipped_without_pose": skipped,
+        "poses": "recorded" if any_pose else "default",
+        "duration_s": float(stamps[-1] - stamps[0]) if rows else 0.0,
+        "track_frames": tracks,
+        "dynamic_track_frames": dynamic,
+        "dynamic_fraction": dynamic / tracks if tracks else 0.0,
+        "time_per_scan_ms": {
+            "median": float(np.median(times)),
+            "p95": float(np.percentile(times, 95)),
+            "max": float(times.max()),
+        },
+        "backend": config.backend,
+    }
+
+
+def _write(out: Path, rows: list[dict], summary: dict) -> None:
+    with (out / "scans.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
