@@ -12,7 +12,9 @@ filters.
 
 Other sub-commands: ``evaluate`` (the paper's comparison: methods x scenarios x seeds,
 tables and figures; :mod:`zcbf_gym.evaluation.command`), ``train`` (PPO with or without
-the filter; :mod:`zcbf_gym.training`) and ``enjoy`` (run a saved model like ``run``).
+the filter; :mod:`zcbf_gym.training`), ``enjoy`` (run a saved model like ``run``) and
+``replay`` (a recorded bag or CARMEN log through the perception;
+:mod:`zcbf_gym.evaluation.replay_command`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import numpy as np
 
 import zcbf_gym
 from zcbf_gym.evaluation.command import add_evaluate_parser
+from zcbf_gym.evaluation.replay_command import add_replay_parser
 from zcbf_gym.registration import MAX_EPISODE_STEPS
 
 logger = logging.getLogger(__name__)
@@ -317,6 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     listing = commands.add_parser("list", help="list scenarios and policies")
     listing.set_defaults(handler=_list)
     add_evaluate_parser(commands)
+    add_replay_parser(commands)
     _add_train_parser(commands)
     _add_enjoy_parser(commands)
     return parser

@@ -89,3 +89,19 @@ def test_the_stationary_bag_replays_at_the_default_pose(tmp_path: Path) -> None:
     assert report.summary["poses"] == "default"
     assert report.summary["scans"] == 60
     assert report.summary["track_frames"] > 0
+
+
+def test_replay_command_writes_the_summary_and_names_bad_input(
+    moving_robot_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from zcbf_gym.cli import main
+
+    out = tmp_path / "cli"
+    assert main(["replay", str(moving_robot_bag), "--out", str(out), "--no-figures"]) == 0
+    assert json.loads(capsys.readouterr().out)["scans"] == 40
+    assert (out / "scans.csv").exists()
+    assert main(["replay", str(tmp_path / "absent.bag"), "--out", str(out)]) == 2
+    assert "no recording at" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["replay", str(moving_robot_bag), "--command", "fast"])
+    assert exit_info.value.code == 2
