@@ -1,37 +1,64 @@
-"""Benchmark NavigationEnv: step and reset times, vectorized vs per-beam pymunk LiDAR.
+"""Benchmark NavigationEnv.step: LiDAR backends, an optional baseline tree, compile time.
 
-Prints medians over several episodes of random actions in a random scenario with
-20 obstacles (5 moving) and 360 beams, for the default vectorized ray cast and, in the
-same run, for the LiDAR that calls pymunk's ``segment_query_first`` per beam; then the
-median ``reset`` time, random scenario generation included.
+Every figure comes from a worker subprocess (this script with ``--worker``) pinned to one
+core, run in interleaved rounds so that the machine's load hits all variants alike:
 
-    python scripts/benchmark_env.py [--steps 4000] [--static 15] [--dynamic 5]
+- the env of this tree with the numba ray cast (the default), the numpy reference and the
+  per-beam pymunk ``segment_query_first`` LiDAR;
+- with ``--baseline DIR``, the env of another source tree (e.g. a ``git archive`` of an
+  older commit) with its default LiDAR: the "before" figure of the same run;
+- ``np.add`` on two 8-float arrays in every worker, the yardstick for the machine's speed.
 
-The process pins itself to one core (Linux) so the figure is a one-core figure.
+Each worker drives a random scenario with 20 obstacles (5 moving) and 360 beams with
+random actions (episodes restart, untimed, when they end) and reports the median step
+time. Then two more workers with an empty numba cache directory report the first
+``reset + step`` (the kernels compile) and the same in a second process (loaded from that
+cache), and the median ``reset`` time with random scenario generation.
+
+    python scripts/benchmark_env.py [--steps 3000] [--rounds 3] [--baseline /tmp/base]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from zcbf_gym.envs.navigation import NavigationEnv
+REPO = Path(__file__).resolve().parents[1]
 
 
-def make_env(backend: str, n_static: int, n_dynamic: int) -> NavigationEnv:
-    return NavigationEnv(
-        scenario="random",
-        n_static=n_static,
-        n_dynamic=n_dynamic,
-        lidar={"num_beams": 360, "backend": backend},
-    )
+def pin_to_one_core() -> None:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
 
-def step_times(env: NavigationEnv, steps: int, seed: int) -> list[float]:
+def yardstick_us(repeats: int = 20000) -> float:
+    """Median time of ``np.add`` on two 8-float arrays into a third [us]."""
+    a, b, out = np.ones(8), np.ones(8), np.empty(8)
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter_ns()
+        np.add(a, b, out=out)
+        samples.append(time.perf_counter_ns() - start)
+    return statistics.median(samples) / 1000.0
+
+
+def make_env(backend: str | None, n_static: int, n_dynamic: int):
+    from zcbf_gym.envs.navigation import NavigationEnv
+
+    lidar = {"num_beams": 360} if backend is None else {"num_beams": 360, "backend": backend}
+    return NavigationEnv(scenario="random", n_static=n_static, n_dynamic=n_dynamic, lidar=lidar)
+
+
+def step_times(env, steps: int, seed: int) -> list[float]:
     """Per-step wall times [s]; episodes restart (untimed) when they end."""
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, size=(steps, 2)).astype(np.float32)
@@ -46,50 +73,86 @@ def step_times(env: NavigationEnv, steps: int, seed: int) -> list[float]:
     return times
 
 
-def reset_times(env: NavigationEnv, count: int, seed: int) -> list[float]:
-    env.reset(seed=seed)
-    times = []
-    for _ in range(count):
+def worker(args: argparse.Namespace) -> dict[str, float]:
+    pin_to_one_core()
+    backend = None if args.backend == "default" else args.backend
+    if args.mode == "first-step":
         start = time.perf_counter()
-        env.reset()
-        times.append(time.perf_counter() - start)
-    return times
+        env = make_env(backend, args.static, args.dynamic)
+        env.reset(seed=0)
+        env.step(np.zeros(2, dtype=np.float32))
+        return {"seconds": time.perf_counter() - start}
+    env = make_env(backend, args.static, args.dynamic)
+    if args.mode == "reset":
+        env.reset(seed=2)
+        samples = []
+        for _ in range(args.resets):
+            start = time.perf_counter()
+            env.reset()
+            samples.append(time.perf_counter() - start)
+        return {"median_ms": statistics.median(samples) * 1e3}
+    step_times(env, 300, seed=1)  # warm-up (and compilation, if any)
+    median = statistics.median(step_times(env, args.steps, seed=args.seed))
+    return {"median_us": median * 1e6, "yardstick_us": yardstick_us()}
+
+
+def run_worker(tree: Path, backend: str, mode: str, args, env_extra=None) -> dict[str, float]:
+    command = [sys.executable, str(Path(__file__).resolve()), "--worker", "--mode", mode]
+    command += ["--backend", backend, "--steps", str(args.steps), "--seed", str(args.seed)]
+    command += ["--static", str(args.static), "--dynamic", str(args.dynamic)]
+    command += ["--resets", str(args.resets)]
+    environment = {**os.environ, "PYTHONPATH": str(tree), **(env_extra or {})}
+    output = subprocess.run(command, env=environment, capture_output=True, text=True, check=True)
+    return json.loads(output.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--static", type=int, default=15)
     parser.add_argument("--dynamic", type=int, default=5)
-    parser.add_argument("--resets", type=int, default=200)
+    parser.add_argument("--resets", type=int, default=100)
+    parser.add_argument("--baseline", type=Path, help="another source tree to time alike")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--mode", default="steps", help=argparse.SUPPRESS)
+    parser.add_argument("--backend", default="default", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    if args.worker:
+        print(json.dumps(worker(args)))
+        return
 
+    variants = [(REPO, "numba"), (REPO, "numpy"), (REPO, "pymunk")]
+    if args.baseline is not None:
+        variants.insert(0, (args.baseline.resolve(), "default"))
     print(
-        f"NavigationEnv, random scenario with {args.static} static + {args.dynamic} moving "
-        f"obstacles, 360 beams, {args.steps} random-action steps per backend"
+        f"NavigationEnv.step, random scenario, {args.static} static + {args.dynamic} moving "
+        f"obstacles, 360 beams, {args.steps} random-action steps x {args.rounds} rounds"
     )
-    medians = {}
-    for backend in ("vectorized", "pymunk"):
-        env = make_env(backend, args.static, args.dynamic)
-        step_times(env, 200, seed=1)  # warm-up
-        median = statistics.median(step_times(env, args.steps, seed=0))
-        medians[backend] = median
+    results: dict[tuple[Path, str], list[dict[str, float]]] = {v: [] for v in variants}
+    for _ in range(args.rounds):
+        for variant in variants:
+            results[variant].append(run_worker(*variant, "steps", args))
+    for (tree, backend), rounds in results.items():
+        median = statistics.median(r["median_us"] for r in rounds)
+        stick = statistics.median(r["yardstick_us"] for r in rounds)
+        name = f"baseline {tree}" if tree != REPO else f"this tree, LiDAR {backend}"
         print(
-            f"  step, {backend:10s} LiDAR: median {median * 1e6:7.1f} us"
-            f" ({1 / median:8.0f} steps/s)"
+            f"  {name:40s} median {median:8.1f} us ({1e6 / median:7.0f} steps/s); "
+            f"np.add(8) {stick:.3f} us; rounds: "
+            + ", ".join(f"{r['median_us']:.1f}" for r in rounds)
         )
-        env.close()
+    with tempfile.TemporaryDirectory() as cache:
+        fresh = {"NUMBA_CACHE_DIR": cache}
+        compiled = run_worker(REPO, "numba", "first-step", args, fresh)["seconds"]
+        cached = run_worker(REPO, "numba", "first-step", args, fresh)["seconds"]
     print(
-        f"  speed-up of the vectorized LiDAR env: {medians['pymunk'] / medians['vectorized']:.2f}x"
+        f"  first reset + step in a new process: {compiled:.2f} s with an empty numba "
+        f"cache (compilation), {cached:.2f} s with the cache filled"
     )
-    env = make_env("vectorized", args.static, args.dynamic)
-    resets = reset_times(env, args.resets, seed=2)
-    print(
-        f"  reset (random scenario generated): median {statistics.median(resets) * 1e3:.2f} ms, "
-        f"p90 {np.percentile(resets, 90) * 1e3:.2f} ms over {args.resets} resets"
-    )
+    resets = run_worker(REPO, "numba", "reset", args)["median_ms"]
+    print(f"  reset (random scenario generated): median {resets:.2f} ms over {args.resets}")
 
 
 if __name__ == "__main__":

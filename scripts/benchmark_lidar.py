@@ -1,13 +1,14 @@
-"""Micro-benchmark of the simulator core: World.step and the two LiDAR implementations.
+"""Micro-benchmark of the simulator core: World.step and the three LiDAR implementations.
 
 Builds a seeded 12 m x 8 m world with 20 obstacles (5 moving: Bounce, Waypoints, Orbit,
 RandomWalk, Bounce) of all three shapes, drives the robot with a wandering input, and
-prints per-call medians [us] of ``World.step``, ``Lidar.scan`` (vectorized),
-``PymunkLidar.scan`` (one pymunk query per beam), their ratio and ``step + scan``, all
-measured in the same run. The whole-env benchmark lives elsewhere (the env adds
-observation encoding and reward on top).
+prints per-call medians [us] of ``World.step``, ``Lidar.scan`` with the numba kernel (the
+default) and with the numpy reference, ``PymunkLidar.scan`` (one pymunk query per beam),
+their ratios, ``step + scan`` and the ``np.add`` yardstick, all measured in the same run.
+The whole-env benchmark is ``scripts/benchmark_env.py`` (the env adds observation
+encoding and reward on top).
 
-Usage: python scripts/benchmark_lidar.py [--steps 3000] [--beams 360] [--seed 0]
+Usage: PYTHONPATH=. python scripts/benchmark_lidar.py [--steps 3000] [--beams 360] [--seed 0]
 """
 
 from __future__ import annotations
@@ -102,12 +103,15 @@ def main() -> None:
     world = World(scenario, robot, np.random.default_rng(args.seed))
     config = LidarConfig(num_beams=args.beams)
     lidar, oracle = Lidar(config, world), PymunkLidar(config, world)
+    reference = Lidar(LidarConfig(num_beams=args.beams, backend="numpy"), world)
+    lidar.scan()  # compile (or load from the cache) before timing
     rng = np.random.default_rng(args.seed + 1)
     moving = sum(o.is_moving for o in scenario.obstacles)
     print(f"{len(scenario.obstacles)} obstacles ({moving} moving), {args.beams} beams")
 
-    step_ns, scan_ns, oracle_ns, both_ns = [], [], [], []
-    worst = 0.0
+    step_ns, scan_ns, numpy_ns, oracle_ns, both_ns, add_ns = [], [], [], [], [], []
+    a, b, out = np.ones(8), np.ones(8), np.empty(8)
+    worst = worst_numpy = 0.0
     for k in range(args.steps):
         u = np.array([robot.v_max * rng.uniform(0.3, 1.0), robot.w_max * math.sin(0.05 * k)])
         t0 = time.perf_counter_ns()
@@ -118,24 +122,39 @@ def main() -> None:
         step_ns.append(t1 - t0)
         scan_ns.append(t2 - t1)
         both_ns.append(t2 - t0)
+        t3 = time.perf_counter_ns()
+        numpy_scan = reference.scan()
+        t4 = time.perf_counter_ns()
+        np.add(a, b, out=out)
+        add_ns.append(time.perf_counter_ns() - t4)
+        numpy_ns.append(t4 - t3)
+        worst_numpy = max(worst_numpy, _max_difference(scan.ranges, numpy_scan.ranges))
         if k % 10 == 0:  # the oracle is slow: sample it
-            t3 = time.perf_counter_ns()
-            reference = oracle.scan()
-            oracle_ns.append(time.perf_counter_ns() - t3)
-            finite = np.isfinite(reference.ranges)
-            if finite.any():
-                error = np.abs(scan.ranges[finite] - reference.ranges[finite]).max()
-                worst = max(worst, float(error))
+            t5 = time.perf_counter_ns()
+            oracle.scan()
+            oracle_ns.append(time.perf_counter_ns() - t5)
+            worst = max(worst, _max_difference(scan.ranges, oracle.scan().ranges))
         if collided:
             world.teleport_robot(scenario.start)
 
-    vectorized, per_beam = median_us(scan_ns), median_us(oracle_ns)
+    compiled, numpy_cast, per_beam = median_us(scan_ns), median_us(numpy_ns), median_us(oracle_ns)
     print(f"world.step           median {median_us(step_ns):8.1f} us")
-    print(f"Lidar.scan           median {vectorized:8.1f} us  (vectorized)")
+    print(f"Lidar.scan           median {compiled:8.1f} us  (numba kernel, the default)")
+    print(f"Lidar.scan           median {numpy_cast:8.1f} us  (numpy reference)")
     print(f"PymunkLidar.scan     median {per_beam:8.1f} us  (per-beam segment_query_first)")
-    print(f"scan speed-up        {per_beam / vectorized:8.1f} x")
-    print(f"world.step + scan    median {median_us(both_ns):8.1f} us")
-    print(f"max |vectorized - pymunk| over sampled scans: {worst:.2e} m")
+    print(f"numba vs numpy       {numpy_cast / compiled:8.1f} x faster")
+    print(f"numba vs pymunk      {per_beam / compiled:8.1f} x faster")
+    print(f"world.step + scan    median {median_us(both_ns):8.1f} us  (numba scan)")
+    print(f"np.add on 8 floats   median {median_us(add_ns):8.3f} us  (yardstick)")
+    print(f"max |numba - pymunk| over sampled scans: {worst:.2e} m")
+    print(f"max |numba - numpy| over all scans: {worst_numpy:.2e} m")
+
+
+def _max_difference(ours: np.ndarray, reference: np.ndarray) -> float:
+    finite = np.isfinite(reference)
+    if not finite.any():
+        return 0.0
+    return float(np.abs(ours[finite] - reference[finite]).max())
 
 
 if __name__ == "__main__":

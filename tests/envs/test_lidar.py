@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -29,8 +30,19 @@ def world_with(obstacles=(), arena=(0.0, 0.0, 4.0, 4.0), start=(2.0, 2.0, 0.0), 
     return World(scenario, robot, np.random.default_rng(0))
 
 
-def both(config: LidarConfig, world: World) -> tuple[np.ndarray, np.ndarray]:
-    return Lidar(config, world).scan().ranges, PymunkLidar(config, world).scan().ranges
+def both(
+    config: LidarConfig, world: World, *, skip_first: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """The default (numba) scan and pymunk's; the numpy reference must agree (from beam 1
+    on with ``skip_first``: a beam exactly through a corner hits or misses by rounding)."""
+    ours = Lidar(config, world).scan().ranges
+    first = 1 if skip_first else 0
+    assert_scans_agree(ours[first:], numpy_scan(config, world)[first:])
+    return ours, PymunkLidar(config, world).scan().ranges
+
+
+def numpy_scan(config: LidarConfig, world: World) -> np.ndarray:
+    return Lidar(replace(config, backend="numpy"), world).scan().ranges
 
 
 def assert_scans_agree(ours: np.ndarray, oracle: np.ndarray, atol: float = 1e-9) -> None:
@@ -182,7 +194,7 @@ def test_beams_graze_rotated_corners_like_pymunk() -> None:
         for epsilon in (0.0, 1e-10, -1e-10):
             bearing = math.atan2(corner[1] - 1.5, corner[0] - 1.5) + epsilon
             world.teleport_robot((1.5, 1.5, bearing))
-            ours, oracle = both(LidarConfig(num_beams=90), world)
+            ours, oracle = both(LidarConfig(num_beams=90), world, skip_first=epsilon == 0.0)
             if epsilon == 0.0:
                 # Exactly through a silhouette corner, rounding decides hit or miss (in
                 # either implementation); a hit must be at the corner.
@@ -224,12 +236,15 @@ def compare_on_random_worlds(
     for seed in range(seeds):
         world = World(grid_scenario(seed, moving=8), BURGER, np.random.default_rng(seed))
         lidar, oracle = Lidar(config, world), PymunkLidar(config, world)
+        reference = Lidar(replace(config, backend="numpy"), world)
         rng = np.random.default_rng(rng_offset + seed)
         for step in range(steps):
             world.step(rng.uniform([-0.2, -2.0], [0.5, 2.0]))  # obstacles move
             if step % teleport_every == 0:
                 world.teleport_robot(random_free_pose(world, rng))
-            assert_scans_agree(lidar.scan().ranges, oracle.scan().ranges)
+            ours = lidar.scan().ranges
+            assert_scans_agree(ours, oracle.scan().ranges)
+            assert_scans_agree(ours, reference.scan().ranges)
 
 
 def test_sees_moving_obstacles_where_they_are() -> None:
@@ -310,9 +325,15 @@ def test_scan_is_a_fresh_value() -> None:
 def test_backend_selects_the_implementation_and_rejects_unknown_names():
     world = World(grid_scenario(3), BURGER, np.random.default_rng(4))
     fast = make_lidar(LidarConfig(), world)
+    reference = make_lidar(LidarConfig(backend="numpy"), world)
     slow = make_lidar(LidarConfig(backend="pymunk"), world)
-    assert isinstance(fast, Lidar) and isinstance(slow, PymunkLidar)
+    assert LidarConfig().backend == "numba"
+    assert isinstance(fast, Lidar) and isinstance(reference, Lidar)
+    assert isinstance(slow, PymunkLidar)
     np.testing.assert_allclose(fast.scan().ranges, slow.scan().ranges, atol=1e-9)
+    np.testing.assert_allclose(fast.scan().ranges, reference.scan().ranges, atol=1e-9)
+    with pytest.raises(ValueError, match="backend"):
+        LidarConfig(backend="vectorized")  # the numpy reference's old name
     with pytest.raises(ValueError, match="backend"):
         LidarConfig(backend="gpu")
 

@@ -1,9 +1,10 @@
-"""A planar 2-D LiDAR: a vectorized ray cast over the world, and a pymunk reference.
+"""A planar 2-D LiDAR: a ray cast over the world (compiled or numpy), and a pymunk reference.
 
 :class:`Lidar` intersects each beam with the walls, polygon edges and circles whose bearings
-it can meet (angular culling), in numpy array operations on preallocated buffers (``out=``
-almost everywhere: fresh temporaries of ~100 KB made the cast ~3x slower through allocator
-churn).
+it can meet (angular culling): by default in the numba kernel of
+:mod:`zcbf_gym.envs.lidar_kernels`, or (``backend="numpy"``, the reference) in numpy array
+operations on preallocated buffers (``out=`` almost everywhere: fresh temporaries of
+~100 KB made the cast ~3x slower through allocator churn).
 :class:`PymunkLidar` produces the same scan with one ``Space.segment_query_first`` per
 beam; it is the test oracle and the benchmark baseline (``scripts/benchmark_lidar.py``).
 The sensor model both share (:class:`LidarConfig`, range limits, noise, dropouts) is in
@@ -22,6 +23,7 @@ import math
 import numpy as np
 
 from zcbf_gym.common import LaserScan
+from zcbf_gym.envs.lidar_kernels import cast_rays, sensor_inside
 from zcbf_gym.envs.lidar_model import LIDAR_BACKENDS, TWO_PI, LidarConfig, ScanOutput
 from zcbf_gym.envs.world import OBSTACLE_FILTER, World
 
@@ -31,7 +33,13 @@ PIECES = 3  # periodic images of a beam interval (see Lidar._build_beams)
 
 
 class Lidar:
-    """Vectorized ray cast of the beams against the walls, polygon edges and circles.
+    """Ray cast of the beams against the walls, polygon edges and circles.
+
+    ``config.backend`` chooses the implementation: ``"numba"`` (the default) runs the
+    compiled kernel :func:`zcbf_gym.envs.lidar_kernels.cast_rays` on the world's
+    :attr:`~zcbf_gym.envs.world.World.shape_tables`; ``"numpy"`` runs the array passes
+    described below, kept as the reference the kernel is tested against. Both make the
+    same candidate rows, culling and beam intervals, and agree to rounding.
 
     Each wall, polygon edge and circle is a candidate row ``(W0, W1, W2, W3)`` relative to
     the sensor: an edge from ``A`` to ``B`` is ``(A, B)``, a circle centred at ``P`` is
@@ -79,6 +87,32 @@ class Lidar:
         self._shifts = np.empty((len(self._centres), 8))
         self._to_shifts = np.array([[1.0, 0, 1, 0, 0, 1, 1, 0], [0, 1, 0, 1, -1, 0, 0, 1]])
         self._build_views()
+        self._compiled = config.backend == "numba"
+        if self._compiled:
+            tables, beam_terms = world.shape_tables, self._beam_terms
+            self._kernel_centres = world.centre_table
+            self._inside_args = (
+                tables.seg_start,
+                tables.seg_normal,
+                tables.seg_owner,
+                tables.poly_bounds,
+                tables.circle_owner,
+                tables.circle_radius,
+            )
+            self._cast_args = (
+                tables.seg_start,
+                tables.seg_end,
+                tables.seg_normal,
+                tables.seg_owner,
+                tables.circle_owner,
+                tables.circle_radius,
+                np.ascontiguousarray(beam_terms[:, 1]),
+                np.ascontiguousarray(beam_terms[:, 2]),
+                float(config.angle_increment),
+                self._period,
+                float(config.range_max),
+                self._ranges,
+            )
 
     # ------------------------------------------------------------ geometry tables
     def _build_candidates(self, world: World) -> None:
@@ -190,6 +224,7 @@ class Lidar:
         # Interval [u, v] (u from a bearing in [-1.5 pi, 1.5 pi], v - u <= one period)
         # -> pieces [u - 1, v + 2) shifted by +1, 0 and -1 periods: the images that can
         # meet the beams in [0, period). Their floors widen each by >= 1 beam either side.
+        self._period = period
         shifts = period * np.array([1.0, 0.0, -1.0])
         self._lo_shift = 1.0 - shifts
         self._hi_shift = 2.0 + shifts
@@ -213,6 +248,8 @@ class Lidar:
         """
         pose = self.world.robot_pose
         ranges = self._ranges
+        if self._compiled:
+            return self._scan_compiled(pose, rng)
         if self._select(pose[:2]):
             # As pymunk's segment query: a beam starting inside a shape hits it at 0.
             ranges.fill(0.0)
@@ -227,6 +264,15 @@ class Lidar:
                 # fmin: NaN (degenerate 0/0 pairs, sensor on an edge's line) never wins.
                 np.fmin.at(ranges, beam, self._cast(beam, split))
         return self._output.finish(ranges, rng)
+
+    def _scan_compiled(self, pose: np.ndarray, rng: np.random.Generator | None) -> LaserScan:
+        x, y, theta = pose.tolist()
+        centres = self._kernel_centres
+        if sensor_inside(x, y, centres, *self._inside_args):
+            self._ranges.fill(0.0)  # as pymunk's segment query from inside a shape
+        else:
+            cast_rays(x, y, theta + self.config.angle_min, centres, *self._cast_args)
+        return self._output.finish(self._ranges, rng)
 
     def _select(self, position: np.ndarray) -> bool:
         """Candidate rows relative to the sensor at ``position``, and which are kept;

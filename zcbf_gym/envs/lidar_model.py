@@ -17,7 +17,7 @@ from zcbf_gym.common import LaserScan
 from zcbf_gym.envs.world import World
 
 TWO_PI = 2.0 * math.pi
-LIDAR_BACKENDS = ("vectorized", "pymunk")
+LIDAR_BACKENDS = ("numba", "numpy", "pymunk")
 
 
 @dataclass(frozen=True)
@@ -40,9 +40,10 @@ class LidarConfig:
             readings are clipped to ``[range_min, range_max]``.
         dropout_prob: probability in ``[0, 1]`` that a reading is replaced by ``NaN``.
         clockwise: scan clockwise (negative ``angle_increment``).
-        backend: ``"vectorized"`` (numpy over all beams, the default) or ``"pymunk"`` (one
-            ``segment_query_first`` per beam: the same scan, ~10x slower; for checks and
-            benchmarks).
+        backend: ``"numba"`` (the compiled ray cast, the default), ``"numpy"`` (the same
+            cast in numpy array passes: the reference the kernel is tested against) or
+            ``"pymunk"`` (one ``segment_query_first`` per beam: the same scan, slower still;
+            for checks and benchmarks).
     """
 
     num_beams: int = 360
@@ -53,7 +54,7 @@ class LidarConfig:
     noise_std: float = 0.0
     dropout_prob: float = 0.0
     clockwise: bool = False
-    backend: str = "vectorized"
+    backend: str = "numba"
 
     def __post_init__(self) -> None:
         if self.backend not in LIDAR_BACKENDS:

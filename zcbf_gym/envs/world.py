@@ -20,6 +20,7 @@ from zcbf_gym.common import RobotSpec, unicycle_arc
 from zcbf_gym.envs.geometry import body_vertices, bounding_radius, obstacle_shapes
 from zcbf_gym.envs.motions import ObstacleMotions
 from zcbf_gym.envs.scenario import Circle, Obstacle, Scenario
+from zcbf_gym.envs.shape_tables import ShapeTables
 
 ROBOT_CATEGORY = 0b1
 """pymunk collision category of the robot shape (obstacles and walls keep all categories)."""
@@ -76,8 +77,11 @@ class World:
         self.obstacle_bodies, self.obstacle_shapes = self._add_obstacles()
         self._motions = ObstacleMotions(self.obstacles, self.dt, rng)
         self._moving_bodies = [self.obstacle_bodies[i] for i in self._motions.order]
-        self._positions = np.array([o.position for o in self.obstacles], dtype=np.float64)
-        self._positions = self._positions.reshape(len(self.obstacles), 2)
+        # Obstacle centres and, in the last row, the origin (the walls' owner in the
+        # shape tables); the kernels read the whole table, the rest of the world the view.
+        self._centres = np.zeros((len(self.obstacles) + 1, 2))
+        self._positions = self._centres[:-1]
+        self._positions[...] = np.array([o.position for o in self.obstacles]).reshape(-1, 2)
         self.obstacle_positions = self._positions.view()
         """Current obstacle centres ``(n, 2)`` [m]: a read-only view, updated in place."""
         self.obstacle_positions.flags.writeable = False
@@ -86,6 +90,12 @@ class World:
         )
         """World-frame polygon vertices relative to the centre (constant: obstacles only
         translate), ``None`` for circles."""
+        self.shape_tables = ShapeTables.build(
+            scenario.arena,
+            self.outline_offsets,
+            tuple(getattr(o.shape, "radius", 0.0) for o in self.obstacles),
+        )
+        """The walls, edges and circles as flat arrays for the compiled kernels."""
         self._bounding_radii = np.array([bounding_radius(o.shape) for o in self.obstacles])
         self._bounding_radii = self._bounding_radii.reshape(len(self.obstacles))
         self._is_moving = np.array([o.is_moving for o in self.obstacles], dtype=bool)
@@ -130,6 +140,14 @@ class World:
         pose = self._pose.copy()
         pose[2] = math.remainder(pose[2], 2.0 * math.pi)
         return pose
+
+    @property
+    def centre_table(self) -> np.ndarray:
+        """Obstacle centres ``(n + 1, 2)`` [m] and the origin (last row), for the
+        kernels' :attr:`shape_tables` (read-only view, updated in place)."""
+        view = self._centres.view()
+        view.flags.writeable = False
+        return view
 
     @property
     def robot_heading_unwrapped(self) -> float:
