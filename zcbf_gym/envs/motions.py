@@ -103,7 +103,6 @@ class ObstacleMotions:
         self.block = 64
         """Substeps computed ahead per block (see :meth:`advance`)."""
         self._block = np.empty((0, n, 2))
-        self._block_velocities: list[list[list[float]]] = []
         self._block_size = 0
         self._cursor = 0
 
@@ -173,17 +172,22 @@ class ObstacleMotions:
         Returns:
             ``(positions, velocities)``: centres after each substep ``(count, n, 2)`` [m]
             (a view, valid until the next call) and, per substep, the average velocity
-            ``(vx, vy)`` [m/s] of each obstacle over it as Python floats, ready for
-            ``pymunk.Body.velocity``. Call :meth:`commit` with how many substeps happened.
+            ``(vx, vy)`` [m/s] of each obstacle over it as Python floats. Call
+            :meth:`commit` with how many substeps happened.
         """
+        path = self.advance_path(count, rng)
+        return path[1:], (np.diff(path, axis=0) / self.dt).tolist()
+
+    def advance_path(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """Centres now and after each of the next ``count`` substeps ``(count + 1, n, 2)``
+        [m] (a view, valid until the next call), without committing them (see
+        :meth:`advance`)."""
         if count < 1:
             raise ValueError(f"ObstacleMotions.advance count must be >= 1, got {count}")
         if self._cursor + count > self._block_size:
             self._fill(max(count, self.block), rng)
         start = self._cursor
-        return self._block[start + 1 : start + 1 + count], self._block_velocities[
-            start : start + count
-        ]
+        return self._block[start : start + 1 + count]
 
     def commit(self, count: int) -> None:
         """Accept the first ``count`` substeps of the last :meth:`advance`."""
@@ -223,7 +227,6 @@ class ObstacleMotions:
         if walk.stop > walk.start:
             self._fill_walk(size, rng, heading, unfolded, rows[:, walk])
         self._block = block
-        self._block_velocities = (np.diff(block, axis=0) / self.dt).tolist()
         self._block_size = size
         self._cursor = 0
 

@@ -17,6 +17,7 @@ import numpy as np
 import pymunk
 
 from zcbf_gym.common import RobotSpec, unicycle_arc
+from zcbf_gym.envs.contact_kernels import first_contact, signed_clearance
 from zcbf_gym.envs.geometry import body_vertices, bounding_radius, obstacle_shapes
 from zcbf_gym.envs.motions import ObstacleMotions
 from zcbf_gym.envs.scenario import Circle, Obstacle, Scenario
@@ -28,8 +29,10 @@ ROBOT_CATEGORY = 0b1
 OBSTACLE_FILTER = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)
 """Query filter that sees every obstacle and wall but not the robot."""
 
-_SET_VELOCITY = pymunk.Body.velocity.fset
-_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset
+CONTACT_SPACING = 0.25
+"""Largest motion between two contact samples, as a fraction of the robot radius."""
+
+_SET_POSITION = pymunk.Body.position.fset
 
 
 class World:
@@ -72,11 +75,11 @@ class World:
         self.substeps = int(substeps)
         self.dt = self.control_period / self.substeps
         self.obstacles: tuple[Obstacle, ...] = tuple(scenario.obstacles)
-        self.space = pymunk.Space()
+        self._space = pymunk.Space()
         self.wall_shapes = self._add_walls()
-        self.obstacle_bodies, self.obstacle_shapes = self._add_obstacles()
+        self._obstacle_bodies, self._obstacle_shapes = self._add_obstacles()
         self._motions = ObstacleMotions(self.obstacles, self.dt, rng)
-        self._moving_bodies = [self.obstacle_bodies[i] for i in self._motions.order]
+        self._moving_bodies = [self._obstacle_bodies[i] for i in self._motions.order]
         # Obstacle centres and, in the last row, the origin (the walls' owner in the
         # shape tables); the kernels read the whole table, the rest of the world the view.
         self._centres = np.zeros((len(self.obstacles) + 1, 2))
@@ -100,14 +103,14 @@ class World:
         self._bounding_radii = self._bounding_radii.reshape(len(self.obstacles))
         self._is_moving = np.array([o.is_moving for o in self.obstacles], dtype=bool)
         self._pose = np.array(scenario.start, dtype=np.float64)
-        self.robot_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self.robot_body.position = (float(self._pose[0]), float(self._pose[1]))
-        self.robot_body.angle = float(self._pose[2])
-        self.robot_shape = pymunk.Circle(self.robot_body, float(robot.radius))
-        self.robot_shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
-        self.space.add(self.robot_body, self.robot_shape)
-        arena = scenario.arena
-        self._query_distance = math.hypot(arena.x_max - arena.x_min, arena.y_max - arena.y_min)
+        self._robot_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self._robot_body.position = (float(self._pose[0]), float(self._pose[1]))
+        self._robot_body.angle = float(self._pose[2])
+        self._robot_shape = pymunk.Circle(self._robot_body, float(robot.radius))
+        self._robot_shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
+        self._space.add(self._robot_body, self._robot_shape)
+        self._pymunk_stale = False
+        self._setup_contact()
         self.time = 0.0
         self.collided = False
 
@@ -116,10 +119,10 @@ class World:
         a = self.scenario.arena
         corners = [(a.x_min, a.y_min), (a.x_max, a.y_min), (a.x_max, a.y_max), (a.x_min, a.y_max)]
         walls = [
-            pymunk.Segment(self.space.static_body, corners[i], corners[(i + 1) % 4], 0.0)
+            pymunk.Segment(self._space.static_body, corners[i], corners[(i + 1) % 4], 0.0)
             for i in range(4)
         ]
-        self.space.add(*walls)
+        self._space.add(*walls)
         return walls
 
     def _add_obstacles(self) -> tuple[list[pymunk.Body], list[list[pymunk.Shape]]]:
@@ -128,7 +131,7 @@ class World:
             kind = pymunk.Body.KINEMATIC if obstacle.is_moving else pymunk.Body.STATIC
             body = pymunk.Body(body_type=kind)
             made = obstacle_shapes(obstacle, body)
-            self.space.add(body, *made)
+            self._space.add(body, *made)
             bodies.append(body)
             shapes.append(made)
         return bodies, shapes
@@ -163,9 +166,8 @@ class World:
         if not all(math.isfinite(v) for v in (x, y, theta)):
             raise ValueError(f"World.teleport_robot pose must be finite, got {(x, y, theta)}")
         self._pose = np.array([x, y, theta])
-        self.robot_body.position = (x, y)
-        self.robot_body.angle = theta
-        self.space.reindex_shapes_for_body(self.robot_body)
+        self._pymunk_stale = True
+        self._clearance = self._clearance_now()
 
     @property
     def substep_count(self) -> int:
@@ -175,61 +177,139 @@ class World:
     def step(self, u: np.ndarray) -> bool:
         """Advance one control period with the input ``u = (v [m/s], w [rad/s])``.
 
-        ``u`` is applied as given (the caller enforces the input set). Integration stops
-        after the first substep that ends in a collision, leaving the robot and the
-        obstacles there; :attr:`time` then advances by the substeps actually simulated.
+        ``u`` is applied as given (the caller enforces the input set). Contact is checked
+        continuously (:mod:`zcbf_gym.envs.contact_kernels`): between two checks neither
+        the robot nor any obstacle moves more than :data:`CONTACT_SPACING` robot radii,
+        so neither can pass through a wall or a thin obstacle. On the first contact the
+        robot stops where it touched; the obstacles finish the substep in which it
+        happened and :attr:`time` advances by the substeps begun. At the default speeds
+        and substeps the checks fall on the substep ends, as before.
 
         Returns:
-            True if the robot disc touches or overlaps an obstacle or wall.
+            True if the robot disc touched or overlapped an obstacle or wall.
         """
         v, w = float(u[0]), float(u[1])
         if not (math.isfinite(v) and math.isfinite(w)):
             raise ValueError(f"World.step input u = (v, w) must be finite, got {(v, w)}")
-        dt = self.dt
-        velocities = self._motions.advance(self.substeps, self.rng)[1]
-        robot_body, space, robot_shape = self.robot_body, self.space, self.robot_shape
-        # The property setters called directly skip pymunk's Python __setattr__ hook
-        # (0.37 vs 0.67 us per call; ~20 calls per step).
-        set_velocity = _SET_VELOCITY
+        dt, substeps = self.dt, self.substeps
+        path = self._motions.advance_path(substeps, self.rng)
         x, y, theta = self._pose.tolist()
-        done = 0
-        collided = False
-        for k in range(self.substeps):
-            nx, ny, ntheta = unicycle_arc(x, y, theta, v, w, dt)
-            set_velocity(robot_body, ((nx - x) / dt, (ny - y) / dt))
-            _SET_ANGULAR_VELOCITY(robot_body, (ntheta - theta) / dt)
-            for body, velocity in zip(self._moving_bodies, velocities[k], strict=True):
-                set_velocity(body, velocity)
-            space.step(dt)
-            x, y, theta = nx, ny, ntheta
-            done = k + 1
-            if space.shape_query(robot_shape):
-                collided = True
-                break
-        self._pose = np.array((x, y, theta))
-        self._motions.commit(done)
+        rows = [(x, y, theta)]
+        for _ in range(substeps):
+            x, y, theta = unicycle_arc(x, y, theta, v, w, dt)
+            rows.append((x, y, theta))
+        poses = self._poses
+        poses[...] = rows
+        contact = first_contact(
+            poses, v, w, dt, self._moving_rows, path, self._scratch_centres,
+            *self._contact_args,
+        )  # fmt: skip
+        stop = self._contact_out
+        collided = contact >= 0
+        self._pose = stop[:3].copy() if collided else poses[substeps].copy()
+        self._motions.commit(contact + 1 if collided else substeps)
         if self._motions.count:
             self._positions[self._motions.order] = self._motions.positions
+        # On contact the obstacles moved on to the end of the substep.
+        self._clearance = self._clearance_now() if collided else float(stop[3])
+        self._pymunk_stale = True
         self.time = self._motions.substep * dt
         self.collided = collided
         return collided
 
     def in_collision(self) -> bool:
-        """Whether the robot disc touches or overlaps any obstacle or wall (pymunk query)."""
-        return bool(self.space.shape_query(self.robot_shape))
+        """Whether the robot disc touches or overlaps any obstacle or wall (pymunk query,
+        independent of the contact kernel)."""
+        return bool(self.space.shape_query(self._robot_shape))
 
     def min_clearance(self) -> float:
         """Distance [m] from the robot disc to the nearest obstacle or wall.
 
         ``<= 0`` when touching or overlapping (minus the penetration of the centre-nearest
-        shape). From pymunk's ``point_query_nearest`` on the robot centre, minus the radius.
+        shape), as pymunk's ``point_query_nearest`` on the robot centre minus the radius
+        (computed by :func:`~zcbf_gym.envs.contact_kernels.signed_clearance`; a test
+        compares the two).
         """
-        hit = self.space.point_query_nearest(
-            (float(self._pose[0]), float(self._pose[1])), self._query_distance, OBSTACLE_FILTER
+        return self._clearance
+
+    # ------------------------------------------------------------ contact and pymunk
+    def _setup_contact(self) -> None:
+        self._moving_rows = np.ascontiguousarray(self._motions.order, dtype=np.intp)
+        self._scratch_centres = self._centres.copy()  # static rows never change
+        self._poses = np.empty((self.substeps + 1, 3))
+        self._contact_out = np.empty(4)
+        self._contact_args = (
+            float(self.robot.radius),
+            CONTACT_SPACING * float(self.robot.radius),
+            *self._table_args,
+            self._contact_out,
         )
-        if hit is None:
-            return math.inf
-        return float(hit.distance) - float(self.robot.radius)
+        self._clearance = self._clearance_now()
+
+    @property
+    def _table_args(self) -> tuple[np.ndarray, ...]:
+        t = self.shape_tables
+        return (
+            t.seg_start,
+            t.seg_end,
+            t.seg_normal,
+            t.seg_owner,
+            t.poly_bounds,
+            t.circle_owner,
+            t.circle_radius,
+        )
+
+    def _clearance_now(self) -> float:
+        x, y = float(self._pose[0]), float(self._pose[1])
+        distance = signed_clearance(x, y, self._centres, *self._table_args)
+        return float(distance) - float(self.robot.radius)
+
+    def _sync_pymunk(self) -> None:
+        """Move the pymunk bodies to the world's state (done lazily: only queries and
+        tests look at them, and setting a body costs ~1 us)."""
+        if not self._pymunk_stale:
+            return
+        self._pymunk_stale = False
+        space = self._space
+        for body, position in zip(
+            self._moving_bodies, self._motions.positions.tolist(), strict=True
+        ):
+            _SET_POSITION(body, position)
+            space.reindex_shapes_for_body(body)
+        x, y, theta = self._pose.tolist()
+        _SET_POSITION(self._robot_body, (x, y))
+        self._robot_body.angle = theta
+        space.reindex_shapes_for_body(self._robot_body)
+
+    @property
+    def space(self) -> pymunk.Space:
+        """The pymunk space, its bodies moved to the current state."""
+        self._sync_pymunk()
+        return self._space
+
+    @property
+    def robot_body(self) -> pymunk.Body:
+        """The robot's kinematic body (at the current pose)."""
+        self._sync_pymunk()
+        return self._robot_body
+
+    @property
+    def robot_shape(self) -> pymunk.Circle:
+        """The robot's collision disc (at the current pose)."""
+        self._sync_pymunk()
+        return self._robot_shape
+
+    @property
+    def obstacle_bodies(self) -> list[pymunk.Body]:
+        """One pymunk body per obstacle (kinematic if moving), at the current state."""
+        self._sync_pymunk()
+        return self._obstacle_bodies
+
+    @property
+    def obstacle_shapes(self) -> list[list[pymunk.Shape]]:
+        """The pymunk shapes of each obstacle, at the current state."""
+        self._sync_pymunk()
+        return self._obstacle_shapes
 
     def obstacle_states(self) -> dict[str, np.ndarray]:
         """Ground truth per obstacle (rows in :attr:`obstacles` order), fresh arrays.
