@@ -10,8 +10,10 @@ import pytest
 
 from zcbf_gym.common import ROBOT_PRESETS, RobotSpec, unicycle_step
 from zcbf_gym.envs.geometry import bounding_radius, point_clearance, swept_shapes
+from zcbf_gym.envs.layouts import get_layout
 from zcbf_gym.envs.scenario import (
     Arena,
+    Bounce,
     Box,
     Circle,
     Obstacle,
@@ -244,3 +246,133 @@ def test_bad_arguments_are_rejected() -> None:
     world = World(scenario, BURGER, rng)
     with pytest.raises(ValueError, match="finite"):
         world.step(np.array([np.nan, 0.0]))
+
+
+# ---------------------------------------------------------------- continuous contact
+FAST = RobotSpec("fast", radius=0.1, v_max=1e3, w_max=1.0)
+
+
+def empty_arena(start, robot=BURGER) -> Scenario:
+    return Scenario(
+        Arena(-2.0, -3.0, 8.0, 3.0), (), start, ((7.0, 0.0),), robot_radius=robot.radius
+    )
+
+
+def test_long_substep_does_not_tunnel_through_the_wall() -> None:
+    # The issue case: 1 s substeps carry the burger 0.22 m, more than its diameter.
+    world = World(
+        empty_arena((-1.23, 0.0, math.pi)),
+        BURGER,
+        np.random.default_rng(0),
+        control_period=1.0,
+        substeps=1,
+    )
+    xs = []
+    while not world.step(np.array([BURGER.v_max, 0.0])):
+        xs.append(world.robot_pose[0])
+        assert len(xs) < 10
+    x = world.robot_pose[0]
+    assert xs == pytest.approx([-1.45, -1.67, -1.89], abs=1e-12)
+    # Stopped at the first sample in contact: it overlaps by at most a quarter radius.
+    assert -2.0 + BURGER.radius - 0.25 * BURGER.radius - 1e-12 <= x <= -2.0 + BURGER.radius
+    assert world.in_collision()
+    assert -0.25 * BURGER.radius - 1e-12 <= world.min_clearance() <= 0.0
+
+
+@pytest.mark.parametrize("speed", [1.0, 30.0, 1e3])
+@pytest.mark.parametrize("heading", [0.0, 0.7, math.pi, -2.0])
+def test_fast_robot_stops_at_the_wall_it_drives_into(speed: float, heading: float) -> None:
+    world = World(
+        empty_arena((3.0, 0.0, heading), FAST),
+        FAST,
+        np.random.default_rng(0),
+        control_period=1.0,
+        substeps=1,
+    )
+    for _ in range(20):
+        if world.step(np.array([speed, 0.3])):
+            break
+    assert world.collided
+    x, y, _ = world.robot_pose
+    assert -2.0 < x < 8.0 and -3.0 < y < 3.0  # the centre never leaves the arena
+    assert -0.25 * FAST.radius - 1e-9 <= world.min_clearance() <= 0.0
+    assert world.in_collision()
+
+
+def test_very_fast_robot_in_paper_layout_collides_at_the_first_obstacle() -> None:
+    scenario = get_layout("paper-static-1")
+    world = World(scenario, FAST, np.random.default_rng(0))
+    assert world.step(np.array([FAST.v_max, 0.0]))
+    arena = scenario.arena
+    x, y, _ = world.robot_pose
+    assert arena.x_min < x < arena.x_max and arena.y_min < y < arena.y_max
+    assert math.isfinite(world.min_clearance()) and world.min_clearance() <= 0.0
+    assert world.time <= world.control_period
+
+
+@pytest.mark.parametrize(
+    "sliver",
+    [Box(0.002, 1.5), Polygon(((0.0, -0.75), (0.001, 0.0), (0.0, 0.75)))],
+    ids=["thin-box", "needle-polygon"],
+)
+def test_thin_obstacle_is_not_jumped_over(sliver) -> None:
+    # 0.5 m per substep against a 2 mm wall: the robot is caught on its near side.
+    world = World(
+        corridor([Obstacle(sliver, (3.0, 1.0))]),
+        BURGER,
+        np.random.default_rng(0),
+        control_period=0.1,
+        substeps=1,
+    )
+    for _ in range(10):
+        if world.step(np.array([5.0, 0.0])):
+            break
+    assert world.collided
+    assert world.robot_pose[0] < 3.0
+    assert world.min_clearance() <= 0.0 and world.in_collision()
+
+
+def test_fast_obstacle_does_not_jump_over_the_robot() -> None:
+    # A 5 cm disc at 40 m/s moves 1 m per 25 ms substep, ten robot diameters: checked
+    # only at substep ends it would pass the robot unseen.
+    region = (0.2, 1.6, 5.8, 2.0)
+    dart = Obstacle(Circle(0.05), (0.5, 1.8), motion=Bounce((40.0, 0.0), region))
+    scenario = Scenario(Arena(0.0, 0.0, 6.0, 4.0), (dart,), (3.0, 0.5, 0.0), ((5.0, 3.5),))
+    # Its centre reaches x = 3.3 - 0.105 - 0.05, touching the robot, after 0.066 s: in
+    # the third substep (0.05 .. 0.075 s) of the first control period.
+    world = World(scenario, BURGER, np.random.default_rng(0))
+    world.teleport_robot((3.3, 1.8, 0.0))
+    assert world.step(np.zeros(2))
+    assert world.time == pytest.approx(0.075, abs=1e-12)
+    assert world.robot_pose[0] == pytest.approx(3.3, abs=1e-12)
+
+
+def test_contact_samples_fall_on_substep_ends_at_normal_speeds() -> None:
+    # The burger and the generator's obstacles move far less than r / 4 per substep, so
+    # each contact sample is a substep end and every pose is the exact unicycle arc.
+    world = World(grid_scenario(2, moving=12), BURGER, np.random.default_rng(2))
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        start = world.robot_pose
+        u = rng.uniform([0.0, -2.84], [0.22, 2.84])
+        collided = world.step(u)
+        if collided:
+            world.teleport_robot(world.scenario.start)
+            continue
+        expected = start
+        for _ in range(world.substeps):
+            expected = unicycle_step(expected, u[0], u[1], world.dt)
+        expected[2] = math.remainder(expected[2], 2 * math.pi)
+        np.testing.assert_allclose(world.robot_pose, expected, atol=1e-12)
+        assert world.min_clearance() > 0.0 and not world.in_collision()
+
+
+def test_pymunk_bodies_follow_the_world_lazily() -> None:
+    world = World(grid_scenario(3, moving=6), BURGER, np.random.default_rng(3))
+    for _ in range(5):
+        world.step(np.array([0.1, 0.5]))
+    x, y, theta = world.robot_pose
+    assert tuple(world.robot_body.position) == pytest.approx((x, y), abs=0.0)
+    assert math.remainder(world.robot_body.angle - theta, 2 * math.pi) == pytest.approx(0.0)
+    hit = world.space.point_query_nearest((x, y), 100.0, OBSTACLE_FILTER)
+    assert hit.distance - BURGER.radius == pytest.approx(world.min_clearance(), abs=1e-12)
