@@ -462,3 +462,58 @@ def test_stable_baselines3_env_checker_passes_without_warnings() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env, warn=True)
+
+
+# ------------------------------------------------------------------ continuous contact (env)
+def test_long_control_period_reports_the_wall_instead_of_driving_through() -> None:
+    # The "Hardening" issue: 1 s steps of 0.22 m used to carry the robot out of the arena.
+    scenario = Scenario(Arena(-2.0, -3.0, 8.0, 3.0), (), (-1.23, 0.0, math.pi), ((7.0, 0.0),))
+    env = NavigationEnv(scenario, control_period=1.0, substeps=1)
+    env.reset(seed=0)
+    for _ in range(10):
+        _, _, terminated, _, info = env.step(FORWARD)
+        assert env.odometry_pose[0] > -2.0
+        if terminated:
+            break
+    assert info["collision"] and info["cost"] == 1.0
+    assert -0.25 * BURGER.radius <= info["min_clearance"] <= 0.0
+    assert env.ground_truth()["in_collision"]
+
+
+def test_very_fast_robot_collides_in_the_first_step() -> None:
+    fast = RobotSpec("f", radius=0.1, v_max=1e3, w_max=1.0)
+    env = NavigationEnv("paper-static-1", robot=fast)
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(FORWARD)
+    arena = env.scenario.arena
+    x, y, _ = env.odometry_pose
+    assert terminated and info["collision"]
+    assert arena.x_min < x < arena.x_max and arena.y_min < y < arena.y_max
+    assert math.isfinite(info["min_clearance"]) and info["min_clearance"] <= 0.0
+
+
+def test_observations_are_fresh_arrays_every_step() -> None:
+    env = NavigationEnv(busy())
+    first, _ = env.reset(seed=0)
+    observations = [first] + [step[0] for step in drive(env, FORWARD, 3)]
+    assert len({id(o) for o in observations}) == len(observations)
+    assert not any(np.shares_memory(a, b) for a in observations for b in observations if a is not b)
+    kept = observations[1].copy()
+    drive(env, FORWARD, 2)
+    np.testing.assert_array_equal(observations[1], kept)
+
+
+def test_env_imports_neither_perception_nor_control() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, zcbf_gym.envs.navigation as n; n.NavigationEnv('paper-static-1').reset();"
+        "print(sorted(m for m in sys.modules if m.startswith(('zcbf_gym.perception',"
+        " 'zcbf_gym.control'))))"
+    )
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = {**os.environ, "PYTHONPATH": root}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
