@@ -38,7 +38,7 @@ def cast(world: World, x: float, y: float, heading: float, beams: int) -> np.nda
     cast_rays(
         x, y, heading, world.centre_table, t.seg_start, t.seg_end, t.seg_normal,
         t.seg_owner, t.circle_owner, t.circle_radius, np.cos(angles), np.sin(angles),
-        2 * math.pi / beams, float(beams), 10.0, ranges,
+        2 * math.pi / beams, float(beams), 0.0, 10.0, ranges,
     )  # fmt: skip
     return ranges
 

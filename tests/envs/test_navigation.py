@@ -517,3 +517,23 @@ def test_env_imports_neither_perception_nor_control() -> None:
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("lidar", [{}, {"noise_std": 0.05, "dropout_prob": 0.2, "range_min": 0.3}])
+def test_observation_equals_the_layout_encoding(lidar: dict) -> None:
+    # The env builds the scan field in a kernel; the layout is what policies decode with.
+    env = NavigationEnv(busy(), lidar=lidar)
+    observation, _ = env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        layout, scan, pose = env.observation_layout, env.scan, env.odometry_pose
+        dx, dy = env.current_goal - pose[:2]
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        velocity = env.ground_truth()["robot_input"]
+        expected = layout.encode(
+            scan.ranges, scan.range_min, (c * dx + s * dy, c * dy - s * dx), velocity
+        )
+        np.testing.assert_array_equal(observation, expected)
+        observation, _, terminated, _, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        if terminated:
+            observation, _ = env.reset()

@@ -25,7 +25,8 @@ import numpy as np
 from zcbf_gym.common import LaserScan
 from zcbf_gym.envs.lidar_kernels import cast_rays, sensor_inside
 from zcbf_gym.envs.lidar_model import LIDAR_BACKENDS, TWO_PI, LidarConfig, ScanOutput
-from zcbf_gym.envs.world import OBSTACLE_FILTER, World
+from zcbf_gym.envs.lidar_pymunk import PymunkLidar
+from zcbf_gym.envs.world import World
 
 __all__ = ["LIDAR_BACKENDS", "Lidar", "LidarConfig", "PymunkLidar", "ScanOutput", "make_lidar"]
 
@@ -77,42 +78,50 @@ class Lidar:
         self.config = config
         self.world = world
         self._output = ScanOutput(config, world)
-        self._build_candidates(world)
         self._build_beams()
-        self._reserve_pairs(4 * config.num_beams + 16 * self._rows)
         self._ranges = np.empty(config.num_beams)
+        self._compiled = config.backend == "numba"
+        if self._compiled:
+            self._bind_kernel(world)
+        else:
+            self._build_reference(world)
+
+    def _bind_kernel(self, world: World) -> None:
+        tables, beam_terms, config = world.shape_tables, self._beam_terms, self.config
+        self._kernel_centres = world.centre_table
+        self._inside_args = (
+            tables.seg_start,
+            tables.seg_normal,
+            tables.seg_owner,
+            tables.poly_bounds,
+            tables.circle_owner,
+            tables.circle_radius,
+        )
+        self._cast_args = (
+            tables.seg_start,
+            tables.seg_end,
+            tables.seg_normal,
+            tables.seg_owner,
+            tables.circle_owner,
+            tables.circle_radius,
+            np.ascontiguousarray(beam_terms[:, 1]),
+            np.ascontiguousarray(beam_terms[:, 2]),
+            float(config.angle_increment),
+            self._period,
+            float(config.range_min),
+            float(config.range_max),
+            self._ranges,
+        )
+
+    def _build_reference(self, world: World) -> None:
+        self._build_candidates(world)
+        self._reserve_pairs(4 * self.config.num_beams + 16 * self._rows)
         self._centres = np.zeros((len(world.obstacles) + 1, 2))  # last row: the walls' origin
         self._relative = np.empty_like(self._centres)
         # Each relative centre p as an edge shift (p, p) and as a circle row (p rotated, p).
         self._shifts = np.empty((len(self._centres), 8))
         self._to_shifts = np.array([[1.0, 0, 1, 0, 0, 1, 1, 0], [0, 1, 0, 1, -1, 0, 0, 1]])
         self._build_views()
-        self._compiled = config.backend == "numba"
-        if self._compiled:
-            tables, beam_terms = world.shape_tables, self._beam_terms
-            self._kernel_centres = world.centre_table
-            self._inside_args = (
-                tables.seg_start,
-                tables.seg_normal,
-                tables.seg_owner,
-                tables.poly_bounds,
-                tables.circle_owner,
-                tables.circle_radius,
-            )
-            self._cast_args = (
-                tables.seg_start,
-                tables.seg_end,
-                tables.seg_normal,
-                tables.seg_owner,
-                tables.circle_owner,
-                tables.circle_radius,
-                np.ascontiguousarray(beam_terms[:, 1]),
-                np.ascontiguousarray(beam_terms[:, 2]),
-                float(config.angle_increment),
-                self._period,
-                float(config.range_max),
-                self._ranges,
-            )
 
     # ------------------------------------------------------------ geometry tables
     def _build_candidates(self, world: World) -> None:
@@ -268,11 +277,21 @@ class Lidar:
     def _scan_compiled(self, pose: np.ndarray, rng: np.random.Generator | None) -> LaserScan:
         x, y, theta = pose.tolist()
         centres = self._kernel_centres
+        cfg = self.config
         if sensor_inside(x, y, centres, *self._inside_args):
             self._ranges.fill(0.0)  # as pymunk's segment query from inside a shape
-        else:
-            cast_rays(x, y, theta + self.config.angle_min, centres, *self._cast_args)
-        return self._output.finish(self._ranges, rng)
+            return self._output.finish(self._ranges, rng)
+        cast_rays(x, y, theta + cfg.angle_min, centres, *self._cast_args)
+        if cfg.noise_std > 0.0 or cfg.dropout_prob > 0.0:
+            return self._output.finish(self._ranges, rng)
+        # The kernel applied the range limits: the rest of ScanOutput.finish is this.
+        return LaserScan(
+            angle_min=cfg.angle_min,
+            angle_increment=cfg.angle_increment,
+            range_min=cfg.range_min,
+            range_max=cfg.range_max,
+            ranges=self._ranges,
+        )
 
     def _select(self, position: np.ndarray) -> bool:
         """Candidate rows relative to the sensor at ``position``, and which are kept;
@@ -375,41 +394,6 @@ class Lidar:
         np.subtract(along, radius, out=radius)
         np.copyto(radius, np.inf, where=np.less(radius, 0.0, out=flags[split:]))
         return hits
-
-
-class PymunkLidar:
-    """The same scan as :class:`Lidar` from one pymunk ``segment_query_first`` per beam.
-
-    Slow (a Python loop over beams); use it as a reference and benchmark baseline.
-
-    Args:
-        config: beam layout and sensor model.
-        world: the world to observe.
-    """
-
-    def __init__(self, config: LidarConfig, world: World) -> None:
-        if not isinstance(config, LidarConfig):
-            raise TypeError(
-                f"PymunkLidar.config must be a LidarConfig, got {type(config).__name__}"
-            )
-        self.config = config
-        self.world = world
-        self._output = ScanOutput(config, world)
-        self._ranges = np.empty(config.num_beams)
-
-    def scan(self, rng: np.random.Generator | None = None) -> LaserScan:
-        """One sweep at the world's current state (see :meth:`Lidar.scan`)."""
-        x, y, theta = self.world.robot_pose.tolist()
-        dx, dy = self._output.beam_directions(theta)
-        reach = self.config.range_max
-        query = self.world.space.segment_query_first
-        ranges = self._ranges
-        ranges.fill(np.inf)
-        for i, (ux, uy) in enumerate(zip(dx.tolist(), dy.tolist(), strict=True)):
-            hit = query((x, y), (x + reach * ux, y + reach * uy), 0.0, OBSTACLE_FILTER)
-            if hit is not None:
-                ranges[i] = hit.alpha * reach
-        return self._output.finish(ranges, rng)
 
 
 def make_lidar(config: LidarConfig, world: World) -> Lidar | PymunkLidar:

@@ -85,10 +85,14 @@ def cast_rays(
     beam_sin: np.ndarray,
     increment: float,
     period: float,
+    range_min: float,
     range_max: float,
     ranges: np.ndarray,
 ) -> None:
-    """First-hit distance [m] of every beam into ``ranges`` (``inf``: no hit in reach).
+    """Range [m] of every beam into ``ranges``, with the sensor's limits applied:
+    ``+inf`` where nothing is hit within ``range_max``, ``-inf`` below ``range_min`` (as
+    :meth:`~zcbf_gym.envs.lidar_model.ScanOutput.finish` does, which then has nothing
+    left to do on a noise-free scan).
 
     Args:
         px, py: sensor position [m]; it must be outside every obstacle
@@ -103,8 +107,8 @@ def cast_rays(
         beam_cos, beam_sin: ``(num_beams,)`` beam directions in the frame of beam 0.
         increment: signed angle between beams [rad] (negative: clockwise scan).
         period: beams per full turn (``num_beams`` for a full circle, else 2 pi / |inc|).
-        range_max: sensor reach [m] (geometry beyond it is skipped; the caller maps
-            longer hits to ``inf``).
+        range_min, range_max: valid range limits [m] (geometry beyond ``range_max`` is
+            not even intersected).
         ranges: ``(num_beams,)`` output.
     """
     ranges[:] = np.inf
@@ -165,3 +169,19 @@ def cast_rays(
                     t = along - math.sqrt(square)
                     if 0.0 <= t < ranges[i]:
                         ranges[i] = t
+    for i in range(beams):
+        if ranges[i] > range_max:
+            ranges[i] = np.inf
+        elif ranges[i] < range_min:
+            ranges[i] = -np.inf
+
+
+@kernel
+def encode_scan(ranges: np.ndarray, range_min: float, range_max: float, out: np.ndarray) -> None:
+    """The scan field of the observation into ``out[:len(ranges)]`` (float32): as
+    :meth:`zcbf_gym.common.ObservationLayout.encode`, ``range / range_max``, and 1.0 for
+    a beam without a valid return (``inf``, ``NaN``, outside the range limits). One call
+    instead of five numpy passes and a boolean-mask assignment."""
+    for i in range(ranges.shape[0]):
+        r = ranges[i]
+        out[i] = r / range_max if range_min <= r <= range_max else 1.0

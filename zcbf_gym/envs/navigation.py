@@ -20,6 +20,7 @@ from zcbf_gym.envs.env_config import (
 )
 from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
 from zcbf_gym.envs.lidar import LidarConfig, make_lidar
+from zcbf_gym.envs.lidar_kernels import encode_scan
 from zcbf_gym.envs.rendering import (
     OverlayItem,
     Renderer,
@@ -298,16 +299,24 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         return math.hypot(gx - x, gy - y)
 
     def _observe(self, pose: np.ndarray) -> np.ndarray:
+        """:meth:`ObservationLayout.encode` of the current state, with the scan field from
+        a kernel (the numpy version was a sixth of the step; a test checks both agree)."""
         gx, gy = self._goals[min(self._goal_index, len(self._goals) - 1)].tolist()
         x, y, theta = pose.tolist()
         dx, dy = gx - x, gy - y
         c, s = math.cos(theta), math.sin(theta)
-        return self._layout.encode(
-            self._scan.ranges,
-            self._scan.range_min,
-            (c * dx + s * dy, c * dy - s * dx),
-            self._last_input.tolist(),
+        layout = self._layout
+        observation = np.empty(layout.size, dtype=np.float32)
+        encode_scan(self._scan.ranges, self._scan.range_min, layout.range_max, observation)
+        goal_range = layout.goal_range
+        v, w = self._last_input.tolist()
+        observation[layout.num_beams :] = (
+            min(1.0, max(-1.0, (c * dx + s * dy) / goal_range)),
+            min(1.0, max(-1.0, (c * dy - s * dx) / goal_range)),
+            min(1.0, max(-1.0, v / layout.v_max)),
+            min(1.0, max(-1.0, w / layout.w_max)),
         )
+        return observation
 
     def _info(self, collision: bool, goal_reached: bool, min_clearance: float) -> dict[str, Any]:
         assert self._world is not None
