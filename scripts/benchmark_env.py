@@ -11,9 +11,10 @@ core, run in interleaved rounds so that the machine's load hits all variants ali
 
 Each worker drives a random scenario with 20 obstacles (5 moving) and 360 beams with
 random actions (episodes restart, untimed, when they end) and reports the median step
-time. Then two more workers with an empty numba cache directory report the first
-``reset + step`` (the kernels compile) and the same in a second process (loaded from that
-cache), and the median ``reset`` time with random scenario generation.
+time. Then two more workers sharing a new, empty numba cache directory time the first
+``reset + step`` after the import: in the first the kernels compile, in the second they
+load from that cache; the difference is the compile time. Last, the median ``reset``
+time (random scenario generation included), of the baseline tree too.
 
     python scripts/benchmark_env.py [--steps 3000] [--rounds 3] [--baseline /tmp/base]
 """
@@ -78,10 +79,13 @@ def worker(args: argparse.Namespace) -> dict[str, float]:
     backend = None if args.backend == "default" else args.backend
     if args.mode == "first-step":
         start = time.perf_counter()
+        import zcbf_gym.envs.navigation  # noqa: F401
+
+        imported = time.perf_counter()
         env = make_env(backend, args.static, args.dynamic)
         env.reset(seed=0)
         env.step(np.zeros(2, dtype=np.float32))
-        return {"seconds": time.perf_counter() - start}
+        return {"import": imported - start, "seconds": time.perf_counter() - imported}
     env = make_env(backend, args.static, args.dynamic)
     if args.mode == "reset":
         env.reset(seed=2)
@@ -145,14 +149,18 @@ def main() -> None:
         )
     with tempfile.TemporaryDirectory() as cache:
         fresh = {"NUMBA_CACHE_DIR": cache}
-        compiled = run_worker(REPO, "numba", "first-step", args, fresh)["seconds"]
-        cached = run_worker(REPO, "numba", "first-step", args, fresh)["seconds"]
+        compiled = run_worker(REPO, "numba", "first-step", args, fresh)
+        cached = run_worker(REPO, "numba", "first-step", args, fresh)
     print(
-        f"  first reset + step in a new process: {compiled:.2f} s with an empty numba "
-        f"cache (compilation), {cached:.2f} s with the cache filled"
+        f"  first reset + step of a new process: {compiled['seconds']:.2f} s with an empty "
+        f"numba cache, {cached['seconds']:.2f} s with it filled: compile time "
+        f"{compiled['seconds'] - cached['seconds']:.2f} s (import {cached['import']:.2f} s)"
     )
-    resets = run_worker(REPO, "numba", "reset", args)["median_ms"]
-    print(f"  reset (random scenario generated): median {resets:.2f} ms over {args.resets}")
+    trees = [(REPO, "numba")] + [(tree, b) for tree, b in variants if tree != REPO]
+    for tree, backend in trees:
+        resets = run_worker(tree, backend, "reset", args)["median_ms"]
+        name = "this tree" if tree == REPO else f"baseline {tree}"
+        print(f"  reset (random scenario generated), {name}: median {resets:.2f} ms")
 
 
 if __name__ == "__main__":

@@ -116,7 +116,10 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``lidar``: a :class:`LidarConfig` or a dict of its fields (default: 360 beams,
       0.12-3.5 m, like the LDS-01).
     - ``control_period``: time an action is held [s], in (0, 1]; default 0.1.
-    - ``substeps``: physics steps per control period, int in [1, 100]; default 4.
+    - ``substeps``: physics steps per control period, int in [1, 100]; default 4. Contact
+      is checked continuously whatever the value (samples at most a quarter robot radius
+      of motion apart, :mod:`zcbf_gym.envs.contact_kernels`), so long periods and fast
+      robots or obstacles cannot pass through walls.
     - ``goal_tolerance``: goal radius [m], in (0, 10]; default 0.1.
     - ``goal_range``: goal distance that maps to 1.0 in the observation [m], in (0, 1000];
       default 10.

@@ -1,12 +1,20 @@
-"""The physical world: a pymunk space with walls, obstacles and a unicycle robot.
+"""The physical world: walls, obstacles and a unicycle robot, with a pymunk mirror.
 
-pymunk is used as the collision and query engine, not as a dynamics solver: every body
-is static or kinematic and follows a closed-form path. Before each ``space.step`` a
-kinematic body gets the velocity ``(p_next - p) / dt`` so pymunk's position integration
-lands (to rounding) on the analytic pose; the robot is integrated exactly with
-:func:`zcbf_gym.common.unicycle_arc` per substep, the obstacles by
-:class:`zcbf_gym.envs.motions.ObstacleMotions`. Collision is pymunk's exact shape query of
-the robot disc, checked after every substep.
+Nothing here is a dynamics solver: every body follows a closed-form path. The robot is
+integrated exactly with :func:`zcbf_gym.common.unicycle_arc` per substep, the obstacles by
+:class:`zcbf_gym.envs.motions.ObstacleMotions` (straight chords between substep instants).
+
+Contact is detected continuously by :func:`zcbf_gym.envs.contact_kernels.first_contact`
+(compiled, on the flat :class:`~zcbf_gym.envs.shape_tables.ShapeTables`): samples no more
+than :data:`CONTACT_SPACING` robot radii of relative motion apart, so neither a fast
+robot nor a fast obstacle can pass through a wall or a thin obstacle between two checks,
+whatever ``control_period`` and ``substeps`` are. At the default speeds and substeps every
+sample is a substep end, exactly the old check after every substep; the recorded
+trajectories are unchanged bit for bit.
+
+The pymunk space mirrors the state for queries (``PymunkLidar``, :meth:`World.in_collision`,
+tests): its bodies are moved there lazily, when :attr:`World.space` or a body is read,
+because moving six bodies every step cost more than the whole contact check.
 """
 
 from __future__ import annotations
@@ -43,8 +51,8 @@ class World:
         robot: robot description; its ``radius`` [m] sets the collision disc.
         rng: generator for the random-walk obstacles (the world's only randomness).
         control_period: duration of one :meth:`step` [s], > 0.
-        substeps: physics substeps per control period, >= 1; collisions are checked after
-            each one.
+        substeps: physics substeps per control period, >= 1 (the grid of the obstacle
+            paths; contact checks are added in between when things move fast).
 
     Attributes:
         space: the pymunk space (walls on its static body, one body per obstacle).
