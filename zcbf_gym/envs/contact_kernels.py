@@ -6,8 +6,9 @@ sample the motion densely enough that it cannot: between consecutive samples nei
 robot nor any obstacle moves more than ``spacing`` (a quarter of the robot radius in
 :class:`~zcbf_gym.envs.world.World`), so a disc of radius ``r`` whose centre crosses any
 edge, however thin the obstacle, has a sample within ``spacing / 2 < r`` of the crossing
-and is caught overlapping there. What sampling can miss is only a graze shallower than
-about ``spacing**2 / (8 r)`` (a sixteenth of a millimetre for the TurtleBot3 burger).
+and is caught overlapping there. What sampling can miss is only a graze of a corner
+shallower than about ``spacing**2 / (8 r)`` (``r / 128`` at a quarter radius: 0.8 mm for
+the TurtleBot3 burger); a contact is reported at most ``spacing`` deep.
 
 Samples whose clearance is provably positive are skipped (conservative advancement): the
 signed distance is 1-Lipschitz in the relative position, so after a sample with
