@@ -1,9 +1,10 @@
-"""A planar 2-D LiDAR: a vectorized ray cast over the world, and a pymunk reference.
+"""A planar 2-D LiDAR: a ray cast over the world (compiled or numpy), and a pymunk reference.
 
 :class:`Lidar` intersects each beam with the walls, polygon edges and circles whose bearings
-it can meet (angular culling), in numpy array operations on preallocated buffers (``out=``
-almost everywhere: fresh temporaries of ~100 KB made the cast ~3x slower through allocator
-churn).
+it can meet (angular culling): by default in the numba kernel of
+:mod:`zcbf_gym.envs.lidar_kernels`, or (``backend="numpy"``, the reference) in numpy array
+operations on preallocated buffers (``out=`` almost everywhere: fresh temporaries of
+~100 KB made the cast ~3x slower through allocator churn).
 :class:`PymunkLidar` produces the same scan with one ``Space.segment_query_first`` per
 beam; it is the test oracle and the benchmark baseline (``scripts/benchmark_lidar.py``).
 The sensor model both share (:class:`LidarConfig`, range limits, noise, dropouts) is in
@@ -22,8 +23,10 @@ import math
 import numpy as np
 
 from zcbf_gym.common import LaserScan
+from zcbf_gym.envs.lidar_kernels import cast_rays, sensor_inside
 from zcbf_gym.envs.lidar_model import LIDAR_BACKENDS, TWO_PI, LidarConfig, ScanOutput
-from zcbf_gym.envs.world import OBSTACLE_FILTER, World
+from zcbf_gym.envs.lidar_pymunk import PymunkLidar
+from zcbf_gym.envs.world import World
 
 __all__ = ["LIDAR_BACKENDS", "Lidar", "LidarConfig", "PymunkLidar", "ScanOutput", "make_lidar"]
 
@@ -31,7 +34,13 @@ PIECES = 3  # periodic images of a beam interval (see Lidar._build_beams)
 
 
 class Lidar:
-    """Vectorized ray cast of the beams against the walls, polygon edges and circles.
+    """Ray cast of the beams against the walls, polygon edges and circles.
+
+    ``config.backend`` chooses the implementation: ``"numba"`` (the default) runs the
+    compiled kernel :func:`zcbf_gym.envs.lidar_kernels.cast_rays` on the world's
+    :attr:`~zcbf_gym.envs.world.World.shape_tables`; ``"numpy"`` runs the array passes
+    described below, kept as the reference the kernel is tested against. Both make the
+    same candidate rows, culling and beam intervals, and agree to rounding.
 
     Each wall, polygon edge and circle is a candidate row ``(W0, W1, W2, W3)`` relative to
     the sensor: an edge from ``A`` to ``B`` is ``(A, B)``, a circle centred at ``P`` is
@@ -69,10 +78,44 @@ class Lidar:
         self.config = config
         self.world = world
         self._output = ScanOutput(config, world)
-        self._build_candidates(world)
         self._build_beams()
-        self._reserve_pairs(4 * config.num_beams + 16 * self._rows)
         self._ranges = np.empty(config.num_beams)
+        self._compiled = config.backend == "numba"
+        if self._compiled:
+            self._bind_kernel(world)
+        else:
+            self._build_reference(world)
+
+    def _bind_kernel(self, world: World) -> None:
+        tables, beam_terms, config = world.shape_tables, self._beam_terms, self.config
+        self._kernel_centres = world.centre_table
+        self._inside_args = (
+            tables.seg_start,
+            tables.seg_normal,
+            tables.seg_owner,
+            tables.poly_bounds,
+            tables.circle_owner,
+            tables.circle_radius,
+        )
+        self._cast_args = (
+            tables.seg_start,
+            tables.seg_end,
+            tables.seg_normal,
+            tables.seg_owner,
+            tables.circle_owner,
+            tables.circle_radius,
+            np.ascontiguousarray(beam_terms[:, 1]),
+            np.ascontiguousarray(beam_terms[:, 2]),
+            float(config.angle_increment),
+            self._period,
+            float(config.range_min),
+            float(config.range_max),
+            self._ranges,
+        )
+
+    def _build_reference(self, world: World) -> None:
+        self._build_candidates(world)
+        self._reserve_pairs(4 * self.config.num_beams + 16 * self._rows)
         self._centres = np.zeros((len(world.obstacles) + 1, 2))  # last row: the walls' origin
         self._relative = np.empty_like(self._centres)
         # Each relative centre p as an edge shift (p, p) and as a circle row (p rotated, p).
@@ -190,6 +233,7 @@ class Lidar:
         # Interval [u, v] (u from a bearing in [-1.5 pi, 1.5 pi], v - u <= one period)
         # -> pieces [u - 1, v + 2) shifted by +1, 0 and -1 periods: the images that can
         # meet the beams in [0, period). Their floors widen each by >= 1 beam either side.
+        self._period = period
         shifts = period * np.array([1.0, 0.0, -1.0])
         self._lo_shift = 1.0 - shifts
         self._hi_shift = 2.0 + shifts
@@ -213,6 +257,8 @@ class Lidar:
         """
         pose = self.world.robot_pose
         ranges = self._ranges
+        if self._compiled:
+            return self._scan_compiled(pose, rng)
         if self._select(pose[:2]):
             # As pymunk's segment query: a beam starting inside a shape hits it at 0.
             ranges.fill(0.0)
@@ -227,6 +273,25 @@ class Lidar:
                 # fmin: NaN (degenerate 0/0 pairs, sensor on an edge's line) never wins.
                 np.fmin.at(ranges, beam, self._cast(beam, split))
         return self._output.finish(ranges, rng)
+
+    def _scan_compiled(self, pose: np.ndarray, rng: np.random.Generator | None) -> LaserScan:
+        x, y, theta = pose.tolist()
+        centres = self._kernel_centres
+        cfg = self.config
+        if sensor_inside(x, y, centres, *self._inside_args):
+            self._ranges.fill(0.0)  # as pymunk's segment query from inside a shape
+            return self._output.finish(self._ranges, rng)
+        cast_rays(x, y, theta + cfg.angle_min, centres, *self._cast_args)
+        if cfg.noise_std > 0.0 or cfg.dropout_prob > 0.0:
+            return self._output.finish(self._ranges, rng)
+        # The kernel applied the range limits: the rest of ScanOutput.finish is this.
+        return LaserScan(
+            angle_min=cfg.angle_min,
+            angle_increment=cfg.angle_increment,
+            range_min=cfg.range_min,
+            range_max=cfg.range_max,
+            ranges=self._ranges,
+        )
 
     def _select(self, position: np.ndarray) -> bool:
         """Candidate rows relative to the sensor at ``position``, and which are kept;
@@ -329,41 +394,6 @@ class Lidar:
         np.subtract(along, radius, out=radius)
         np.copyto(radius, np.inf, where=np.less(radius, 0.0, out=flags[split:]))
         return hits
-
-
-class PymunkLidar:
-    """The same scan as :class:`Lidar` from one pymunk ``segment_query_first`` per beam.
-
-    Slow (a Python loop over beams); use it as a reference and benchmark baseline.
-
-    Args:
-        config: beam layout and sensor model.
-        world: the world to observe.
-    """
-
-    def __init__(self, config: LidarConfig, world: World) -> None:
-        if not isinstance(config, LidarConfig):
-            raise TypeError(
-                f"PymunkLidar.config must be a LidarConfig, got {type(config).__name__}"
-            )
-        self.config = config
-        self.world = world
-        self._output = ScanOutput(config, world)
-        self._ranges = np.empty(config.num_beams)
-
-    def scan(self, rng: np.random.Generator | None = None) -> LaserScan:
-        """One sweep at the world's current state (see :meth:`Lidar.scan`)."""
-        x, y, theta = self.world.robot_pose.tolist()
-        dx, dy = self._output.beam_directions(theta)
-        reach = self.config.range_max
-        query = self.world.space.segment_query_first
-        ranges = self._ranges
-        ranges.fill(np.inf)
-        for i, (ux, uy) in enumerate(zip(dx.tolist(), dy.tolist(), strict=True)):
-            hit = query((x, y), (x + reach * ux, y + reach * uy), 0.0, OBSTACLE_FILTER)
-            if hit is not None:
-                ranges[i] = hit.alpha * reach
-        return self._output.finish(ranges, rng)
 
 
 def make_lidar(config: LidarConfig, world: World) -> Lidar | PymunkLidar:
