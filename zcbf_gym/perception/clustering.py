@@ -1,12 +1,17 @@
 """DBSCAN clustering of LiDAR points (step 1 of the paper's Algorithm 1).
 
-Two implementations with identical labels:
+Two methods with identical labels:
 
-- ``"fast"`` (default): neighbour pairs from :class:`scipy.spatial.cKDTree`, core points
-  from the pair counts, connected components of the core graph, border points attached
-  the way scikit-learn does. About 15x faster than scikit-learn on a 360-beam scan
-  (``scripts/benchmark_clustering_ellipse.py``), mostly because it skips scikit-learn's
-  per-call validation and its per-point neighbourhood object arrays.
+- ``"fast"`` (default), in two implementations chosen by ``backend``:
+
+  - ``"numba"`` (default): one compiled call,
+    :func:`zcbf_gym.perception.kernels.clustering.dbscan_labels` (grid neighbour search and
+    scikit-learn's own expansion loop; no KD tree, no per-call array operations).
+  - ``"numpy"``, the reference: neighbour pairs from :class:`scipy.spatial.cKDTree`, core
+    points from the pair counts, connected components of the core graph, border points
+    attached the way scikit-learn does. About 15x faster than scikit-learn on a 360-beam
+    scan (``scripts/benchmark_clustering_ellipse.py``), mostly because it skips
+    scikit-learn's per-call validation and its per-point neighbourhood object arrays.
 - ``"sklearn"``: :class:`sklearn.cluster.DBSCAN` itself (KD-tree backend, one thread), the
   reference the tests compare ``"fast"`` against on synthetic and recorded scans.
 
@@ -25,13 +30,18 @@ measure-zero event for real-valued scans.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import ThreadpoolController
 
+from zcbf_gym.perception.kernels.clustering import all_finite, dbscan_labels
+
 CLUSTERING_METHODS = ("fast", "sklearn")
 DEFAULT_CLUSTERING_METHOD = "fast"
+CLUSTERING_BACKENDS = ("numba", "numpy")
+"""Implementations of the ``"fast"`` method: compiled kernel or the numpy reference."""
 
 
 def cluster_points(
@@ -39,6 +49,7 @@ def cluster_points(
     neighbour_distance: float,
     min_points: int,
     method: str = DEFAULT_CLUSTERING_METHOD,
+    backend: str = "numba",
 ) -> np.ndarray:
     """DBSCAN labels of 2-D points.
 
@@ -49,6 +60,8 @@ def cluster_points(
         neighbour_distance: DBSCAN ``eps`` (the paper's d_p) [m], > 0.
         min_points: DBSCAN ``min_samples`` (the paper's N_min), >= 1; a point counts itself.
         method: one of :data:`CLUSTERING_METHODS`.
+        backend: one of :data:`CLUSTERING_BACKENDS`, the implementation of ``"fast"``
+            (``"sklearn"`` ignores it).
 
     Returns:
         ``(m,)`` int64 labels: ``-1`` for noise, clusters numbered ``0 .. k-1``.
@@ -58,7 +71,8 @@ def cluster_points(
         neighbour_distance, bool
     ):
         raise TypeError(f"neighbour_distance must be a real number, got {neighbour_distance!r}")
-    if not (np.isfinite(neighbour_distance) and neighbour_distance > 0.0):
+    # math, not numpy: ~1 us less per call, a tenth of the compiled clustering.
+    if not (math.isfinite(neighbour_distance) and neighbour_distance > 0.0):
         raise ValueError(f"neighbour_distance must be finite and > 0, got {neighbour_distance}")
     if not isinstance(min_points, (int, np.integer)) or isinstance(min_points, bool):
         raise TypeError(f"min_points must be an integer, got {min_points!r}")
@@ -66,10 +80,14 @@ def cluster_points(
         raise ValueError(f"min_points must be >= 1, got {min_points}")
     if method not in CLUSTERING_METHODS:
         raise ValueError(f"method must be one of {CLUSTERING_METHODS}, got {method!r}")
+    if backend not in CLUSTERING_BACKENDS:
+        raise ValueError(f"backend must be one of {CLUSTERING_BACKENDS}, got {backend!r}")
     if points.shape[0] == 0:
         return np.empty(0, dtype=np.int64)
     if method == "sklearn":
         return _cluster_sklearn(points, float(neighbour_distance), int(min_points))
+    if backend == "numba":
+        return dbscan_labels(points, float(neighbour_distance), int(min_points))
     pairs = cKDTree(points).query_pairs(float(neighbour_distance), output_type="ndarray")
     return dbscan_labels_from_pairs(points.shape[0], pairs, int(min_points))
 
@@ -180,9 +198,11 @@ def _thread_controller() -> ThreadpoolController:
 
 
 def _validated_points(points: np.ndarray) -> np.ndarray:
-    points = np.asarray(points, dtype=np.float64)
+    # Contiguous, so that the kernel compiles one signature for every caller.
+    points = np.ascontiguousarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 2:
         raise ValueError(f"points must have shape (m, 2), got {points.shape}")
-    if not np.all(np.isfinite(points)):
+    # Compiled: numpy's isfinite mask and its all() cost ~3 us, a sixth of the clustering.
+    if not all_finite(points):
         raise ValueError("points must be finite (drop invalid beams with LaserScan.valid_mask)")
     return points

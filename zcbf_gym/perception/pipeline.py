@@ -10,6 +10,7 @@ import numpy as np
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.perception import clustering, ellipse, segmentation
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.kernels import scan as scan_kernels
 from zcbf_gym.perception.tracking import TrackTable
 from zcbf_gym.perception.types import PerceptionResult
 
@@ -61,24 +62,35 @@ class LocalPerception:
         """
         start = perf_counter()
         pose = self._validate(scan, pose, time)
-        ranges = scan.ranges
-        n_nan = int(np.count_nonzero(np.isnan(ranges)))
-        n_inf = int(np.count_nonzero(np.isinf(ranges)))
-        points = scan.to_points(pose)
+        c = self.config
+        if c.backend == "numba":
+            points, bearings, n_nan, n_inf = scan_kernels.world_points(
+                scan.ranges,
+                scan.angle_min,
+                scan.angle_increment,
+                scan.range_min,
+                scan.range_max,
+                pose,
+            )
+        else:
+            ranges = scan.ranges
+            n_nan = int(np.count_nonzero(np.isnan(ranges)))
+            n_inf = int(np.count_nonzero(np.isinf(ranges)))
+            points = scan.to_points(pose)
         n_dropped = scan.num_beams - points.shape[0]
         t_points = perf_counter()
 
-        c = self.config
         labels = clustering.cluster_points(
-            points, c.neighbour_distance, c.min_points, method=c.clustering_method
+            points, c.neighbour_distance, c.min_points, c.clustering_method, c.backend
         )
         n_dbscan_clusters = int(labels.max()) + 1 if labels.size else 0
         t_cluster = perf_counter()
         n_clusters = n_dbscan_clusters
         if c.max_segment_length and n_clusters:
-            bearings = segmentation.beam_bearings(scan.angles[scan.valid_mask()], pose[2])
+            if c.backend == "numpy":
+                bearings = segmentation.beam_bearings(scan.angles[scan.valid_mask()], pose[2])
             labels, n_clusters = segmentation.split_clusters(
-                points, labels, bearings, c.max_segment_length, c.neighbour_distance
+                points, labels, bearings, c.max_segment_length, c.neighbour_distance, c.backend
             )
         t_segment = perf_counter()
 

@@ -25,13 +25,20 @@ Chunks are balanced: a run of path length ``S`` becomes ``ceil(S / L)`` chunks o
 ``S / ceil(S / L)`` each (between ``L / 2`` and ``L``), so that no sliver is left at the
 end. The labels are renumbered ``0 .. k-1`` in order of (original label, position along
 the cluster); noise (``-1``) stays noise and no point is lost.
+
+Two implementations with identical output, chosen by ``backend``: ``"numba"`` (default,
+one compiled call, :func:`zcbf_gym.perception.kernels.segmentation.split_labels`) and
+``"numpy"``, the reference below.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from zcbf_gym.perception.kernels.segmentation import split_labels
+
 TWO_PI = 2.0 * np.pi
+SEGMENTATION_BACKENDS = ("numba", "numpy")
 
 
 def beam_bearings(beam_angles: np.ndarray, heading: float) -> np.ndarray:
@@ -45,28 +52,46 @@ def split_clusters(
     bearings: np.ndarray,
     max_length: float | None,
     max_gap: float,
+    backend: str = "numba",
 ) -> tuple[np.ndarray, int]:
     """Cut every cluster into chunks of at most ``max_length`` [m] of path length.
 
     Args:
-        points: ``(m, 2)`` scan points [m] in the world frame.
+        points: ``(m, 2)`` float64 scan points [m] in the world frame.
         labels: ``(m,)`` int cluster labels (``-1`` noise), clusters ``0 .. k-1``.
-        bearings: ``(m,)`` world-frame beam bearing of each point [rad] in ``[0, 2 pi)``
+        bearings: ``(m,)`` float64 world-frame beam bearing of each point [rad] in ``[0, 2 pi)``
             (:func:`beam_bearings`); it defines the scan order.
         max_length: the largest path length [m] of one chunk (> 0); ``None`` or ``0``
             returns the labels unchanged.
         max_gap: consecutive points of a cluster farther apart than this [m] (> 0) start a
             new chunk.
+        backend: one of :data:`SEGMENTATION_BACKENDS`.
 
     Returns:
         ``(new_labels (m,) int64, n_chunks)``: chunk labels ``0 .. n_chunks-1``, ``-1`` for
         the noise points of ``labels``.
     """
+    if backend not in SEGMENTATION_BACKENDS:
+        raise ValueError(f"backend must be one of {SEGMENTATION_BACKENDS}, got {backend!r}")
+    points = np.asarray(points, dtype=np.float64)
     labels = np.asarray(labels, dtype=np.int64)
-    clustered = np.flatnonzero(labels >= 0)
-    n_clusters = int(labels.max()) + 1 if labels.size else 0
-    if not max_length or clustered.shape[0] == 0:
+    bearings = np.asarray(bearings, dtype=np.float64)
+    n = labels.shape[0]
+    # The kernel does not check bounds: mismatched lengths must not reach it.
+    if labels.ndim != 1 or points.shape != (n, 2) or bearings.shape != (n,):
+        raise ValueError(
+            "split_clusters needs points (m, 2), labels (m,) and bearings (m,), got "
+            f"{points.shape}, {labels.shape} and {bearings.shape}"
+        )
+    if backend == "numba":
+        if not max_length:
+            return labels, int(labels.max()) + 1 if n else 0
+        # The kernel counts the clusters itself: labels.max() alone costs ~2 us.
+        return split_labels(points, labels, bearings, float(max_length), float(max_gap))
+    n_clusters = int(labels.max()) + 1 if n else 0
+    if not max_length or n_clusters <= 0:
         return labels, n_clusters
+    clustered = np.flatnonzero(labels >= 0)
     chain = _cyclic_chain_order(points, labels, bearings, clustered, max_gap)
     lab = labels[chain]
     chain_points = points[chain]
