@@ -1,4 +1,4 @@
-"""DBSCAN clustering: the fast implementation must give scikit-learn's labels exactly."""
+"""DBSCAN clustering: the fast method (both backends) must give scikit-learn's labels exactly."""
 
 from __future__ import annotations
 
@@ -20,10 +20,11 @@ PARAMETERS = [(0.15, 3), (0.2, 3), (0.3, 5)]
 
 
 def both(points: np.ndarray, eps: float, min_points: int) -> tuple[np.ndarray, np.ndarray]:
-    return (
-        cluster_points(points, eps, min_points, method="fast"),
-        cluster_points(points, eps, min_points, method="sklearn"),
-    )
+    """The "fast" labels (both backends, checked equal) and scikit-learn's."""
+    fast = cluster_points(points, eps, min_points, method="fast")
+    numpy = cluster_points(points, eps, min_points, method="fast", backend="numpy")
+    np.testing.assert_array_equal(fast, numpy)
+    return fast, cluster_points(points, eps, min_points, method="sklearn")
 
 
 def test_methods_listed() -> None:

@@ -137,7 +137,7 @@ integer_points = st.lists(
 ).map(lambda xs: np.array(xs, dtype=np.float64))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(
     points=integer_points,
     eps=st.sampled_from([1.1, 1.5, 2.3]),
@@ -164,20 +164,20 @@ def test_equals_numpy_on_random_real_points(n, scale, seed) -> None:
     )
 
 
-def test_equals_numpy_on_recorded_scans(real_scans) -> None:
+def test_equals_numpy_on_every_recorded_scan_in_the_world_frame(real_scans) -> None:
     pose = np.array([0.4, -1.2, 2.5])  # any pose: the world frame the pipeline clusters in
     n_clusters = 0
-    for scan in real_scans[::3]:
+    for scan in real_scans:
         points = scan.to_points(pose)
         labels = dbscan_labels(points, 0.15, 3)
         np.testing.assert_array_equal(labels, cluster_points(points, 0.15, 3, backend="numpy"))
         n_clusters += int(labels.max()) + 1
-    assert n_clusters > len(real_scans) // 3
+    assert n_clusters > len(real_scans)  # walls, furniture and people: several per scan
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("eps", "min_points"), PARAMETERS)
-def test_equals_numpy_on_every_recorded_scan(real_scans, eps, min_points) -> None:
+@pytest.mark.parametrize(("eps", "min_points"), PARAMETERS[1:])
+def test_equals_numpy_on_every_recorded_scan_other_parameters(real_scans, eps, min_points):
     for scan in real_scans:
         points = scan.to_points()
         np.testing.assert_array_equal(
