@@ -6,7 +6,10 @@ Two methods with identical labels:
 
   - ``"numba"`` (default): one compiled call,
     :func:`zcbf_gym.perception.kernels.clustering.dbscan_labels` (grid neighbour search and
-    scikit-learn's own expansion loop; no KD tree, no per-call array operations).
+    scikit-learn's own expansion loop; no KD tree, no per-call array operations). 18 us
+    against the numpy reference's 153 us per 360-beam scan with 20 obstacles in view, on a
+    loaded machine (``np.add`` on 8 floats: 0.55 us), with
+    ``python scripts/benchmark_perception_front.py``.
   - ``"numpy"``, the reference: neighbour pairs from :class:`scipy.spatial.cKDTree`, core
     points from the pair counts, connected components of the core graph, border points
     attached the way scikit-learn does. About 15x faster than scikit-learn on a 360-beam

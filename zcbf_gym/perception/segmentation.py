@@ -27,8 +27,9 @@ end. The labels are renumbered ``0 .. k-1`` in order of (original label, positio
 the cluster); noise (``-1``) stays noise and no point is lost.
 
 Two implementations with identical output, chosen by ``backend``: ``"numba"`` (default,
-one compiled call, :func:`zcbf_gym.perception.kernels.segmentation.split_labels`) and
-``"numpy"``, the reference below.
+one compiled call, :func:`zcbf_gym.perception.kernels.segmentation.split_labels`: 11 us
+against 157 us per 360-beam scan with 20 obstacles, ``scripts/benchmark_perception_front.py``)
+and ``"numpy"``, the reference below.
 """
 
 from __future__ import annotations

@@ -68,11 +68,9 @@ def test_pipeline_front_is_the_same_with_either_backend() -> None:
         ranges[rng.random(ranges.shape[0]) < 0.05] = np.nan
         scans.append(LaserScan(-np.pi, scan.angle_increment, 0.12, 3.5, ranges))
         poses.append(pose)
-    for max_length in (1.0, None):
-        numba = front_of(PerceptionConfig(max_segment_length=max_length), scans, poses)
-        numpy = front_of(
-            PerceptionConfig(backend="numpy", max_segment_length=max_length), scans, poses
-        )
+    for options in ({}, {"max_segment_length": None}, {"clustering_method": "sklearn"}):
+        numba = front_of(PerceptionConfig(**options), scans, poses)
+        numpy = front_of(PerceptionConfig(backend="numpy", **options), scans, poses)
         for (p_a, l_a, d_a), (p_b, l_b, d_b) in zip(numba, numpy, strict=True):
             np.testing.assert_array_equal(p_a, p_b)
             np.testing.assert_array_equal(l_a, l_b)
