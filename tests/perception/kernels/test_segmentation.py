@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 from support.scan_cases import Box, random_scene, ray_cast
 
 from zcbf_gym.perception.clustering import cluster_points
+from zcbf_gym.perception.config import BACKENDS
 from zcbf_gym.perception.kernels.segmentation import _bearing_order, split_labels
-from zcbf_gym.perception.segmentation import beam_bearings, split_clusters
+from zcbf_gym.perception.segmentation import SEGMENTATION_BACKENDS, beam_bearings, split_clusters
 
 GAP = 0.15
 
@@ -23,6 +24,10 @@ def both(points, labels, bearings, max_length, max_gap=GAP) -> tuple[np.ndarray,
     assert n_numba == n_numpy and isinstance(n_numba, int)
     assert numba.dtype == np.int64
     return numba, n_numba
+
+
+def test_backends_listed_as_in_the_config() -> None:
+    assert SEGMENTATION_BACKENDS == BACKENDS
 
 
 def room(pose: np.ndarray, n_beams: int, rng: np.random.Generator) -> tuple:
