@@ -15,6 +15,7 @@ import numpy as np
 
 from zcbf_gym.perception import registration
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.kernels import registration as kernels
 from zcbf_gym.perception.surfaces import ScanSurface
 from zcbf_gym.perception.track_filter import TrackFilters
 
@@ -25,15 +26,37 @@ class ReferenceScans:
     Rows follow the :class:`~zcbf_gym.perception.tracking.TrackTable`, which calls
     :meth:`keep` and :meth:`append` whenever its rows change.
 
+    With ``config.backend == "numba"`` the scans are kept as flat arrays (a ring of
+    outline tables with a nearest-neighbour grid each, :mod:`zcbf_gym.perception.kernels.
+    registration`) and :meth:`measure` and :meth:`remember` are one compiled call each;
+    ``"numpy"`` keeps the :class:`ScanSurface` objects and runs the numpy reference. Both
+    give the same measurements (to rounding).
+
     Args:
         config: the perception parameters.
     """
+
+    #: Points per ring slot allocated at first (grown to the largest scan seen).
+    INITIAL_CAPACITY = 512
 
     def __init__(self, config: PerceptionConfig) -> None:
         self.config = config
         # Information [1/m^2] of the difference of two independent ellipse centres, the
         # motion test's fallback measurement: 1 / (2 sigma_c^2).
         self._center_information = 1.0 / (2.0 * config.motion_center_std**2)
+        self._compiled = config.backend == "numba"
+        final_gate = 3.0 * config.registration_std  # as registration.register_onto_tables
+        self._params = np.array(
+            [
+                config.registration_gate,
+                final_gate,
+                final_gate**2,
+                config.registration_std**2,
+                self._center_information,
+                config.motion_shape_tolerance,
+                config.thin_axis_ratio,
+            ]
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -45,6 +68,9 @@ class ReferenceScans:
         self._times: list[float] = [0.0] * span
         self._kept = [False] * span
         self._slot_times = np.zeros(span)
+        self._kept_slots = np.zeros(span, dtype=bool)
+        if self._compiled:
+            self._allocate_ring(self.INITIAL_CAPACITY)
         self._cluster_history = np.zeros((0, span), dtype=np.int64)
         # Per track row and slot: the detected ellipse's centre and semi-axes [m].
         self._ellipse_history = np.zeros((0, span, 4))
@@ -103,6 +129,10 @@ class ReferenceScans:
         row order), ``(velocity (d, 2) [m/s], covariance (d, 2, 2) [m^2/s^2], registered
         (d,))`` of the Kalman measurement (meaningful where ``registered``).
         """
+        if self._compiled:
+            return self._measure_compiled(
+                rows, young, dynamic_rows, filters, cols, matched, surface, jumped
+            )
         r = rows.shape[0]
         dynamic = np.flatnonzero(dynamic_rows)
         n_dynamic = dynamic.shape[0]
@@ -213,6 +243,10 @@ class ReferenceScans:
         """Store this scan as the newest registration reference (ring of motion_span):
         track row ``rows[i]`` was detected as cluster ``cols[i]`` of ``surface``."""
         self._slot = slot = (self._slot + 1) % self.config.motion_span
+        self._kept_slots[slot] = True
+        if self._compiled:
+            self._remember_compiled(slot, rows, cols, surface)
+            return
         self._surfaces[slot] = surface
         self._kept[slot] = True
         self._times[slot] = surface.time
@@ -221,6 +255,85 @@ class ReferenceScans:
         self._cluster_history[rows, slot] = cols
         self._ellipse_history[rows, slot, :2] = surface.centers[cols]
         self._ellipse_history[rows, slot, 2:] = surface.shapes[cols]
+
+    def _allocate_ring(self, capacity: int) -> None:
+        """Ring storage of the compiled backend for scans of up to ``capacity`` points
+        (layout: :mod:`zcbf_gym.perception.kernels.registration`)."""
+        span = self.config.motion_span
+        self._ring_points = np.zeros((span, capacity, 6))
+        self._ring_count = np.zeros(span, dtype=np.int64)
+        self._ring_grid = np.zeros((span, 5))
+        self._ring_cell_start = np.zeros((span, kernels.GRID**2 + 1), dtype=np.int64)
+        self._ring_cell_points = np.zeros((span, capacity), dtype=np.int64)
+
+    def _remember_compiled(
+        self, slot: int, rows: np.ndarray, cols: np.ndarray, surface: ScanSurface
+    ) -> None:
+        capacity = self._ring_points.shape[1]
+        if surface.points.shape[0] > capacity:  # a larger scan than any before: grow once
+            old = (self._ring_points, self._ring_count, self._ring_grid, self._ring_cell_start)
+            old_cells = self._ring_cell_points
+            self._allocate_ring(max(surface.points.shape[0], 2 * capacity))
+            self._ring_points[:, :capacity] = old[0]
+            self._ring_count[:], self._ring_grid[:], self._ring_cell_start[:] = old[1:]
+            self._ring_cell_points[:, :capacity] = old_cells
+        self._slot_times[slot] = surface.time
+        kernels.store_scan(
+            surface.points,
+            surface.labels,
+            slot,
+            self._ring_points,
+            self._ring_count,
+            self._ring_grid,
+            self._ring_cell_start,
+            self._ring_cell_points,
+            rows,
+            cols,
+            surface.centers,
+            surface.shapes,
+            self._cluster_history,
+            self._ellipse_history,
+        )
+
+    def _measure_compiled(
+        self,
+        rows: np.ndarray,
+        young: np.ndarray,
+        dynamic_rows: np.ndarray,
+        filters: TrackFilters,
+        cols: np.ndarray,
+        matched: np.ndarray,
+        surface: ScanSurface,
+        jumped: np.ndarray,
+    ) -> tuple[np.ndarray, ...]:
+        """:meth:`measure` in one kernel call. The initial translations of dynamic tracks
+        are ``TrackFilters.displacement`` evaluated in the kernel on ``filters.x`` (asking
+        the filters for every job's would cost more than the whole registration); the
+        backend comparison tests keep the two the same."""
+        return kernels.measure_tracks(
+            surface.points,
+            surface.labels,
+            surface.n_clusters,
+            rows,
+            young,
+            dynamic_rows,
+            cols,
+            matched,
+            jumped,
+            surface.time,
+            self._slot,
+            self._slot_times,
+            self._kept_slots,
+            self._cluster_history,
+            self._ellipse_history,
+            filters.x,
+            self._ring_points,
+            self._ring_count,
+            self._ring_grid,
+            self._ring_cell_start,
+            self._ring_cell_points,
+            self._params,
+        )
 
     def _center_shift_information(self, ellipses: np.ndarray) -> np.ndarray:
         """Information ``(r, 2, 2)`` [1/m^2] of the shift of two ellipse centres: two
