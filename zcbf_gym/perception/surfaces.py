@@ -3,7 +3,8 @@
 :class:`ScanSurface` holds a scan's points (world frame, beam order), cluster labels,
 the track id, centre and semi-axes of each cluster, and (on demand) the outline normals
 :mod:`zcbf_gym.perception.registration` needs. The tracker keeps the last
-``motion_span`` of them.
+``motion_span`` of them (the numpy backend; the compiled one copies what it needs of each
+into the flat ring of :mod:`zcbf_gym.perception.kernels.surfaces` instead).
 """
 
 from __future__ import annotations

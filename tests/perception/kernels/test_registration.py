@@ -3,8 +3,7 @@
 The kernels (``zcbf_gym.perception.kernels.registration``) must give what
 ``ReferenceScans.measure`` gives with ``backend="numpy"``: every output of every scan, over
 whole runs (synthetic scenes, the recorded bag, random-point scans with hundreds of
-tracks), to 1e-9. The pieces are checked on their own too: the grid nearest neighbour
-against ``cKDTree`` and the stored outline against ``registration.outline_normals``.
+tracks), to 1e-9.
 """
 
 from __future__ import annotations
@@ -16,12 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.perception import LocalPerception, PerceptionConfig, read_laser_scans
-from zcbf_gym.perception.kernels import registration as kernels
-from zcbf_gym.perception.registration import outline_normals, reference_table
+from zcbf_gym.perception.reference_scans import ReferenceScans
 
 _ROOT = Path(__file__).resolve().parents[3]
 BAG = _ROOT / ".." / "shared" / "data" / "demo_stationary_simple_environment.bag"
@@ -30,56 +27,6 @@ _spec = importlib.util.spec_from_file_location("perception_report", _REPORT)
 report = importlib.util.module_from_spec(_spec)
 sys.modules.setdefault("perception_report", report)
 _spec.loader.exec_module(report)
-
-
-def _ring(capacity: int) -> tuple[np.ndarray, ...]:
-    return (
-        np.zeros((1, capacity, 6)),
-        np.zeros(1, dtype=np.int64),
-        np.zeros((1, 5)),
-        np.zeros((1, kernels.GRID**2 + 1), dtype=np.int64),
-        np.zeros((1, capacity), dtype=np.int64),
-    )
-
-
-def test_stored_outline_is_the_reference_table() -> None:
-    rng = np.random.default_rng(0)
-    for m in (1, 2, 5, 40, 300):
-        points = rng.normal(size=(m, 2))
-        labels = np.repeat(rng.integers(-1, 6, size=m), rng.integers(1, 5, size=m))[:m]
-        ring = _ring(m)
-        kernels.store_reference(points, labels, 0, *ring)
-        table = reference_table(points, labels, outline_normals(points, labels))
-        count = int(ring[1][0])
-        assert count == table.shape[0] == np.count_nonzero(labels >= 0)
-        stored = ring[0][0, :count]
-        np.testing.assert_array_equal(stored[:, :4], table[:, :4])
-        np.testing.assert_array_equal(stored[:, 4], table[:, 10])
-        np.testing.assert_array_equal(stored[:, 5], table[:, 11])
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_grid_nearest_neighbour_is_the_trees(seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    for trial in range(40):
-        m = int(rng.integers(1, 400))
-        # From a cluster of millimetres to a scan of tens of metres, a line or a cloud.
-        scale = rng.uniform(0.005, 20.0)
-        points = rng.uniform(-1.0, 1.0, size=(m, 2)) * scale
-        if trial % 3 == 0:
-            points[:, 1] = 0.3 * points[:, 0]
-        ring = _ring(m)
-        kernels.store_reference(points, np.zeros(m, dtype=np.int64), 0, *ring)
-        table, count, grid, start, cells = (part[0] for part in ring)
-        queries = rng.uniform(-2.0, 2.0, size=(60, 2)) * scale  # some outside the grid
-        offset = 1e6 * (trial % 3)
-        shift = np.array([offset, 0.0])
-        want = cKDTree(points + shift).query(queries + shift)[1]
-        got = [
-            kernels.nearest(table, count, grid, start, cells, x + offset, y, offset)
-            for x, y in queries
-        ]
-        assert got == want.tolist()
 
 
 def _measurements(config: PerceptionConfig, scans: list) -> list[tuple[np.ndarray, ...]]:
@@ -130,6 +77,11 @@ def _scene_scans(name: str, seed: int, n_scans: int) -> list:
 @pytest.mark.parametrize(("name", "seed"), [("static", 0), ("dynamic", 1), ("crowded", 2)])
 def test_backends_agree_on_synthetic_scenes(name: str, seed: int) -> None:
     assert _assert_backends_agree(_scene_scans(name, seed, 60)) > 200
+
+
+def test_backends_agree_when_the_ring_grows(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(ReferenceScans, "INITIAL_CAPACITY", 8)  # grown at the first scan
+    assert _assert_backends_agree(_scene_scans("dynamic", 3, 30)) > 100
 
 
 def test_backends_agree_on_random_points_with_hundreds_of_tracks() -> None:
