@@ -59,8 +59,26 @@ def test_grid_nearest_neighbour_is_the_trees(seed: int) -> None:
         offset = 1e6 * (trial % 3)
         shift = np.array([offset, 0.0])
         want = cKDTree(points + shift).query(queries + shift)[1]
-        got = [
-            kernels.nearest(table, count, grid, start, cells, x + offset, y, offset)
-            for x, y in queries
-        ]
-        assert got == want.tolist()
+        got = np.empty(queries.shape[0], dtype=np.int64)
+        kernels.nearest(
+            table,
+            count,
+            grid,
+            start,
+            cells,
+            queries[:, 0] + offset,
+            queries[:, 1].copy(),
+            offset,
+            got,
+        )
+        np.testing.assert_array_equal(got, want)
+
+
+def test_an_empty_slot_has_no_neighbour() -> None:
+    ring = _ring(4)
+    kernels.store_reference(np.zeros((3, 2)), np.full(3, -1), 0, kernels.CELL_SIZE, *ring)
+    assert ring[1][0] == 0
+    got = np.zeros(2, dtype=np.int64)
+    query = np.array([0.0, 1.0])
+    kernels.nearest(*(part[0] for part in ring), query, query.copy(), 0.0, got)
+    assert got.tolist() == [-1, -1]

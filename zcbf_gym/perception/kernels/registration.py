@@ -80,11 +80,14 @@ def _register_job(
     initial_x,
     initial_y,
     params,
+    scratch,
+    match,
     out,
 ):
     """Two Gauss-Newton iterations of one job (as ``registration._register_table``): the
     points ``order[first : first + length]`` onto one ring slot; ``out`` gets the
-    translation [m] and the last iteration's sums (n_x^2, n_x n_y, n_y^2, count, noise)."""
+    translation [m] and the last iteration's sums (n_x^2, n_x n_y, n_y^2, count, noise).
+    ``scratch (2, >= length)`` and ``match (>= length,)`` hold the queries and matches."""
     gate, final_gate = params[0], params[1]
     tx, ty = initial_x, initial_y
     s0 = s1 = s2 = s3 = s4 = s5 = s6 = 0.0
@@ -95,15 +98,18 @@ def _register_job(
             if step_x * step_x + step_y * step_y <= final_gate * final_gate:
                 point_gate = min(gate, final_gate)
         s0 = s1 = s2 = s3 = s4 = s5 = s6 = 0.0
-        for k in range(first, first + length):
-            p = order[k]
-            qx = (points[p, 0] + offset) - tx
-            qy = points[p, 1] - ty
-            match = nearest(table, count, grid, cell_start, cell_points, qx, qy, offset)
-            if match < 0 or table[match, 5] == 0.0:
+        qx, qy, matched = scratch[0, :length], scratch[1, :length], match[:length]
+        for k in range(length):
+            p = order[first + k]
+            qx[k] = (points[p, 0] + offset) - tx
+            qy[k] = points[p, 1] - ty
+        nearest(table, count, grid, cell_start, cell_points, qx, qy, offset, matched)
+        for k in range(length):
+            m = matched[k]
+            if m < 0 or table[m, 5] == 0.0:
                 continue
-            nx, ny = table[match, 0], table[match, 1]
-            residual = ((qx - table[match, 2]) - offset) * nx + (qy - table[match, 3]) * ny
+            nx, ny = table[m, 0], table[m, 1]
+            residual = ((qx[k] - table[m, 2]) - offset) * nx + (qy[k] - table[m, 3]) * ny
             if not abs(residual) <= point_gate:
                 continue
             s0 += nx * nx
@@ -112,7 +118,7 @@ def _register_job(
             s3 += nx * residual
             s4 += ny * residual
             s5 += 1.0
-            s6 += table[match, 4]
+            s6 += table[m, 4]
         axx, ayy = s0 + _REGULARISATION, s2 + _REGULARISATION
         determinant = axx * ayy - s1 * s1
         tx += (ayy * s3 - s1 * s4) / determinant
@@ -262,6 +268,8 @@ def measure_tracks(
         )
     rank = np.cumsum(_present(choice, n_slots)) - 1  # each slot's block in the reference
     order, first, length = _label_runs(labels, n_clusters)
+    longest = length.max() if n_clusters else 0
+    scratch, match = np.empty((2, longest)), np.empty(longest, dtype=np.int64)
     sums = np.zeros((n_jobs, 7))
     covariance = np.zeros((n_jobs, 2, 2))
     information = np.zeros((n_jobs, 2, 2))
@@ -288,6 +296,8 @@ def measure_tracks(
             initial_x,
             initial_y,
             params,
+            scratch,
+            match,
             sums[j],
         )
         valid[j] = sums[j, 5] >= (4.0 if j < n_evidence else 6.0) and not jumped[i]

@@ -124,25 +124,29 @@ def _build_grid(table, q, cell_size, grid, cell_start, cell_points):
 
 
 @kernel
-def _cell_index(value, origin, h, n):
-    position = (value - origin) / h
-    if not position >= 0.0:  # also NaN
-        return 0
-    if position >= n - 1:
-        return n - 1
-    return int(position)
+def nearest(table, count, grid, cell_start, cell_points, qx, qy, offset, out):
+    """``out[k]``: index of the point of one ring slot nearest to query ``(qx[k], qy[k])``
+    (``qx`` already shifted by ``offset``, as the numpy tree sees it), -1 if the slot is
+    empty. All queries of a job in one call: a call per query cost more than the search."""
+    if count == 0:
+        out[:] = -1
+        return
+    x0, y0, h = grid[0], grid[1], grid[2]
+    nx, ny = int(grid[3]), int(grid[4])
+    for q in range(qx.shape[0]):
+        ux = qx[q] - offset  # the query near the points' own coordinates (for the cells)
+        # Its cell, clamped into the grid (NaN to cell 0).
+        fx, fy = (ux - x0) / h, (qy[q] - y0) / h
+        ci = 0 if not fx >= 0.0 else (nx - 1 if fx >= nx - 1 else int(fx))
+        cj = 0 if not fy >= 0.0 else (ny - 1 if fy >= ny - 1 else int(fy))
+        out[q] = _ring_search(
+            table, cell_start, cell_points, qx[q], qy[q], offset, ux, x0, y0, h, nx, ny, ci, cj
+        )
 
 
 @kernel
-def nearest(table, count, grid, cell_start, cell_points, qx, qy, offset):
-    """Index of the point of one ring slot nearest to the query (``qx`` already shifted by
-    ``offset``, as the numpy tree sees it), -1 if the slot is empty."""
-    if count == 0:
-        return -1
-    x0, y0, h = grid[0], grid[1], grid[2]
-    nx, ny = int(grid[3]), int(grid[4])
-    ux = qx - offset  # the query near the points' own coordinates (for the cells only)
-    ci, cj = _cell_index(ux, x0, h, nx), _cell_index(qy, y0, h, ny)
+def _ring_search(table, cell_start, cell_points, qx, qy, offset, ux, x0, y0, h, nx, ny, ci, cj):
+    """Exact nearest point to one query, ring by ring of cells around its cell."""
     best, best_index = np.inf, -1
     radius = 0
     while True:
