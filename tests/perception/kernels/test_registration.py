@@ -43,6 +43,11 @@ def _measurements(config: PerceptionConfig, scans: list) -> list[tuple[np.ndarra
     references.measure = recorded
     for time, scan, pose in scans:
         perception.update(scan, pose, time)
+    # Each backend ran its own code: the numpy one keeps the scans, the compiled one its ring.
+    kept_surfaces = any(surface is not None for surface in references._surfaces)
+    assert kept_surfaces == (config.backend == "numpy")
+    if config.backend == "numba":
+        assert references._ring_count.sum() > 0
     return out
 
 

@@ -154,10 +154,11 @@ def _rotate(first, second, c, s, out):
 
 @kernel
 def _label_runs(labels, n_clusters):
-    """Point indices sorted by cluster (stable) and each cluster's start and length."""
+    """Point indices sorted by cluster (stable) and each cluster's start and length
+    (labels outside ``0 .. n_clusters - 1`` left out: no job refers to them)."""
     counts = np.zeros(n_clusters + 1, dtype=np.int64)
     for label in labels:
-        if label >= 0:
+        if 0 <= label < n_clusters:
             counts[label + 1] += 1
     for c in range(n_clusters):
         counts[c + 1] += counts[c]
@@ -165,7 +166,7 @@ def _label_runs(labels, n_clusters):
     fill = first.copy()
     order = np.empty(counts[n_clusters], dtype=np.int64)
     for p in range(labels.shape[0]):
-        if labels[p] >= 0:
+        if 0 <= labels[p] < n_clusters:
             order[fill[labels[p]]] = p
             fill[labels[p]] += 1
     return order, first, counts[1:] - first
@@ -266,7 +267,9 @@ def measure_tracks(
             kalman_covariance,
             registered,
         )
-    rank = np.cumsum(_present(choice, n_slots)) - 1  # each slot's block in the reference
+    present = np.zeros(n_slots, dtype=np.int64)
+    present[choice] = 1
+    rank = np.cumsum(present) - 1  # each slot's block in the numpy reference's tree
     order, first, length = _label_runs(labels, n_clusters)
     longest = length.max() if n_clusters else 0
     scratch, match = np.empty((2, longest)), np.empty(longest, dtype=np.int64)
@@ -341,14 +344,6 @@ def measure_tracks(
         kalman_covariance,
         registered,
     )
-
-
-@kernel
-def _present(choice, n_slots):
-    present = np.zeros(n_slots, dtype=np.int64)
-    for slot in choice:
-        present[slot] = 1
-    return present
 
 
 @kernel
