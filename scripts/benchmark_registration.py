@@ -11,21 +11,23 @@ few millimetres a scan, every point its own cluster and track (``min_points=1``)
 prints the median ``time_registration`` of each backend.
 
 Usage: ``python scripts/benchmark_registration.py [--obstacles N] [--scans N]
-[--cells 0.25 0.5 ...] [--random-points]``.
+[--cells 0.25 0.5 ...] [--random-points] [--bag]``; ``--bag`` times the recorded bag's
+first ``--scans`` scans instead of the scene.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 import timeit
 from collections.abc import Callable
 
 import numpy as np
-from benchmark_perception import scene_in_view, scene_time
+from benchmark_perception import BAG, scene_in_view, scene_time
 
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.perception import LocalPerception, PerceptionConfig
+from zcbf_gym.perception import LocalPerception, PerceptionConfig, read_laser_scans
 from zcbf_gym.perception.kernels.surfaces import CELL_SIZE
 
 
@@ -65,23 +67,11 @@ def random_points(n_scans: int) -> None:
         )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--obstacles", type=int, default=20)
-    parser.add_argument("--scans", type=int, default=300)
-    parser.add_argument("--cells", type=float, nargs="*", default=[CELL_SIZE])
-    parser.add_argument("--random-points", action="store_true")
-    args = parser.parse_args()
-    if args.random_points:
-        random_points(args.scans)
-        return
-    scene = scene_in_view(args.obstacles)
-    rng = np.random.default_rng(args.obstacles)
-    times = scene_time(np.arange(args.scans) * scene.scan_period)
-    scans = [scene.raycast(t, rng)[0] for t in times]
-    poses = [scene.robot_pose(t) for t in times]
+def compare(label: str, stamped: list, cells: list[float]) -> None:
+    """Time measure + remember of numpy and numba (each cell size) on ``(time, scan,
+    pose)`` scans, interleaved, and print the medians."""
     variants = {"numpy": LocalPerception(PerceptionConfig(backend="numpy"))}
-    for cell in args.cells:
+    for cell in cells:
         perception = LocalPerception(PerceptionConfig(backend="numba"))
         perception._tracks.references.cell_size = cell
         variants[f"numba, cell {cell:g} m"] = perception
@@ -90,17 +80,17 @@ def main() -> None:
         _timed(perception, sinks[name])
     start = time.perf_counter()
     names = list(variants)
-    for k, (scan, pose) in enumerate(zip(scans, poses, strict=True)):
+    for k, (stamp, scan, pose) in enumerate(stamped):
         for name in names if k % 2 else names[::-1]:
-            result = variants[name].update(scan, pose, 0.1 * k)
+            result = variants[name].update(scan, pose, stamp)
         if k == 0:
             first = time.perf_counter() - start
     a, out = np.ones(8), np.empty(8)
     yardstick = min(timeit.repeat(lambda: np.add(a, a, out=out), number=2000, repeat=5)) / 2000
     print(
-        f"{args.obstacles} obstacles, {args.scans} scans, {result.num_tracks} tracks at the "
-        f"end; first scan of all variants {first:.2f} s (numba compile or cache load); "
-        f"yardstick np.add on 8 floats {1e6 * yardstick:.2f} us"
+        f"{label}, {len(stamped)} scans, {result.num_tracks} tracks at the end; first scan "
+        f"of all variants {first:.2f} s (numba compile or cache load); yardstick np.add on "
+        f"8 floats {1e6 * yardstick:.2f} us"
     )
     reference = None
     for name in names:
@@ -113,6 +103,30 @@ def main() -> None:
             f"{1e6 * np.median(remember):5.1f} us, both {1e6 * total:7.1f} us "
             f"= {total / yardstick:5.0f} np.add; numpy / this {reference / total:5.1f}"
         )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--obstacles", type=int, default=20)
+    parser.add_argument("--scans", type=int, default=300)
+    parser.add_argument("--cells", type=float, nargs="*", default=[CELL_SIZE])
+    parser.add_argument("--random-points", action="store_true")
+    parser.add_argument("--bag", action="store_true", help="the recorded bag's first scans")
+    args = parser.parse_args()
+    if args.random_points:
+        random_points(args.scans)
+        return
+    if args.bag:
+        scans = itertools.islice(read_laser_scans(BAG), args.scans)
+        compare("recorded bag (512 beams)", [(t, s, np.zeros(3)) for t, s in scans], args.cells)
+        return
+    scene = scene_in_view(args.obstacles)
+    rng = np.random.default_rng(args.obstacles)
+    times = scene_time(np.arange(args.scans) * scene.scan_period)
+    stamped = [
+        (0.1 * k, scene.raycast(t, rng)[0], scene.robot_pose(t)) for k, t in enumerate(times)
+    ]
+    compare(f"{args.obstacles} obstacles", stamped, args.cells)
 
 
 if __name__ == "__main__":

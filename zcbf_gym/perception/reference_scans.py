@@ -13,8 +13,9 @@ scan) and ``"numba"`` (:mod:`zcbf_gym.perception.kernels.registration`: one kern
 for ``measure``, one for ``remember``; the same arithmetic in the same order, so the
 outputs agree to rounding -- on the test scenes and the recorded bag they are identical).
 Measured (``python scripts/benchmark_registration.py``, 20 obstacles in view, 360 beams,
-shared 2-core machine, one run): measure + remember 0.96 ms per scan with numpy, 0.094 ms
-with numba (10x; ``np.add`` on 8 floats 0.51 us). The compiled cost is bounded by the
+shared 2-core machine, one run): measure + remember 0.89 ms per scan with numpy, 0.081 ms
+with numba (11x; ``np.add`` on 8 floats 0.52 us); on the recorded bag (``--bag``, 512
+beams, 400 scans) 1.02 against 0.089 ms. The compiled cost is bounded by the
 scan, not by the tracks: at most ``2 iterations x (3 jobs x points) x points`` distance
 evaluations however many tracks there are (typically ~8 per point: the grid search), so
 no cap on tracks or points is needed (measured with ``--random-points``: 360 beams of
