@@ -41,6 +41,45 @@ def test_invalid_spec_names_the_field(field):
         RobotSpec(**kwargs)
 
 
+@pytest.mark.parametrize(
+    ("changes", "error", "message"),
+    [
+        ({"v_max": 1e6}, ValueError, r"RobotSpec.v_max must be in \(0, 10.0\], got 1000000.0"),
+        ({"radius": 5.0}, ValueError, r"RobotSpec.radius must be in \(0, 2.0\]"),
+        ({"w_max": 100.0}, ValueError, r"RobotSpec.w_max must be in \(0, 20.0\]"),
+        ({"radius": "0.1"}, TypeError, "RobotSpec.radius must be a real number, got '0.1'"),
+        ({"v_max": True}, TypeError, "RobotSpec.v_max must be a real number"),
+        ({"w_max": float("nan")}, ValueError, "RobotSpec.w_max must be finite"),
+        ({"v_min": "-0.1"}, TypeError, "RobotSpec.v_min must be a real number"),
+        ({"v_min": -1.0}, ValueError, r"RobotSpec.v_min must be in \[-v_max, 0\].*got -1.0"),
+        ({"name": 3}, TypeError, "RobotSpec.name must be a str"),
+        (
+            {"extra_matrix": ((1.0, "a"),), "extra_bound": (0.1,)},
+            TypeError,
+            r"RobotSpec.extra_matrix\[0\] must be a real number",
+        ),
+        (
+            {"extra_matrix": ((1.0, 0.0),), "extra_bound": (-0.1,)},
+            ValueError,
+            r"RobotSpec.extra_bound\[0\] must be finite and >= 0",
+        ),
+    ],
+)
+def test_garbage_specs_are_refused_with_the_field_and_range(changes, error, message):
+    kwargs = {**dict(name="x", radius=0.1, v_max=0.2, w_max=2.0), **changes}
+    with pytest.raises(error, match=message):
+        RobotSpec(**kwargs)
+
+
+def test_presets_cannot_be_copied_with_absurd_speeds():
+    import dataclasses
+
+    with pytest.raises(ValueError, match=r"RobotSpec\.v_max"):
+        dataclasses.replace(BURGER, v_max=1e6)
+    numpy_values = RobotSpec("np", np.float32(0.1), np.int64(1), np.float64(2.0))
+    assert type(numpy_values.radius) is float and numpy_values.v_max == 1.0
+
+
 @given(
     v=st.floats(-0.3, 0.3),
     w=st.floats(-3.0, 3.0),

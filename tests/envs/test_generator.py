@@ -250,3 +250,45 @@ def test_gap_field_shortcuts_agree_with_pymunk(seed):
             assert overlap
             rejected += 1
     assert accepted > 20 and rejected > 20
+
+
+# ---------------------------------------------------------------- input hardening
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        (dict(arena_size=(10,)), ValueError, r"arena_size must have 2 entries, got 1"),
+        (dict(arena_size=10.0), TypeError, r"arena_size must be a pair of numbers"),
+        (dict(arena_size=("10", 10)), TypeError, r"arena_size entries must be numbers"),
+        (dict(arena_size=(0.3, 0.3)), ValueError, r"arena_size \(0.3, 0.3\) m must exceed 2 \("),
+        (dict(arena_size=(1.0, 1.0)), ValueError, r"arena_size .* must exceed 2 min_gap"),
+        (dict(arena_size=(1000, 1000)), ValueError, r"arena_size must be .* in \(0, 100.0\]"),
+        (dict(grid_resolution=1e-4), ValueError, r"grid_resolution 0.0001 m .* at most 4000000"),
+        (dict(n_static=10**12), ValueError, r"n_static must be an int in \[0, 1000\]"),
+        (dict(n_static=900, n_dynamic=900), ValueError, r"n_static \+ n_dynamic must be <= 1000"),
+        (dict(n_goals=10**6), ValueError, r"n_goals must be an int in \[1, 100\]"),
+        (dict(max_attempts=10**9), ValueError, r"max_attempts must be an int in \[1, 10000\]"),
+        (dict(speed_range=(100, 200)), ValueError, r"speed_range must satisfy .* <= 5.0"),
+        (dict(size_range=(0.2,)), ValueError, r"size_range must have 2 entries"),
+        (dict(min_goal_distance=50.0), ValueError, r"min_goal_distance must be < 13.7"),
+        (dict(min_gap="0.6"), TypeError, r"min_gap must be a number"),
+    ],
+)
+def test_garbage_configs_are_refused_up_front(kwargs, error, message):
+    with pytest.raises(error, match=f"GeneratorConfig.{message}"):
+        GeneratorConfig(**kwargs)
+
+
+def test_small_arenas_without_obstacles_and_the_cell_cap_itself_are_fine():
+    config = GeneratorConfig(arena_size=(1.0, 1.0), n_static=0, n_dynamic=0, min_goal_distance=0.2)
+    scenario = generate_scenario(config, np.random.default_rng(0))
+    assert scenario.obstacles == ()
+    GeneratorConfig(arena_size=(100.0, 100.0), grid_resolution=0.05)  # exactly 4e6 cells
+
+
+def test_the_env_refuses_the_same_before_any_reset():
+    from zcbf_gym.envs.navigation import NavigationEnv
+
+    with pytest.raises(ValueError, match=r"GeneratorConfig\.arena_size"):
+        NavigationEnv(arena_size=(0.3, 0.3))
+    with pytest.raises(ValueError, match=r"GeneratorConfig\.speed_range"):
+        NavigationEnv(speed_range=(100, 200))

@@ -13,6 +13,7 @@ import pytest
 
 from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes
 from zcbf_gym.envs.scenario import (
+    MAX_OBSTACLE_SPEED,
     Arena,
     Bounce,
     Box,
@@ -318,3 +319,27 @@ def test_pair_pruning_finds_the_same_overlaps_as_all_pairs(seed):
 def test_importing_the_value_types_does_not_import_pymunk():
     code = "import sys, zcbf_gym.envs.scenario; assert 'pymunk' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# ---------------------------------------------------------------- speed bounds
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: Bounce((100.0, 50.0), (-1.0, -1.0, 1.0, 1.0)), r"Bounce.velocity must be at most"),
+        (lambda: Waypoints(((1.0, 0.0),), 150.0), r"Waypoints.speed must be at most 5.0 m/s"),
+        (lambda: RandomWalk(6.0, (-1.0, -1.0, 1.0, 1.0)), r"RandomWalk.speed must be at most"),
+        (
+            lambda: Obstacle(Circle(0.1), (2.0, 0.0), motion=Orbit((0.0, 0.0), 10.0)),
+            r"motion speed \(\|angular_speed\| \* radius\) must be at most 5.0 m/s .*, got 20.0",
+        ),
+    ],
+)
+def test_obstacles_faster_than_a_running_person_are_refused(build, message):
+    with pytest.raises(ValueError, match=message):
+        build()
+
+
+def test_the_speed_bound_itself_is_accepted():
+    assert MAX_OBSTACLE_SPEED == 5.0
+    Waypoints(((1.0, 0.0),), MAX_OBSTACLE_SPEED)
+    Obstacle(Circle(0.1), (1.0, 0.0), motion=Orbit((0.0, 0.0), -MAX_OBSTACLE_SPEED))

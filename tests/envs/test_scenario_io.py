@@ -216,3 +216,58 @@ def test_obstacle_fields_survive_round_trip():
         scenario_to_dict(type(s)(s.arena, (obstacle,), s.start, s.goals))["obstacles"][0]
     )
     assert scenario_from_dict(data).obstacles[-1] == obstacle
+
+
+# ---------------------------------------------------------------- hardening
+@pytest.mark.parametrize(
+    ("name", "text", "message"),
+    [
+        ("dup.yaml", EXAMPLE + "start: [1, 1, 0]\n", r"dup\.yaml: duplicate key 'start' at line"),
+        (
+            "dup_nested.yaml",
+            EXAMPLE.replace("width: 0.4,", "width: 0.4, width: 0.5,"),
+            r"dup_nested\.yaml: duplicate key 'width'",
+        ),
+        (
+            "dup.json",
+            '{"arena": {"x_min": -1, "y_min": -1, "x_max": 5, "y_max": 1}, "start": [0, 0, 0],'
+            ' "goals": [[3, 0]], "goals": [[4, 0]]}',
+            r"dup\.json: duplicate key 'goals'",
+        ),
+    ],
+)
+def test_duplicate_keys_are_refused_naming_key_and_file(tmp_path, name, text, message):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_scenario(path)
+
+
+def test_binary_file_is_refused_naming_the_file(tmp_path):
+    path = tmp_path / "picture.yaml"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe")
+    with pytest.raises(ValueError, match=r"picture\.yaml: not a UTF-8 text scenario file"):
+        load_scenario(path)
+
+
+def test_unreachable_goal_warns_at_load_time(tmp_path):
+    import warnings
+
+    from zcbf_gym.envs.scenario_checks import UnreachableGoalWarning
+
+    data = {
+        "arena": {"x_min": -1.0, "y_min": -1.0, "x_max": 7.0, "y_max": 1.0},
+        "start": [0.0, 0.0, 0.0],
+        "goals": [[5.0, 0.0]],
+        # A wall across the corridor, touching neither side wall closely enough to pass.
+        "obstacles": [{"shape": {"type": "box", "width": 0.2, "height": 1.9}, "position": [2, 0]}],
+    }
+    path = tmp_path / "walled.json"
+    path.write_text(json.dumps(data))
+    with pytest.warns(UnreachableGoalWarning, match=r"walled\.json: goals\[0\] \(5.0, 0.0\) not"):
+        load_scenario(path)
+    data["obstacles"] = []
+    path.write_text(json.dumps(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_scenario(path)

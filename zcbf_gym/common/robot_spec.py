@@ -3,9 +3,23 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
+
+SPEC_LIMITS: dict[str, float] = {"radius": 2.0, "v_max": 10.0, "w_max": 20.0}
+"""Upper bounds of :class:`RobotSpec`'s radius [m], v_max [m/s] and w_max [rad/s]."""
+
+
+def _real(name: str, value: object) -> float:
+    """``value`` as a finite float, or a TypeError/ValueError naming ``RobotSpec.<name>``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"RobotSpec.{name} must be a real number, got {value!r}")
+    result = float(value)
+    if not math.isfinite(result):
+        raise ValueError(f"RobotSpec.{name} must be finite, got {result}")
+    return result
 
 
 @dataclass(frozen=True)
@@ -17,11 +31,16 @@ class RobotSpec:
     ``extra_matrix u <= extra_bound`` (for example a combined wheel-speed limit). ``u = 0`` must be
     in ``U`` so that braking is always admissible.
 
+    The upper bounds (:data:`SPEC_LIMITS`) are generous for the ground robots this package
+    simulates (a TurtleBot3 has 0.1-0.2 m, 0.22-0.26 m/s, 1.8-2.8 rad/s): they refuse
+    typos such as ``v_max=1e6``, which would make the simulator and the filter's
+    time-to-collision reasoning meaningless, not unusual robots.
+
     Args:
         name: preset or user name.
-        radius: radius of the disc that covers the footprint [m], > 0.
-        v_max: largest forward speed [m/s], > 0.
-        w_max: largest turn rate magnitude [rad/s], > 0.
+        radius: radius of the disc that covers the footprint [m], in ``(0, 2]``.
+        v_max: largest forward speed [m/s], in ``(0, 10]``.
+        w_max: largest turn rate magnitude [rad/s], in ``(0, 20]``.
         v_min: smallest (most negative) speed [m/s], in ``[-v_max, 0]``; defaults to
             ``-v_max`` (the TurtleBot3 drives backwards as fast as forwards).
         extra_matrix: extra constraint rows, shape ``(k, 2)``.
@@ -37,20 +56,31 @@ class RobotSpec:
     extra_bound: tuple[float, ...] = field(default=())
 
     def __post_init__(self) -> None:
-        for name in ("radius", "v_max", "w_max"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"RobotSpec.{name} must be finite and > 0, got {value}")
-        v_min = -self.v_max if self.v_min is None else self.v_min
+        if not isinstance(self.name, str):
+            raise TypeError(f"RobotSpec.name must be a str, got {self.name!r}")
+        for name, upper in SPEC_LIMITS.items():
+            value = _real(name, getattr(self, name))
+            if not 0.0 < value <= upper:
+                raise ValueError(f"RobotSpec.{name} must be in (0, {upper}], got {value}")
+            object.__setattr__(self, name, value)
+        v_min = -self.v_max if self.v_min is None else _real("v_min", self.v_min)
         if not (-self.v_max <= v_min <= 0.0):
-            raise ValueError(f"RobotSpec.v_min must be in [-v_max, 0] = [{-self.v_max}, 0]")
+            raise ValueError(
+                f"RobotSpec.v_min must be in [-v_max, 0] = [{-self.v_max}, 0], got {v_min}"
+            )
         object.__setattr__(self, "v_min", float(v_min))
         if len(self.extra_matrix) != len(self.extra_bound):
             raise ValueError("RobotSpec.extra_matrix and extra_bound need equal row counts")
         if any(len(row) != 2 for row in self.extra_matrix):
             raise ValueError("RobotSpec.extra_matrix rows must have 2 entries (v, w)")
-        if any(not np.isfinite(b) or b < 0 for b in self.extra_bound):
-            raise ValueError("RobotSpec.extra_bound entries must be finite and >= 0 (u = 0 in U)")
+        for i, row in enumerate(self.extra_matrix):
+            for value in row:
+                _real(f"extra_matrix[{i}]", value)
+        for i, bound in enumerate(self.extra_bound):
+            if _real(f"extra_bound[{i}]", bound) < 0:
+                raise ValueError(
+                    f"RobotSpec.extra_bound[{i}] must be finite and >= 0 (u = 0 in U), got {bound}"
+                )
 
     @property
     def input_set(self) -> tuple[np.ndarray, np.ndarray]:

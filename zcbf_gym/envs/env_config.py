@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -99,9 +100,18 @@ def robot_arg(robot: Any) -> RobotSpec:
 
 
 def generator_settings_arg(
-    generator: Mapping[str, Any] | None, extra: Mapping[str, Any], robot_radius: float
+    generator: Mapping[str, Any] | None,
+    extra: Mapping[str, Any],
+    robot_radius: float,
+    scenario: Any = "random",
 ) -> dict[str, Any]:
-    """Merge ``generator`` and the env's extra keywords into checked generator settings."""
+    """Merge ``generator`` and the env's extra keywords into checked generator settings.
+
+    With a ``scenario`` that is not ``"random"`` the settings do nothing until a
+    ``reset(options={"scenario": "random"})``, so they are kept but a
+    :class:`UserWarning` names them: ``n_static=20`` with ``"paper-static-1"`` is
+    almost always a mistake, yet switching to random scenarios later is legitimate.
+    """
     if generator is not None and not isinstance(generator, Mapping):
         raise TypeError(f"NavigationEnv generator must be a dict or None, got {generator!r}")
     known = {item.name for item in fields(GeneratorConfig)}
@@ -117,7 +127,21 @@ def generator_settings_arg(
             f"NavigationEnv generator: unknown settings {unknown}; known: {sorted(known)}"
         )
     settings = {**(generator or {}), **extra}
+    given = sorted(settings)
     # Random scenarios keep the start and goals clear of THIS robot's footprint.
     settings.setdefault("robot_radius", robot_radius)
     GeneratorConfig(**settings)  # validates the values now, not at the first reset
+    if given and not (isinstance(scenario, str) and scenario == "random"):
+        if isinstance(scenario, GeneratorConfig):
+            what = "a GeneratorConfig (which has its own settings)"
+        else:
+            name = getattr(scenario, "name", None)  # a Scenario: its repr is pages long
+            what = f"the fixed scenario {str(scenario) if name is None else name!r}"
+        warnings.warn(
+            f"NavigationEnv: generator settings {given} are ignored with {what}; "
+            "they apply only to scenario='random' (also after "
+            "reset(options={'scenario': 'random'}))",
+            UserWarning,
+            stacklevel=3,
+        )
     return settings

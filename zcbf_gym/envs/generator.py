@@ -17,6 +17,7 @@ The same ``numpy.random.Generator`` state gives the same :class:`Scenario` (``==
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -34,11 +35,7 @@ from zcbf_gym.envs.obstacle_draws import (
     draw_moving,
     draw_static,
 )
-from zcbf_gym.envs.scenario import (
-    Arena,
-    Obstacle,
-    Scenario,
-)
+from zcbf_gym.envs.scenario import MAX_OBSTACLE_SPEED, Arena, Obstacle, Scenario
 
 
 class GenerationError(ValueError):
@@ -62,10 +59,39 @@ def _weights(name: str, value: Any, kinds: tuple[str, ...]) -> tuple[float, ...]
     return weights
 
 
-def _range(name: str, value: Any) -> tuple[float, float]:
+MAX_ARENA_SIDE = 100.0
+"""Largest arena width or height [m] of a random scenario (its grids grow with the area)."""
+MAX_GRID_CELLS = 4_000_000
+"""Most cells of the connectivity grid (a 100 m x 100 m arena at 0.05 m, ~100 MB of
+arrays); ``arena_size=(1000, 1000)`` or ``grid_resolution=1e-4`` would need many GiB."""
+MAX_OBSTACLES = 1000
+"""Most obstacles (static + moving) per random scenario: placement is quadratic in them."""
+MAX_GOALS = 100
+MAX_ATTEMPTS = 10_000
+"""Most ``max_attempts`` / ``placement_attempts``: beyond this a config is too crowded."""
+
+
+def _pair(name: str, value: Any) -> tuple[float, float]:
+    """``value`` as two finite floats, or a TypeError/ValueError naming the field."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise TypeError(f"GeneratorConfig.{name} must be a pair of numbers, got {value!r}")
+    if len(value) != 2:
+        raise ValueError(f"GeneratorConfig.{name} must have 2 entries, got {len(value)}: {value!r}")
+    for entry in value:
+        if isinstance(entry, (bool, np.bool_)) or not isinstance(entry, numbers.Real):
+            raise TypeError(f"GeneratorConfig.{name} entries must be numbers, got {value!r}")
     low, high = (float(v) for v in value)
-    if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
-        raise ValueError(f"GeneratorConfig.{name} must satisfy 0 < low <= high, got {value}")
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise ValueError(f"GeneratorConfig.{name} entries must be finite, got {value!r}")
+    return (low, high)
+
+
+def _range(name: str, value: Any, upper: float = math.inf) -> tuple[float, float]:
+    low, high = _pair(name, value)
+    if not 0.0 < low <= high <= upper:
+        raise ValueError(
+            f"GeneratorConfig.{name} must satisfy 0 < low <= high <= {upper}, got {value}"
+        )
     return (low, high)
 
 
@@ -74,9 +100,12 @@ class GeneratorConfig:
     """What :func:`generate_scenario` draws.
 
     Args:
-        arena_size: ``(width, height)`` [m] of the arena, centred on the origin.
-        n_static: number of static obstacles (>= 0).
-        n_dynamic: number of moving obstacles (>= 0).
+        arena_size: ``(width, height)`` [m] of the arena, centred on the origin; each in
+            ``(0, 100]`` and more than twice the clearance (and twice ``min_gap`` when
+            there are obstacles).
+        n_static: number of static obstacles, in ``[0, 1000]`` (with ``n_dynamic``: at
+            most 1000 together, :data:`MAX_OBSTACLES`).
+        n_dynamic: number of moving obstacles, in ``[0, 1000]``.
         shape_mix: relative weights of ``(circle, box, polygon)``; a mapping
             ``{"circle": w, ...}`` is accepted too.
         size_range: ``(low, high)`` [m] of an obstacle's size: a circle's diameter, each
@@ -84,21 +113,25 @@ class GeneratorConfig:
         min_gap: free space [m] kept between any two obstacles (moving ones with their
             swept area) and between an obstacle and the walls; >= 0. The default 0.6 m
             lets the robot (0.21 m wide) pass between any two of them with its buffers.
-        speed_range: ``(low, high)`` [m/s] of the moving obstacles' speed; by default
-            at most half the TurtleBot3 Burger's 0.22 m/s.
+        speed_range: ``(low, high)`` [m/s] of the moving obstacles' speed, high <= 5
+            (:data:`~zcbf_gym.envs.scenario.MAX_OBSTACLE_SPEED`); by default at most half
+            the TurtleBot3 Burger's 0.22 m/s.
         motion_mix: relative weights of ``(bounce, waypoints, orbit, random_walk)``; a
             mapping is accepted too.
         motion_extent: ``(low, high)`` [m] of how far a moving obstacle travels: the
             length of a bounce region or a waypoint path, an orbit's diameter.
-        n_goals: number of goals (>= 1), visited in order.
+        n_goals: number of goals, in ``[1, 100]``, visited in order.
         min_goal_distance: smallest distance [m] from the start to the first goal and
-            between consecutive goals; >= 0.
+            between consecutive goals; >= 0 and shorter than the arena's free diagonal.
         robot_radius: robot footprint radius [m] for the clearance and path checks.
         clearance_margin: extra free space [m] around the start and goals (>= 0).
         grid_resolution: cell size [m] of the connectivity grid (> 0; finer is slower
-            and admits narrower passages).
-        max_attempts: whole-scenario redraws before :class:`GenerationError` (>= 1).
-        placement_attempts: tries per obstacle before the scenario is redrawn (>= 1).
+            and admits narrower passages); the grid may have at most
+            :data:`MAX_GRID_CELLS` cells.
+        max_attempts: whole-scenario redraws before :class:`GenerationError`, in
+            ``[1, 10000]``.
+        placement_attempts: tries per obstacle before the scenario is redrawn, in
+            ``[1, 10000]``.
     """
 
     arena_size: tuple[float, float] = (10.0, 10.0)
@@ -120,27 +153,40 @@ class GeneratorConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        width, height = (float(v) for v in self.arena_size)
-        if not (math.isfinite(width) and math.isfinite(height) and width > 0 and height > 0):
+        width, height = _pair("arena_size", self.arena_size)
+        if not (0.0 < width <= MAX_ARENA_SIDE and 0.0 < height <= MAX_ARENA_SIDE):
             raise ValueError(
-                f"GeneratorConfig.arena_size must be (width, height) > 0 [m], got {self.arena_size}"
+                f"GeneratorConfig.arena_size must be (width, height) in (0, {MAX_ARENA_SIDE}] "
+                f"[m], got {self.arena_size}"
             )
         set_(self, "arena_size", (width, height))
         set_(self, "shape_mix", _weights("shape_mix", self.shape_mix, SHAPE_KINDS))
         set_(self, "motion_mix", _weights("motion_mix", self.motion_mix, MOTION_KINDS))
-        for name in ("size_range", "speed_range", "motion_extent"):
-            set_(self, name, _range(name, getattr(self, name)))
-        for name, low in (
-            ("n_static", 0),
-            ("n_dynamic", 0),
-            ("n_goals", 1),
-            ("max_attempts", 1),
-            ("placement_attempts", 1),
+        set_(self, "size_range", _range("size_range", self.size_range))
+        set_(self, "speed_range", _range("speed_range", self.speed_range, MAX_OBSTACLE_SPEED))
+        set_(self, "motion_extent", _range("motion_extent", self.motion_extent))
+        for name, low, high in (
+            ("n_static", 0, MAX_OBSTACLES),
+            ("n_dynamic", 0, MAX_OBSTACLES),
+            ("n_goals", 1, MAX_GOALS),
+            ("max_attempts", 1, MAX_ATTEMPTS),
+            ("placement_attempts", 1, MAX_ATTEMPTS),
         ):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise ValueError(f"GeneratorConfig.{name} must be an int >= {low}, got {value!r}")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, np.integer))
+                or not low <= value <= high
+            ):
+                raise ValueError(
+                    f"GeneratorConfig.{name} must be an int in [{low}, {high}], got {value!r}"
+                )
             set_(self, name, int(value))
+        if self.n_static + self.n_dynamic > MAX_OBSTACLES:
+            raise ValueError(
+                f"GeneratorConfig.n_static + n_dynamic must be <= {MAX_OBSTACLES}, got "
+                f"{self.n_static} + {self.n_dynamic}"
+            )
         for name, strict in (
             ("min_gap", False),
             ("min_goal_distance", False),
@@ -148,11 +194,45 @@ class GeneratorConfig:
             ("clearance_margin", False),
             ("grid_resolution", True),
         ):
-            value = float(getattr(self, name))
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+                raise TypeError(f"GeneratorConfig.{name} must be a number, got {value!r}")
+            value = float(value)
             if not math.isfinite(value) or value < 0.0 or (strict and value == 0.0):
                 bound = "> 0" if strict else ">= 0"
                 raise ValueError(f"GeneratorConfig.{name} must be finite and {bound}, got {value}")
             set_(self, name, value)
+        self._check_sizes()
+
+    def _check_sizes(self) -> None:
+        """Refuse up front what would exhaust memory or can never fit, naming the fields."""
+        width, height = self.arena_size
+        cells = math.ceil(width / self.grid_resolution) * math.ceil(height / self.grid_resolution)
+        if cells > MAX_GRID_CELLS:
+            raise ValueError(
+                f"GeneratorConfig.grid_resolution {self.grid_resolution} m on a {width} m x "
+                f"{height} m arena gives {cells:.3g} grid cells; at most {MAX_GRID_CELLS} "
+                f"are allowed (grid_resolution >= "
+                f"{math.sqrt(width * height / MAX_GRID_CELLS):.3g} m)"
+            )
+        clearance = self.robot_radius + self.clearance_margin
+        if min(width, height) <= 2.0 * clearance:
+            raise ValueError(
+                f"GeneratorConfig.arena_size {self.arena_size} m must exceed 2 (robot_radius + "
+                f"clearance_margin) = {2.0 * clearance:.3g} m on both sides (the robot must fit)"
+            )
+        if self.n_static + self.n_dynamic and min(width, height) <= 2.0 * self.min_gap:
+            raise ValueError(
+                f"GeneratorConfig.arena_size {self.arena_size} m must exceed 2 min_gap = "
+                f"{2.0 * self.min_gap:.3g} m on both sides to hold obstacles (or set "
+                "n_static = n_dynamic = 0)"
+            )
+        reach = math.hypot(width - 2.0 * clearance, height - 2.0 * clearance)
+        if self.min_goal_distance >= reach:
+            raise ValueError(
+                f"GeneratorConfig.min_goal_distance must be < {reach:.3g} m (the free diagonal "
+                f"of a {width} m x {height} m arena), got {self.min_goal_distance}"
+            )
 
     @property
     def arena(self) -> Arena:

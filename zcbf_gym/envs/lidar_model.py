@@ -18,6 +18,12 @@ from zcbf_gym.envs.world import World
 
 TWO_PI = 2.0 * math.pi
 LIDAR_BACKENDS = ("vectorized", "pymunk")
+MAX_BEAMS = 10_000
+"""Most beams per scan: 0.036 degrees apart over a full circle, finer than real 2-D LiDARs."""
+MAX_RANGE = 100.0
+"""Largest ``range_max`` [m]: beyond the 30-80 m of long-range planar scanners."""
+MAX_NOISE_FRACTION = 0.1
+"""Largest ``noise_std / range_max``: real range noise is ~1 % of the range or less."""
 
 
 @dataclass(frozen=True)
@@ -29,15 +35,23 @@ class LidarConfig:
     is repeated at ``2 pi``); a partial field of view puts the first and last beams on its
     edges, ``fov / (num_beams - 1)`` apart.
 
+    The upper bounds are those of real planar LiDARs, with room to spare (an LDS-01 has
+    360 beams and 3.5 m, a SICK or Hokuyo scanner up to a few thousand beams and 30-80 m,
+    range noise of a few cm): larger values are typos, and ``num_beams=10**6`` would
+    allocate and ray-cast a million beams per step.
+
     Args:
-        num_beams: beams per scan, >= 1.
+        num_beams: beams per scan, in ``[1, 10000]`` (:data:`MAX_BEAMS`).
         fov: angular field of view [rad], in ``(0, 2 pi]``.
-        angle_min: angle of the first beam [rad]; default ``0.0`` for a full circle (the
-            LDS-01 convention) and ``-fov / 2`` (``+fov / 2`` if ``clockwise``) otherwise.
+        angle_min: angle of the first beam [rad], in ``[-2 pi, 2 pi]``; default ``0.0`` for a
+            full circle (the LDS-01 convention) and ``-fov / 2`` (``+fov / 2`` if
+            ``clockwise``) otherwise.
         range_min: smallest valid range [m], >= 0; closer hits read ``-inf``.
-        range_max: largest range [m], > ``range_min``; farther targets read ``+inf``.
-        noise_std: standard deviation of additive Gaussian range noise [m], >= 0; noisy
-            readings are clipped to ``[range_min, range_max]``.
+        range_max: largest range [m], in ``(range_min, 100]`` (:data:`MAX_RANGE`); farther
+            targets read ``+inf``.
+        noise_std: standard deviation of additive Gaussian range noise [m], in
+            ``[0, 0.1 range_max]`` (:data:`MAX_NOISE_FRACTION`); noisy readings are clipped
+            to ``[range_min, range_max]``.
         dropout_prob: probability in ``[0, 1]`` that a reading is replaced by ``NaN``.
         clockwise: scan clockwise (negative ``angle_increment``).
         backend: ``"vectorized"`` (numpy over all beams, the default) or ``"pymunk"`` (one
@@ -62,8 +76,10 @@ class LidarConfig:
             )
         if isinstance(self.num_beams, bool) or not isinstance(self.num_beams, (int, np.integer)):
             raise TypeError(f"LidarConfig.num_beams must be an int >= 1, got {self.num_beams!r}")
-        if self.num_beams < 1:
-            raise ValueError(f"LidarConfig.num_beams must be >= 1, got {self.num_beams}")
+        if not 1 <= self.num_beams <= MAX_BEAMS:
+            raise ValueError(
+                f"LidarConfig.num_beams must be in [1, {MAX_BEAMS}], got {self.num_beams}"
+            )
         for name in ("fov", "range_min", "range_max", "noise_std", "dropout_prob"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
@@ -74,13 +90,17 @@ class LidarConfig:
             raise ValueError(f"LidarConfig.fov must be in (0, 2 pi] [rad], got {self.fov}")
         if self.range_min < 0.0:
             raise ValueError(f"LidarConfig.range_min must be >= 0 [m], got {self.range_min}")
-        if self.range_max <= self.range_min:
+        if not self.range_min < self.range_max <= MAX_RANGE:
             raise ValueError(
-                f"LidarConfig.range_max must be > range_min ({self.range_min}) [m], "
-                f"got {self.range_max}"
+                f"LidarConfig.range_max must be in (range_min, {MAX_RANGE}] = "
+                f"({self.range_min}, {MAX_RANGE}] [m], got {self.range_max}"
             )
-        if self.noise_std < 0.0:
-            raise ValueError(f"LidarConfig.noise_std must be >= 0 [m], got {self.noise_std}")
+        noise_limit = MAX_NOISE_FRACTION * self.range_max
+        if not 0.0 <= self.noise_std <= noise_limit:
+            raise ValueError(
+                f"LidarConfig.noise_std must be in [0, {MAX_NOISE_FRACTION} range_max] = "
+                f"[0, {noise_limit:g}] [m], got {self.noise_std}"
+            )
         if not 0.0 <= self.dropout_prob <= 1.0:
             raise ValueError(f"LidarConfig.dropout_prob must be in [0, 1], got {self.dropout_prob}")
         if not isinstance(self.clockwise, bool):
@@ -90,9 +110,14 @@ class LidarConfig:
                 0.0 if self.full_circle else 0.5 * self.fov * (1.0 if self.clockwise else -1.0)
             )
             object.__setattr__(self, "angle_min", default)
-        elif isinstance(self.angle_min, bool) or not math.isfinite(self.angle_min):
+        elif isinstance(self.angle_min, bool) or not isinstance(
+            self.angle_min, (int, float, np.integer, np.floating)
+        ):
+            raise TypeError(f"LidarConfig.angle_min must be a real number, got {self.angle_min!r}")
+        elif not -TWO_PI <= self.angle_min <= TWO_PI:
+            # NaN fails this too; past one turn either way the value is a unit mistake.
             raise ValueError(
-                f"LidarConfig.angle_min must be a finite angle [rad], got {self.angle_min}"
+                f"LidarConfig.angle_min must be in [-2 pi, 2 pi] [rad], got {self.angle_min}"
             )
         object.__setattr__(self, "angle_min", float(self.angle_min))
 

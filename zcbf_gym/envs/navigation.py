@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 from zcbf_gym.common import LaserScan, ObservationLayout, RobotSpec
+from zcbf_gym.common.actions import validate_action
 from zcbf_gym.envs.env_config import (
     RewardConfig,
     dataclass_arg,
@@ -70,7 +71,9 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
     :meth:`RobotSpec.action_to_input`: ``-1 -> (v_min, -w_max)``, ``+1 -> (v_max, w_max)``
     (``v`` [m/s] forward speed, ``w`` [rad/s] turn rate, counter-clockwise positive), then
     scaled into any extra half-plane limits of the robot. Entries outside [-1, 1] are
-    clipped; a non-finite action raises :class:`ValueError`. The input is held for one
+    clipped; a non-finite action or one of another shape raises :class:`ValueError`, and
+    strings, booleans, complex numbers or object arrays raise :class:`TypeError`
+    (:func:`~zcbf_gym.common.actions.validate_action`). The input is held for one
     ``control_period``.
 
     ## Reward
@@ -123,7 +126,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``render_mode``: ``None``, ``"rgb_array"`` or ``"human"`` (needs the ``render`` extra).
     - ``generator`` / any other keyword (``n_static``, ``n_dynamic``, ...): settings of the
       random scenario generator, used whenever the scenario is ``"random"``; unknown names
-      raise :class:`ValueError`.
+      raise :class:`ValueError`, and a :class:`UserWarning` names any given with another
+      scenario (they would only apply after ``reset(options={"scenario": "random"})``).
 
     ## Version History
 
@@ -165,7 +169,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._substeps = int(substeps)
         self._goal_tolerance = positive_arg("goal_tolerance", goal_tolerance, 10.0)
         self._generator_settings = generator_settings_arg(
-            generator, generator_settings, self._robot.radius
+            generator, generator_settings, self._robot.radius, scenario
         )
         self._layout = ObservationLayout(
             num_beams=int(self._lidar_config.num_beams),
@@ -285,12 +289,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _action_to_input(self, action: Any) -> np.ndarray:
         """Validate the action and map it onto ``(v, w)`` (:meth:`RobotSpec.action_to_input`)."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"NavigationEnv action must have shape (2,), got {a.shape}")
-        if not (math.isfinite(a[0]) and math.isfinite(a[1])):
-            raise ValueError(f"NavigationEnv action must be finite, got {a}")
-        return self._robot.action_to_input(a)
+        return self._robot.action_to_input(validate_action(action, "NavigationEnv action"))
 
     def _goal_distance(self, pose: np.ndarray) -> float:
         gx, gy = self._goals[min(self._goal_index, len(self._goals) - 1)].tolist()

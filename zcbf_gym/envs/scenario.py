@@ -26,6 +26,11 @@ from typing import Any
 Vec2 = tuple[float, float]
 Region = tuple[float, float, float, float]
 
+MAX_OBSTACLE_SPEED = 5.0
+"""Fastest a moving obstacle's centre may go [m/s]: a running person, 20 times the
+TurtleBot3's top speed. Faster ones cross the LiDAR's range between two scans, so no
+filter could react; such a value is a typo (say cm/s for m/s)."""
+
 
 # ---------------------------------------------------------------- conversion helpers
 def _real(owner: str, name: str, value: Any, *, finite: bool = True) -> float:
@@ -43,6 +48,15 @@ def _positive(owner: str, name: str, value: Any) -> float:
     if result <= 0.0:
         raise ValueError(f"{owner}.{name} must be > 0, got {result}")
     return result
+
+
+def _speed(owner: str, name: str, value: float) -> float:
+    """``value`` [m/s] if at most :data:`MAX_OBSTACLE_SPEED`, else a ValueError naming it."""
+    if abs(value) > MAX_OBSTACLE_SPEED:
+        raise ValueError(
+            f"{owner}.{name} must be at most {MAX_OBSTACLE_SPEED} m/s in magnitude, got {value}"
+        )
+    return value
 
 
 def _vector(owner: str, name: str, value: Any, size: int) -> tuple[float, ...]:
@@ -167,7 +181,8 @@ SHAPE_TYPES: tuple[type, ...] = (Circle, Box, Polygon)
 # ---------------------------------------------------------------- motions
 @dataclass(frozen=True)
 class Bounce:
-    """Constant ``velocity`` [m/s] (non-zero), reflecting off the edges of ``region``.
+    """Constant ``velocity`` [m/s] (non-zero, at most :data:`MAX_OBSTACLE_SPEED` fast),
+    reflecting off the edges of ``region``.
 
     ``region = (x_min, y_min, x_max, y_max)`` bounds the obstacle's whole body: the
     body's axis-aligned bounding box never leaves it.
@@ -180,6 +195,7 @@ class Bounce:
         velocity = _vector("Bounce", "velocity", self.velocity, 2)
         if velocity == (0.0, 0.0):
             raise ValueError("Bounce.velocity must be non-zero (use motion=None for a static one)")
+        _speed("Bounce", "velocity", math.hypot(*velocity))
         _set(self, "velocity", velocity)
         _set(self, "region", _region("Bounce", "region", self.region))
 
@@ -192,7 +208,7 @@ class Bounce:
 class Waypoints:
     """Back and forth along the polyline ``position -> points[0] -> ... -> points[-1]``.
 
-    The centre moves at ``speed`` [m/s] (> 0) and reverses at both ends; ``points`` has
+    The centre moves at ``speed`` [m/s] (in ``(0, 5]``) and reverses at both ends; ``points`` has
     at least one entry and the polyline has non-zero length.
     """
 
@@ -201,7 +217,9 @@ class Waypoints:
 
     def __post_init__(self) -> None:
         _set(self, "points", _points("Waypoints", "points", self.points, 1))
-        _set(self, "speed", _positive("Waypoints", "speed", self.speed))
+        _set(
+            self, "speed", _speed("Waypoints", "speed", _positive("Waypoints", "speed", self.speed))
+        )
 
 
 @dataclass(frozen=True)
@@ -210,6 +228,7 @@ class Orbit:
     negative is clockwise).
 
     The radius is the distance from ``center`` to the obstacle's initial position (> 0);
+    the linear speed ``|angular_speed| * radius`` must be at most :data:`MAX_OBSTACLE_SPEED`;
     the body keeps its orientation (it translates, it does not spin).
     """
 
@@ -226,7 +245,7 @@ class Orbit:
 
 @dataclass(frozen=True)
 class RandomWalk:
-    """Bounded random walk: constant ``speed`` [m/s] (> 0), heading diffusing with
+    """Bounded random walk: constant ``speed`` [m/s] (in ``(0, 5]``), heading diffusing with
     ``heading_noise`` [rad/sqrt(s)] (>= 0), reflecting off the edges of ``region`` (which
     bounds the whole body, as for :class:`Bounce`). Its randomness comes from the env's seed.
     """
@@ -236,7 +255,11 @@ class RandomWalk:
     heading_noise: float = 1.0
 
     def __post_init__(self) -> None:
-        _set(self, "speed", _positive("RandomWalk", "speed", self.speed))
+        _set(
+            self,
+            "speed",
+            _speed("RandomWalk", "speed", _positive("RandomWalk", "speed", self.speed)),
+        )
         _set(self, "region", _region("RandomWalk", "region", self.region))
         noise = _real("RandomWalk", "heading_noise", self.heading_noise)
         if noise < 0.0:
@@ -335,8 +358,11 @@ def _check_motion_fits(owner: str, obstacle: Obstacle) -> None:
         path = (obstacle.position, *motion.points)
         if all(p == path[0] for p in path):
             raise ValueError(f"{owner}: Waypoints path has zero length (all points equal)")
-    elif isinstance(motion, Orbit) and math.dist(motion.center, obstacle.position) == 0.0:
-        raise ValueError(f"{owner}: Orbit radius is zero (position equals center)")
+    elif isinstance(motion, Orbit):
+        radius = math.dist(motion.center, obstacle.position)
+        if radius == 0.0:
+            raise ValueError(f"{owner}: Orbit radius is zero (position equals center)")
+        _speed(owner, "motion speed (|angular_speed| * radius)", abs(motion.angular_speed) * radius)
 
 
 @dataclass(frozen=True)

@@ -2,10 +2,13 @@
 
 Moving obstacles count with everything they can ever sweep (their motion's swept shapes),
 so a valid scenario can never produce an overlap while it runs. Errors name the entries.
+:func:`warn_if_unreachable` adds the generator's connectivity test for hand-written files.
 """
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Sequence
 
 import pymunk
@@ -98,3 +101,56 @@ def _check_point_clear(
                 f"{label} {(x, y)} is {where} the {what}{obstacle.label(i)}; needs >= "
                 f"{need:.3f} m (robot_radius + clearance_margin)"
             )
+
+
+class UnreachableGoalWarning(UserWarning):
+    """A scenario's goal is not connected to its start on the free-space grid."""
+
+
+REACHABILITY_RESOLUTION = 0.05
+"""Cell size [m] of the reachability check, the generator's default grid."""
+MAX_REACHABILITY_CELLS = 4_000_000
+"""Cell budget of the check; a larger arena is checked on a coarser grid."""
+
+
+def unreachable_goals(scenario: Scenario) -> list[int]:
+    """Indices of the goals whose grid cell is not in the start's connected component.
+
+    The grid (:class:`~zcbf_gym.envs.free_space.FreeSpaceGrid`, the generator's test) is
+    conservative: moving obstacles block their whole swept area and passages less than
+    one cell wider than the robot disc may read as closed. So a goal listed here may be
+    reachable by waiting for a moving obstacle or through a very tight gap; one not
+    listed is certainly reachable around the static obstacles and swept areas.
+    """
+    from zcbf_gym.envs.free_space import FreeSpaceGrid  # free_space imports scenario
+
+    arena = scenario.arena
+    resolution = max(
+        REACHABILITY_RESOLUTION, math.sqrt(arena.width * arena.height / MAX_REACHABILITY_CELLS)
+    )
+    grid = FreeSpaceGrid.of_scenario(scenario, resolution)
+
+    def components(point: Sequence[float]) -> set[int]:
+        # A valid start or goal may sit in a cell the padded grid calls occupied (it
+        # needs half a cell more clearance): its neighbours' components count too.
+        row, col = grid.cell_of(point)
+        window = grid.labels[max(row - 1, 0) : row + 2, max(col - 1, 0) : col + 2]
+        return set(window[window > 0].tolist())
+
+    start = components(scenario.start[:2])
+    return [k for k, goal in enumerate(scenario.goals) if not start & components(goal)]
+
+
+def warn_if_unreachable(scenario: Scenario, source: str) -> None:
+    """Warn (:class:`UnreachableGoalWarning`) naming ``source`` and every unreachable goal."""
+    missing = unreachable_goals(scenario)
+    if missing:
+        names = ", ".join(f"goals[{k}] {scenario.goals[k]}" for k in missing)
+        warnings.warn(
+            f"{source}: {names} not connected to the start {scenario.start[:2]} for a robot "
+            f"disc of {scenario.clearance:.3f} m (robot_radius + clearance_margin) that "
+            "keeps out of every moving obstacle's swept area; an episode may never reach "
+            "it (see zcbf_gym.envs.scenario_checks.unreachable_goals)",
+            UnreachableGoalWarning,
+            stacklevel=3,
+        )

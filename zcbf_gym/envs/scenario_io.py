@@ -28,7 +28,8 @@ Motions: ``{type: bounce, velocity: [vx, vy], region: [x_min, y_min, x_max, y_ma
 
 Every problem raises ``ValueError`` naming the path of the offending entry, e.g.
 ``"obstacles[2].shape.type: unknown shape 'star' (allowed: circle, box, polygon)"``;
-unknown keys are errors too (a typo must not silently fall back to a default).
+unknown keys are errors too (a typo must not silently fall back to a default), and so
+are keys repeated in one mapping (YAML and JSON parsers would keep the last one).
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ from zcbf_gym.envs.scenario import (
     Scenario,
     Waypoints,
 )
+from zcbf_gym.envs.scenario_checks import warn_if_unreachable
 
 SHAPE_NAMES: dict[str, type] = {"circle": Circle, "box": Box, "polygon": Polygon}
 MOTION_NAMES: dict[str, type] = {
@@ -68,7 +70,34 @@ JSON_SUFFIXES = (".json",)
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``1e-3`` as a float (YAML 1.1 wants ``1.0e-3``)."""
+    """SafeLoader that also reads ``1e-3`` as a float (YAML 1.1 wants ``1.0e-3``) and
+    refuses duplicate keys (PyYAML keeps the last one silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                mark = key_node.start_mark
+                raise DuplicateKeyError(
+                    f"duplicate key {key!r} at line {mark.line + 1}, column {mark.column + 1}"
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+class DuplicateKeyError(ValueError):
+    """A scenario file repeats a key in one mapping (a typo or a merge left-over)."""
+
+
+def _json_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``object_pairs_hook`` for :func:`json.loads` that refuses duplicate keys."""
+    result: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in result:
+            raise DuplicateKeyError(f"duplicate key {key!r}")
+        result[key] = value
+    return result
 
 
 _Loader.add_implicit_resolver(
@@ -219,22 +248,38 @@ def _suffix(path: Path) -> str:
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     """Read a scenario from a ``.yaml``/``.yml``/``.json`` file.
 
+    Warns (:class:`UnreachableGoalWarning`) when a goal is not connected to the start on
+    the free-space grid (:func:`warn_if_unreachable`): a valid file can still describe a
+    task no controller can finish, and an episode would only time out.
+
     Raises:
-        ValueError: for a bad suffix, unparsable text or an invalid scenario; the message
-            starts with the file path and names the offending entry.
+        ValueError: for a bad suffix, a binary (non-UTF-8) file, unparsable text, a key
+            repeated in one mapping or an invalid scenario; the message starts with the
+            file path and names the offending entry.
         FileNotFoundError: if the file does not exist.
     """
     path = Path(path)
     suffix = _suffix(path)
-    text = path.read_text(encoding="utf-8")
     try:
-        data = json.loads(text) if suffix in JSON_SUFFIXES else yaml.load(text, Loader=_Loader)
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not a UTF-8 text scenario file ({error.reason} at byte "
+                         f"{error.start})") from None  # fmt: skip
+    try:
+        if suffix in JSON_SUFFIXES:
+            data = json.loads(text, object_pairs_hook=_json_object)
+        else:
+            data = yaml.load(text, Loader=_Loader)
+    except DuplicateKeyError as error:
+        raise ValueError(f"{path}: {error}") from None
     except (json.JSONDecodeError, yaml.YAMLError) as error:
         raise ValueError(f"{path}: cannot parse: {error}") from None
     try:
-        return scenario_from_dict(data)
+        scenario = scenario_from_dict(data)
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None
+    warn_if_unreachable(scenario, str(path))
+    return scenario
 
 
 def save_scenario(scenario: Scenario, path: str | os.PathLike[str]) -> Path:

@@ -7,6 +7,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
+from zcbf_gym.common.actions import validate_action
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
 from zcbf_gym.wrappers.overlays import filter_overlays
@@ -112,11 +113,7 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return observation, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        nominal_action = np.asarray(action, dtype=np.float64)
-        if nominal_action.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {nominal_action.shape}")
-        if not np.all(np.isfinite(nominal_action)):
-            raise ValueError(f"action must be finite, got {nominal_action}")
+        nominal_action = validate_action(action, "SafetyFilterWrapper action")
         base = self.env.unwrapped
         u_nom = self._robot.action_to_input(nominal_action)
         goal = base.current_goal if self.use_goal else None
