@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -76,3 +78,67 @@ def test_bad_command_lines_exit(tmp_path: Path) -> None:
         cli.main(["run", "--filter", "nope", "--out", str(tmp_path)])
     with pytest.raises(SystemExit):
         cli.main(["fly"])
+
+
+# ---------------------------------------------------------------- bad values: one line, status 2
+def _bad_yaml(tmp_path: Path) -> str:
+    path = tmp_path / "bad.yaml"
+    path.write_text("arena: {x_min: 0, y_min: 0, x_max: 5, y_max: 5}\nstart: [1, 1]\ngoals: []\n")
+    return str(path)
+
+
+def _binary(tmp_path: Path) -> str:
+    path = tmp_path / "binary.json"
+    path.write_bytes(b"\xff\xfe\x00\x01garbage")
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "--scenario", "nosuch"], "--scenario 'nosuch': unknown scenario 'nosuch'"),
+        (["run", "--robot", "bogus"], "--robot: unknown preset 'bogus'; known: "),
+        (["run", "--scenario", "{tmp}/missing.yaml"], "No such file or directory"),
+        (["run", "--scenario", "{bad_yaml}"], r"bad\.yaml: Scenario\.start must have 3 entries"),
+        (["run", "--scenario", "{binary}"], r"binary\.json: not a UTF-8 text scenario file"),
+        (["run", "--seed", "-1"], "--seed must be >= 0, got -1"),
+        (["run", "--max-steps", "0"], "--max-steps must be >= 1, got 0"),
+        (["run", "--policy", "nope"], "--policy: unknown policy 'nope'"),
+        (["run", "--filter", "nope"], "--filter: unknown filter 'nope'"),
+        (["evaluate", "--scenarios", "nosuch"], "--scenarios 'nosuch': unknown scenario"),
+        (["evaluate", "--methods", "magic"], r"--methods: unknown methods \['magic'\]"),
+        (["evaluate", "--workers", "0"], "--workers must be >= 1, got 0"),
+        (["evaluate", "--suite", "random", "--count", "0"], "count must be >= 1, got 0"),
+        (["evaluate", "--policy", "{tmp}/none.zip"], "--policy: model file .* does not exist"),
+        (["train", "--n-envs", "0"], r"TrainConfig\.n_envs"),
+        (["enjoy", "--model", "{tmp}/none.zip"], "--model .* is not a file"),
+    ],
+)
+def test_bad_values_print_one_argparse_line_and_exit_2(tmp_path, capsys, argv, message) -> None:
+    out = tmp_path / "out" / "nested"
+    names = {"tmp": str(tmp_path), "bad_yaml": _bad_yaml(tmp_path), "binary": _binary(tmp_path)}
+    argv = [arg.format(**names) for arg in argv]
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main([argv[0], "--out", str(out), "--quiet", *argv[1:]])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: zcbf-gym " + argv[0]) and "Traceback" not in err
+    (line,) = [line for line in err.splitlines() if ": error: " in line]
+    assert line.startswith(f"zcbf-gym {argv[0]}: error: ")
+    assert re.search(message, line), line
+    assert not out.exists() and not out.parent.exists()  # validated before creating --out
+
+
+@pytest.mark.parametrize("command", ["run", "evaluate", "train"])
+def test_unwritable_out_is_refused_before_running(tmp_path, capsys, command) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main([command, "--out", str(blocker / "sub"), "--quiet"])
+    assert exit_info.value.code == 2
+    assert "is a file, not a directory" in capsys.readouterr().err
+    if os.geteuid() != 0:  # root may write anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        with pytest.raises(SystemExit, match="is not writable"):
+            cli.main([command, "--out", str(locked / "sub"), "--quiet"])

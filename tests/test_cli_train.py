@@ -63,7 +63,7 @@ def test_crowded_scenarios_fail_before_training(tmp_path: Path, monkeypatch) -> 
         raise GenerationError("no valid scenario in 50 attempts: do not fit")
 
     monkeypatch.setattr(trainer, "resolve_scenario", crowded)
-    with pytest.raises(SystemExit, match="zcbf-gym train: no valid scenario"):
+    with pytest.raises(SystemExit, match="zcbf-gym train: error: no valid scenario"):
         cli.main(["train", "--out", str(tmp_path / "run"), "--quiet"])
     assert not (tmp_path / "run").exists()
 

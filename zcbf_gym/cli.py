@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import zcbf_gym
-from zcbf_gym.evaluation.command import add_evaluate_parser
+from zcbf_gym.evaluation.command import add_evaluate_parser, check_out, fail, prepare_out
 from zcbf_gym.registration import MAX_EPISODE_STEPS
 
 logger = logging.getLogger(__name__)
@@ -79,20 +79,34 @@ def _save_gif(frames: list[np.ndarray], frame_period: float, target: Path) -> No
     )
 
 
-def _run(args: argparse.Namespace) -> int:
+def _check_run_args(args: argparse.Namespace) -> None:
+    """Every value of ``run``/``enjoy`` that argparse cannot check, before any output."""
+    from zcbf_gym.common import ROBOT_PRESETS
     from zcbf_gym.control.filter import FILTER_METHODS
-    from zcbf_gym.evaluation import POLICIES, make_policy, run_episode
+    from zcbf_gym.evaluation import POLICIES
 
     if args.policy not in POLICIES:
-        raise SystemExit(f"unknown policy {args.policy!r}; known: {sorted(POLICIES)}")
+        fail(args, f"--policy: unknown policy {args.policy!r}; known: {sorted(POLICIES)}")
     if args.filter not in FILTER_METHODS:
-        raise SystemExit(f"unknown filter {args.filter!r}; known: {list(FILTER_METHODS)}")
+        fail(args, f"--filter: unknown filter {args.filter!r}; known: {list(FILTER_METHODS)}")
     if args.max_steps < 1:
-        raise SystemExit(f"--max-steps must be >= 1, got {args.max_steps}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    env = _make_env(args)
+        fail(args, f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.seed < 0:
+        fail(args, f"--seed must be >= 0, got {args.seed}")
+    if args.robot not in ROBOT_PRESETS:
+        fail(args, f"--robot: unknown preset {args.robot!r}; known: {sorted(ROBOT_PRESETS)}")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from zcbf_gym.evaluation import make_policy, run_episode
+
+    _check_run_args(args)
     try:
+        env = _make_env(args)
+    except (ValueError, TypeError, OSError) as error:  # a bad scenario name or file
+        fail(args, f"--scenario {args.scenario!r}: {error}")
+    try:
+        out = prepare_out(args, args.out)
         policy = make_policy(args.policy, env)
         gif_stride = max(1, math.ceil(args.max_steps / MAX_GIF_FRAMES)) if args.gif else 0
         record = run_episode(
@@ -191,11 +205,12 @@ def _train(args: argparse.Namespace) -> int:
             progress_bar=not args.quiet,
         )
     except (TypeError, ValueError) as error:
-        raise SystemExit(f"zcbf-gym train: {error}") from None
+        fail(args, str(error))
+    check_out(args, args.out)
     try:
         result = train(config, args.out, verbose=args.verbose)
     except GenerationError as error:
-        raise SystemExit(f"zcbf-gym train: {error}") from None
+        fail(args, str(error))
     counters, throughput = result.summary["counters"], result.summary["throughput"]
     rate = counters["intervention_rate"]
     echo(
@@ -215,7 +230,7 @@ def _enjoy(args: argparse.Namespace) -> int:
 
     model = Path(args.model)
     if not model.is_file():
-        raise SystemExit(f"zcbf-gym enjoy: --model {str(model)!r} is not a file")
+        fail(args, f"--model {str(model)!r} is not a file")
     method = args.filter or trained_filter_method(model) or "none"
     name = register_model_policy(model)
     run_args = argparse.Namespace(**{**vars(args), "policy": name, "filter": method})
@@ -267,7 +282,7 @@ def _add_train_parser(commands: Any) -> None:
     )
     train.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard files")
     train.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    train.set_defaults(handler=_train)
+    train.set_defaults(handler=_train, parser=train)
 
 
 def _add_enjoy_parser(commands: Any) -> None:
@@ -287,7 +302,7 @@ def _add_enjoy_parser(commands: Any) -> None:
     )
     enjoy.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     enjoy.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
-    enjoy.set_defaults(handler=_enjoy)
+    enjoy.set_defaults(handler=_enjoy, parser=enjoy)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -313,9 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
-    run.set_defaults(handler=_run)
+    run.set_defaults(handler=_run, parser=run)
     listing = commands.add_parser("list", help="list scenarios and policies")
-    listing.set_defaults(handler=_list)
+    listing.set_defaults(handler=_list, parser=listing)
     add_evaluate_parser(commands)
     _add_train_parser(commands)
     _add_enjoy_parser(commands)

@@ -16,9 +16,83 @@ invocations (other methods, counts or machines) wrote into one folder.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
+
+
+# ---------------------------------------------------------------- shared argument checks
+class UsageError(SystemExit):
+    """A bad command-line value: exit status 2, like argparse's own errors.
+
+    ``str()`` is the printed line (``"zcbf-gym run: error: ..."``) so that callers of
+    :func:`zcbf_gym.cli.main` can match it; the status stays 2.
+    """
+
+    def __init__(self, line: str) -> None:
+        super().__init__(2)
+        self.line = line
+
+    def __str__(self) -> str:
+        return self.line
+
+
+def fail(args: argparse.Namespace, message: str) -> NoReturn:
+    """Print the sub-command's usage and ``<prog>: error: <message>``, exit with status 2.
+
+    What argparse does for a bad type, for the checks it cannot do (values that depend on
+    each other, files, registries): one line instead of a traceback.
+    """
+    parser: argparse.ArgumentParser = args.parser
+    line = f"{parser.prog}: error: {message}"
+    sys.stderr.write(parser.format_usage() + line + "\n")
+    raise UsageError(line)
+
+
+def check_scenarios(args: argparse.Namespace, option: str, specs: Sequence[str]) -> None:
+    """Resolve every scenario spec once (layouts, ``random``, files) before any output."""
+    import numpy as np
+
+    from zcbf_gym.envs.generator import resolve_scenario
+
+    for spec in specs:
+        try:
+            resolve_scenario(spec, np.random.default_rng(0))
+        except (ValueError, TypeError, OSError) as error:
+            fail(args, f"{option} {spec!r}: {error}")
+
+
+def check_out(args: argparse.Namespace, out: str | os.PathLike[str]) -> Path:
+    """Refuse an ``--out`` that cannot become a writable directory, creating nothing.
+
+    An existing path must be a writable directory; otherwise its nearest existing
+    ancestor must be one (``mkdir -p`` will then succeed).
+    """
+    path = Path(out)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        fail(args, f"--out {str(path)!r}: {str(existing)!r} is a file, not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        what = "the directory" if existing == path else f"its parent {str(existing)!r}"
+        fail(args, f"--out {str(path)!r}: {what} is not writable")
+    return path
+
+
+def prepare_out(args: argparse.Namespace, out: str | os.PathLike[str]) -> Path:
+    """:func:`check_out`, then create the directory (with parents).
+
+    Call it after every other check: a refused command line leaves no directory behind.
+    """
+    path = check_out(args, out)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:  # e.g. a read-only file system that os.access misjudges
+        fail(args, f"--out {str(path)!r}: cannot create the directory ({error.strerror})")
+    return path
 
 
 def _seeds(text: str) -> list[int]:
@@ -31,7 +105,7 @@ def _seeds(text: str) -> list[int]:
             seeds += range(low, high + 1)
         elif part:
             seeds.append(int(part))
-    if not seeds or min(seeds) < 0:
+    if not seeds or min(seeds) < 0:  # argparse turns this into "error: argument --seeds"
         raise argparse.ArgumentTypeError(f"seeds must be ints >= 0 like '0,1' or '0-4': {text!r}")
     return seeds
 
@@ -42,18 +116,22 @@ def _names(text: str) -> list[str]:
 
 def _density(text: str) -> tuple[int, int]:
     """``"10,2"`` -> (10 static, 2 moving obstacles)."""
+    from zcbf_gym.envs.generator import MAX_OBSTACLES
+
     try:
         n_static, n_dynamic = (int(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"a density is 'STATIC,MOVING' like '10,2', got {text!r}"
         ) from None
-    if n_static < 0 or n_dynamic < 0 or n_static + n_dynamic < 1:
-        raise argparse.ArgumentTypeError(f"a density needs counts >= 0, not both 0: {text!r}")
+    if n_static < 0 or n_dynamic < 0 or not 1 <= n_static + n_dynamic <= MAX_OBSTACLES:
+        raise argparse.ArgumentTypeError(
+            f"a density needs counts >= 0 with a sum in [1, {MAX_OBSTACLES}]: {text!r}"
+        )
     return n_static, n_dynamic
 
 
-def _policy(text: str) -> str:
+def _policy(args: argparse.Namespace, text: str) -> str:
     """``--policy``: a saved model (a path ending in .zip) or a registered policy name."""
     from zcbf_gym.evaluation.policies import MODEL_POLICY_PREFIX, POLICIES
 
@@ -62,12 +140,12 @@ def _policy(text: str) -> str:
     if text.endswith(".zip") or text.startswith(MODEL_POLICY_PREFIX):
         path = Path(text.removeprefix(MODEL_POLICY_PREFIX))
         if not path.is_file():
-            raise SystemExit(f"--policy: model file {str(path)!r} does not exist")
+            fail(args, f"--policy: model file {str(path)!r} does not exist")
         # Absolute: worker processes may run elsewhere (Ray) and the key must not
         # depend on the working directory spelling.
         return f"{MODEL_POLICY_PREFIX}{path.resolve()}"
     if text not in POLICIES:
-        raise SystemExit(f"--policy {text!r}: not a .zip model nor one of {sorted(POLICIES)}")
+        fail(args, f"--policy {text!r}: not a .zip model nor one of {sorted(POLICIES)}")
     return text
 
 
@@ -84,10 +162,11 @@ def evaluate_command(args: argparse.Namespace) -> int:
     )
 
     if args.rebuild:
+        check_out(args, args.out)
         try:
             result = rebuild(args.out, figures=not args.no_figures)
         except FileNotFoundError as error:
-            raise SystemExit(f"zcbf-gym evaluate --rebuild: {error}") from None
+            fail(args, f"--rebuild: {error}")
         sys.stdout.write(
             f"{len(result.report.index)} episodes on disk -> {args.out}; tables: "
             f"{', '.join(str(p) for p in result.tables.values())}; {len(result.figures)} figures\n"
@@ -98,10 +177,12 @@ def evaluate_command(args: argparse.Namespace) -> int:
         methods = list(METHODS)
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
-        raise SystemExit(f"unknown methods {unknown}; known: {', '.join(METHODS)}")
+        fail(args, f"--methods: unknown methods {unknown}; known: {', '.join(METHODS)}")
     if args.max_steps < 1:
-        raise SystemExit(f"--max-steps must be >= 1, got {args.max_steps}")
-    policy = _policy(args.policy)
+        fail(args, f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.workers is not None and args.workers < 1:
+        fail(args, f"--workers must be >= 1, got {args.workers}")
+    policy = _policy(args, args.policy)
     try:
         if args.suite == "random":
             densities = args.density or RANDOM_DENSITIES
@@ -109,9 +190,11 @@ def evaluate_command(args: argparse.Namespace) -> int:
                                policy)  # fmt: skip
         else:
             scenarios = _names(args.scenarios) if args.scenarios else list(PAPER_SCENARIOS)
+            check_scenarios(args, "--scenarios", scenarios)
             jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios, policy)
     except ValueError as error:  # random_jobs' and Job's checks (count, seed, policy)
-        raise SystemExit(f"zcbf-gym evaluate: {error}") from None
+        fail(args, str(error))
+    check_out(args, args.out)
     backend = "ray" if args.ray else ("serial" if args.workers == 1 else "process")
     result = evaluate(jobs, args.out, backend=backend, workers=args.workers,
                       ray_address=args.ray, figures=not args.no_figures,
@@ -179,4 +262,4 @@ def add_evaluate_parser(commands: Any) -> None:
         "(gathers what several runs wrote into one folder)",
     )
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=evaluate_command)
+    parser.set_defaults(handler=evaluate_command, parser=parser)

@@ -132,6 +132,8 @@ def run_episode(
         if bar is not None:
             bar.update(1)
     if bar is not None:
+        # An episode that ends before the time limit ends the bar at 100 %, not at 481/3000.
+        bar.total = bar.n
         bar.close()
     column = _columns(rows)
     return EpisodeRecord(
