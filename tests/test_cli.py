@@ -142,3 +142,15 @@ def test_unwritable_out_is_refused_before_running(tmp_path, capsys, command) -> 
         locked.mkdir(mode=0o500)
         with pytest.raises(SystemExit, match="is not writable"):
             cli.main([command, "--out", str(locked / "sub"), "--quiet"])
+
+
+def test_progress_bar_of_an_early_end_closes_at_the_step_count(tmp_path, capsys) -> None:
+    scenario = Scenario(Arena(-4.0, -4.0, 5.0, 5.0), (), (0.0, 0.0, 0.0), ((0.5, 0.0),))
+    path = tmp_path / "near.json"
+    save_scenario(scenario, path)
+    argv = ["run", "--out", str(tmp_path / "o"), "--scenario", str(path), "--policy", "go-to-goal"]
+    assert cli.main([*argv, "--filter", "none"]) == 0
+    steps = json.loads((tmp_path / "o" / "summary.json").read_text())["steps"]
+    assert 0 < steps < 3000
+    final = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
+    assert "100%" in final and f" {steps}/{steps} " in final

@@ -13,6 +13,7 @@ import pytest
 
 from zcbf_gym.envs import rendering
 from zcbf_gym.envs.navigation import NavigationEnv
+from zcbf_gym.envs.render_legend import LegendEntry
 from zcbf_gym.envs.rendering import (
     CircleOverlay,
     EllipseOverlay,
@@ -57,13 +58,13 @@ def renderer() -> Renderer:
     return Renderer(ARENA, mode="rgb_array")
 
 
-def test_frame_keeps_the_arena_aspect_ratio(env: NavigationEnv) -> None:
+def test_frame_keeps_the_arena_aspect_ratio(env: NavigationEnv, renderer: Renderer) -> None:
     image = env.render()
     assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3
     height, width = image.shape[:2]
-    assert width == 600
-    # Margins of 3 % of the longer side (0.3 m) on every edge.
-    assert width / height == pytest.approx(10.6 / 4.6, rel=0.01)
+    assert width == 600 and height == renderer.arena_height + renderer.legend_height
+    # Margins of 3 % of the longer side (0.3 m) on every edge; the legend band below.
+    assert width / renderer.arena_height == pytest.approx(10.6 / 4.6, rel=0.01)
 
 
 def test_scene_elements_have_their_colours(env: NavigationEnv, renderer: Renderer) -> None:
@@ -203,3 +204,61 @@ def test_missing_pygame_names_the_render_extra(monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setitem(sys.modules, "pygame", None)
     with pytest.raises(ImportError, match=r"zcbf_gym\[render\]"):
         rendering.import_pygame()
+
+
+# ---------------------------------------------------------------- caption, legend, edges
+def test_goal_caption_never_counts_past_the_last_goal() -> None:
+    assert rendering.goal_caption(0, 2) == "goal 1/2"
+    assert rendering.goal_caption(1, 2) == "goal 2/2"
+    assert rendering.goal_caption(2, 2) == "all 2 goals reached"
+    assert rendering.goal_caption(1, 1) == "goal reached"
+
+
+def test_caption_after_the_last_goal(monkeypatch) -> None:
+    seen = []
+    monkeypatch.setattr(Renderer, "render", lambda self, frame: seen.append(frame.caption))
+    near = Scenario(ARENA, (), (1.0, 0.0, 0.0), ((1.05, 0.0),))
+    env = NavigationEnv(near, render_mode="rgb_array")
+    env.reset(seed=0)
+    assert env.step(np.zeros(2))[2]  # reached: terminated
+    env.render()
+    assert seen[-1].endswith("goal reached") and "2/1" not in seen[-1]
+
+
+def legend_colours(image: np.ndarray, renderer: Renderer) -> set:
+    band = image[renderer.arena_height :].reshape(-1, 3)
+    return {tuple(int(c) for c in rgb) for rgb in np.unique(band, axis=0)}
+
+
+def test_legend_band_shows_the_scene_colours(env: NavigationEnv, renderer: Renderer) -> None:
+    from zcbf_gym.envs.render_legend import BAND_COLOR
+
+    colours = legend_colours(env.render(), renderer)
+    assert BAND_COLOR in colours
+    for entry in rendering.SCENE_LEGEND:
+        assert entry.color in colours, entry.label
+
+
+def test_overlay_legend_entries_join_the_band_without_resizing(env, renderer) -> None:
+    before = env.render()
+    assert MAGENTA not in legend_colours(before, renderer)
+    env.set_render_overlay("mine", [LegendEntry("my thing", MAGENTA, "line")])
+    after = env.render()
+    assert after.shape == before.shape
+    assert MAGENTA in legend_colours(after, renderer)
+    assert np.array_equal(after[: renderer.arena_height], before[: renderer.arena_height])
+    with pytest.raises(ValueError, match=r"LegendEntry\.kind"):
+        LegendEntry("x", MAGENTA, "star")
+    with pytest.raises(TypeError, match=r"LegendEntry\.label"):
+        LegendEntry("", MAGENTA)
+
+
+def test_text_near_the_right_edge_is_shifted_inside_not_cut(env, renderer) -> None:
+    def magenta_pixels(position) -> int:
+        env.set_render_overlay("label", [TextOverlay(position, "a long label", color=MAGENTA)])
+        return int(np.all(env.render() == MAGENTA, axis=2).sum())
+
+    whole = magenta_pixels((5.0, 0.5))
+    assert whole > 50
+    assert magenta_pixels((9.9, 0.5)) == whole  # at the wall: shifted left, all of it
+    assert magenta_pixels((9.9, -2.2)) == whole  # below the arena: kept above the legend

@@ -25,6 +25,7 @@ from zcbf_gym.envs.rendering import (
     OverlayItem,
     Renderer,
     RenderFrame,
+    goal_caption,
     validate_overlay_items,
 )
 from zcbf_gym.envs.scenario import Scenario
@@ -345,7 +346,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
             goals=self._goals,
             goal_index=self._goal_index,
             overlays=dict(self._overlays),
-            caption=f"t = {world.time:6.1f} s   goal {self._goal_index + 1}/{len(self._goals)}",
+            caption=f"t = {world.time:6.1f} s   {goal_caption(self._goal_index, len(self._goals))}",
         )
         return self._renderer.render(frame)
 

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from zcbf_gym.envs.render_legend import LegendEntry, band_height, draw_band
 from zcbf_gym.envs.scenario import Arena
 
 Color = tuple[int, int, int]
@@ -37,6 +38,25 @@ CURRENT_GOAL: Color = (0, 200, 0)
 TEXT: Color = (20, 20, 20)
 
 _ELLIPSE_VERTICES = 48
+
+SCENE_LEGEND = (
+    LegendEntry("robot", ROBOT),
+    LegendEntry("LiDAR hit", LIDAR_HIT, "dot"),
+    LegendEntry("static obstacle", STATIC_OBSTACLE),
+    LegendEntry("moving obstacle", MOVING_OBSTACLE),
+    LegendEntry("current goal", CURRENT_GOAL),
+    LegendEntry("later goal", GOAL, "ring"),
+    LegendEntry("goal reached", GOAL_DONE),
+)
+"""What the scene's own colours mean; overlays add theirs with :class:`LegendEntry`."""
+
+
+def goal_caption(goal_index: int, n_goals: int) -> str:
+    """``"goal 2/3"`` while goals remain, ``"all 3 goals reached"`` after the last one
+    (not ``"goal 4/3"``)."""
+    if goal_index >= n_goals:
+        return "goal reached" if n_goals == 1 else f"all {n_goals} goals reached"
+    return f"goal {goal_index + 1}/{n_goals}"
 
 
 def _vec2(owner: str, name: str, value: Any) -> Vec2:
@@ -167,8 +187,8 @@ class TextOverlay:
             raise ValueError(f"{owner}.size must be an int >= 6 [px], got {self.size!r}")
 
 
-OverlayItem = EllipseOverlay | CircleOverlay | PolylineOverlay | TextOverlay
-OVERLAY_TYPES = (EllipseOverlay, CircleOverlay, PolylineOverlay, TextOverlay)
+OverlayItem = EllipseOverlay | CircleOverlay | PolylineOverlay | TextOverlay | LegendEntry
+OVERLAY_TYPES = (EllipseOverlay, CircleOverlay, PolylineOverlay, TextOverlay, LegendEntry)
 
 
 @dataclass(frozen=True, eq=False)
@@ -215,7 +235,10 @@ def import_pygame() -> Any:
 class Renderer:
     """Draws :class:`RenderFrame` s of one arena, off-screen or in a window.
 
-    The picture keeps the arena's aspect ratio; its longer side is ``size`` pixels.
+    The arena part of the picture keeps the arena's aspect ratio, its longer side
+    ``size`` pixels; a legend band of ``legend_height`` pixels under it says what the
+    colours mean (:mod:`zcbf_gym.envs.render_legend`). Text overlays are kept inside the
+    arena part, so a label next to a robot at the right wall is not cut off.
 
     Args:
         arena: the arena, which fixes the world-to-pixel transform.
@@ -247,7 +270,9 @@ class Renderer:
         margin = 0.03 * max(span_x, span_y)
         self._scale = size / (max(span_x, span_y) + 2.0 * margin)  # px per metre
         self.width = round((span_x + 2.0 * margin) * self._scale)
-        self.height = round((span_y + 2.0 * margin) * self._scale)
+        self.arena_height = round((span_y + 2.0 * margin) * self._scale)
+        self.legend_height = band_height(self.width, len(SCENE_LEGEND))
+        self.height = self.arena_height + self.legend_height
         self._origin = (arena.x_min - margin, arena.y_max + margin)  # world point at px (0, 0)
         self._arena = arena
         self._surface = self.pygame.Surface((self.width, self.height))
@@ -280,9 +305,14 @@ class Renderer:
         self._draw_goals(surface, frame)
         self._draw_scan(surface, frame.scan_points)
         self._draw_robot(surface, frame)
+        legend = list(SCENE_LEGEND)
         for items in frame.overlays.values():
             for item in items:
-                self._draw_overlay(surface, item)
+                if isinstance(item, LegendEntry):
+                    legend.append(item)
+                else:
+                    self._draw_overlay(surface, item)
+        draw_band(self.pygame, surface, self.arena_height, legend, self._font(14))
         if frame.caption:
             surface.blit(self._font(16).render(frame.caption, True, TEXT), (6, 4))
         if self.mode == "human":
@@ -371,10 +401,12 @@ class Renderer:
             pixels = [self._pixel(p) for p in item.points]
             draw.lines(surface, item.color, item.closed, pixels, item.width)
         elif isinstance(item, TextOverlay):
-            surface.blit(
-                self._font(item.size).render(item.text, True, item.color),
-                self._pixel(item.position),
-            )
+            text = self._font(item.size).render(item.text, True, item.color)
+            x, y = self._pixel(item.position)
+            # Shifted inside the arena part rather than cut at the picture's edge.
+            x = max(0, min(x, self.width - text.get_width() - 2))
+            y = max(0, min(y, self.arena_height - text.get_height()))
+            surface.blit(text, (x, y))
         else:  # pragma: no cover - set_render_overlay validates the types
             raise TypeError(f"not an overlay item: {item!r}")
 

@@ -3,7 +3,8 @@
 ``trajectory``: obstacles at the start (moving ones red, their true paths dashed), the
 robot's path coloured by the filter mode, start and goals. ``inputs``: executed and
 nominal ``v`` and ``w`` over time with the input limits. ``solve_times``: the filter's
-optimisation time and whole step time, and the policy's time, per step.
+optimisation time (one colour per filter mode, named in the legend) and whole step
+time, and the policy's time, per step.
 """
 
 from __future__ import annotations
@@ -52,9 +53,7 @@ def save_trajectory(record: EpisodeRecord, target: Path) -> None:
     ax.scatter(record.poses[:, 0], record.poses[:, 1], c=colors, s=2, zorder=3)
     ax.plot(*record.poses[0, :2], "ko", ms=6, label="start")
     ax.plot(record.goals[:, 0], record.goals[:, 1], "b*", ms=14, label="goals")
-    for mode, color in MODE_COLORS.items():
-        if mode and mode in record.modes:
-            ax.plot([], [], "o", color=color, label=mode)
+    _mode_legend(ax, record.modes, "path: ")
     ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{record.scenario}: robot path")
     ax.set_aspect("equal")
     ax.legend(loc="best", fontsize=8)
@@ -82,7 +81,23 @@ def save_inputs(record: EpisodeRecord, robot: RobotSpec, target: Path) -> None:
     plt.close(fig)
 
 
+def _mode_legend(ax: object, modes: np.ndarray, prefix: str) -> None:
+    """Legend-only markers, one per filter mode that occurs, in its :data:`MODE_COLORS`."""
+    for mode, color in MODE_COLORS.items():
+        if mode and mode in modes:
+            ax.plot([], [], "o", color=color, ms=4, label=f"{prefix}{mode}")
+
+
 def save_solve_times(record: EpisodeRecord, target: Path) -> None:
+    plt = _pyplot()
+    fig = solve_times_figure(record)
+    fig.savefig(target, dpi=110)
+    plt.close(fig)
+
+
+def solve_times_figure(record: EpisodeRecord) -> object:
+    """The figure of :func:`save_solve_times`: step, optimisation (one colour per filter
+    mode, each named in the legend) and policy times [ms] on a log scale."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     ms = 1e3
@@ -100,8 +115,8 @@ def save_solve_times(record: EpisodeRecord, target: Path) -> None:
             record.filter_solve_times * ms,
             c=colors,
             s=3,
-            label="filter optimisation (colour: mode)",
         )
+        _mode_legend(ax, record.modes, "filter optimisation, ")
     ax.plot(
         record.times, record.policy_times * ms, color="tab:purple", lw=0.8, label="nominal policy"
     )
@@ -112,7 +127,6 @@ def save_solve_times(record: EpisodeRecord, target: Path) -> None:
         title=f"{record.scenario}: computation per step",
     )
     # Below the axes: the curves fill the whole plot area.
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=8)
     fig.tight_layout()
-    fig.savefig(target, dpi=110)
-    plt.close(fig)
+    return fig

@@ -8,6 +8,7 @@ import numpy as np
 
 from zcbf_gym.control.barriers import polar_radius
 from zcbf_gym.control.filter import FilterDiagnostics
+from zcbf_gym.envs.render_legend import LegendEntry
 from zcbf_gym.envs.rendering import EllipseOverlay, OverlayItem, PolylineOverlay, TextOverlay
 
 if TYPE_CHECKING:
@@ -40,8 +41,24 @@ def filter_overlays(
         items += _zones(wrapper, tracks.ellipses)
     pose = wrapper.env.unwrapped.odometry_pose
     label = f"{diagnostics.mode} | {diagnostics.method} | active {diagnostics.n_active}"
+    # The renderer keeps text inside the picture: near the right wall it shifts left.
     items.append(TextOverlay(position=(float(pose[0]), float(pose[1]) + 0.4), text=label))
+    items += _legend(wrapper.method)
     return items
+
+
+def _legend(method: str) -> list[LegendEntry]:
+    """What the colours above mean; the same entries every step (a steady legend)."""
+    zone = method.endswith("-zone")
+    entries = [
+        LegendEntry("tracked static", STATIC_COLOR, "ring"),
+        LegendEntry("tracked moving", DYNAMIC_COLOR, "ring"),
+        LegendEntry("predicted", PREDICTION_COLOR, "ring"),
+        LegendEntry("zone h_hat = 0" if zone else "h = 0", ZONE_INNER_COLOR, "line"),
+    ]
+    if zone:
+        entries.append(LegendEntry("zone start", ZONE_OUTER_COLOR, "line"))
+    return entries
 
 
 def _track_ellipses(ellipses: np.ndarray, dynamic: np.ndarray) -> list[OverlayItem]:
