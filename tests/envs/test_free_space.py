@@ -129,3 +129,16 @@ def test_moving_obstacles_block_with_their_swept_area():
     sweeper = Obstacle(Circle(0.2), (0.0, 0.0), motion=Bounce((0.0, 0.1), (-0.3, -2.0, 0.3, 2.0)))
     grid = FreeSpaceGrid.build(arena, [sweeper], 0.155, 0.05)
     assert not grid.connected([(-2.0, 0.0), (2.0, 0.0)])
+
+
+def test_grids_beyond_the_cell_cap_are_refused_before_allocation():
+    from zcbf_gym.envs.free_space import MAX_GRID_CELLS, grid_cells
+    from zcbf_gym.envs.scenario import Arena
+
+    huge = Arena(0.0, 0.0, 1000.0, 1000.0)
+    assert grid_cells(huge, 0.05) == 400_000_000 > MAX_GRID_CELLS
+    with pytest.raises(ValueError, match=r"FreeSpaceGrid resolution 0\.05 m .* at most 4000000"):
+        FreeSpaceGrid.build(huge, (), 0.2, 0.05)
+    with pytest.raises(ValueError, match="FreeSpaceGrid resolution must be finite and > 0"):
+        FreeSpaceGrid.build(huge, (), 0.2, float("nan"))
+    assert FreeSpaceGrid.build(huge, (), 0.2, 1.0).free.shape == (1000, 1000)

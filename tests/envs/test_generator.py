@@ -292,3 +292,9 @@ def test_the_env_refuses_the_same_before_any_reset():
         NavigationEnv(arena_size=(0.3, 0.3))
     with pytest.raises(ValueError, match=r"GeneratorConfig\.speed_range"):
         NavigationEnv(speed_range=(100, 200))
+
+
+@pytest.mark.parametrize(("value", "error"), [(("a", 1, 1), TypeError), ("abc", TypeError)])
+def test_non_numeric_weights_are_named(value, error):
+    with pytest.raises(error, match=r"GeneratorConfig\.shape_mix"):
+        GeneratorConfig(shape_mix=value)

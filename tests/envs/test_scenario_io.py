@@ -271,3 +271,11 @@ def test_unreachable_goal_warns_at_load_time(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         load_scenario(path)
+
+
+def test_reachability_of_a_huge_arena_uses_a_coarser_grid():
+    from zcbf_gym.envs.scenario import Arena, Scenario
+    from zcbf_gym.envs.scenario_checks import unreachable_goals
+
+    scenario = Scenario(Arena(0.0, 0.0, 1000.0, 500.0), (), (1.0, 1.0, 0.0), ((990.0, 490.0),))
+    assert unreachable_goals(scenario) == []

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,6 +30,18 @@ from zcbf_gym.envs.scenario import (
     Waypoints,
     body_half_extents,
 )
+
+MAX_GRID_CELLS = 4_000_000
+"""Most cells of a grid (a 100 m x 100 m arena at 0.05 m, ~100 MB of arrays while it is
+built): a 1000 m arena or a 0.1 mm resolution would need many GiB and minutes, so they
+are refused before anything is allocated."""
+
+
+def grid_cells(arena: Arena, resolution: float) -> int:
+    """Number of cells of the grid of ``arena`` at ``resolution`` [m]."""
+    nx = max(1, math.ceil(arena.width / resolution - 1e-9))
+    ny = max(1, math.ceil(arena.height / resolution - 1e-9))
+    return nx * ny
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,9 +84,23 @@ class FreeSpaceGrid:
                 (:func:`rasterize_obstacle`).
             clearance: required free radius [m] around the robot centre (> 0).
             resolution: cell size [m] (> 0; the arena is split into whole cells of about
-                this size).
+                this size, at most :data:`MAX_GRID_CELLS` of them).
             shapes: extra pymunk shapes (world frame) counted as occupied.
+
+        Raises:
+            ValueError: for a resolution that is not finite and > 0 or a grid of more
+                than :data:`MAX_GRID_CELLS` cells.
         """
+        if not (isinstance(resolution, numbers.Real) and 0.0 < resolution < math.inf):
+            raise ValueError(f"FreeSpaceGrid resolution must be finite and > 0, got {resolution}")
+        cells = grid_cells(arena, resolution)
+        if cells > MAX_GRID_CELLS:
+            raise ValueError(
+                f"FreeSpaceGrid resolution {resolution} m on a {arena.width} m x "
+                f"{arena.height} m arena gives {cells:.3g} cells; at most {MAX_GRID_CELLS} "
+                f"are allowed (resolution >= "
+                f"{math.sqrt(arena.width * arena.height / MAX_GRID_CELLS):.3g} m)"
+            )
         nx = max(1, math.ceil(arena.width / resolution - 1e-9))
         ny = max(1, math.ceil(arena.height / resolution - 1e-9))
         dx, dy = arena.width / nx, arena.height / ny

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import pymunk
 
-from zcbf_gym.envs.free_space import FreeSpaceGrid, swept_bounds
+from zcbf_gym.envs.free_space import MAX_GRID_CELLS, FreeSpaceGrid, grid_cells, swept_bounds
 from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes, union_bounding_box
 from zcbf_gym.envs.obstacle_draws import (
     MOTION_KINDS,
@@ -48,6 +48,12 @@ def _weights(name: str, value: Any, kinds: tuple[str, ...]) -> tuple[float, ...]
         if unknown:
             raise ValueError(f"GeneratorConfig.{name}: unknown keys {unknown} (allowed: {kinds})")
         value = [value.get(kind, 0.0) for kind in kinds]
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise TypeError(
+            f"GeneratorConfig.{name} must be {len(kinds)} weights {kinds}, got {value!r}"
+        )
+    if any(isinstance(w, (bool, np.bool_)) or not isinstance(w, numbers.Real) for w in value):
+        raise TypeError(f"GeneratorConfig.{name} weights must be numbers, got {value!r}")
     weights = tuple(float(w) for w in value)
     if len(weights) != len(kinds):
         raise ValueError(f"GeneratorConfig.{name} needs {len(kinds)} weights {kinds}")
@@ -61,9 +67,6 @@ def _weights(name: str, value: Any, kinds: tuple[str, ...]) -> tuple[float, ...]
 
 MAX_ARENA_SIDE = 100.0
 """Largest arena width or height [m] of a random scenario (its grids grow with the area)."""
-MAX_GRID_CELLS = 4_000_000
-"""Most cells of the connectivity grid (a 100 m x 100 m arena at 0.05 m, ~100 MB of
-arrays); ``arena_size=(1000, 1000)`` or ``grid_resolution=1e-4`` would need many GiB."""
 MAX_OBSTACLES = 1000
 """Most obstacles (static + moving) per random scenario: placement is quadratic in them."""
 MAX_GOALS = 100
@@ -207,7 +210,7 @@ class GeneratorConfig:
     def _check_sizes(self) -> None:
         """Refuse up front what would exhaust memory or can never fit, naming the fields."""
         width, height = self.arena_size
-        cells = math.ceil(width / self.grid_resolution) * math.ceil(height / self.grid_resolution)
+        cells = grid_cells(self.arena, self.grid_resolution)
         if cells > MAX_GRID_CELLS:
             raise ValueError(
                 f"GeneratorConfig.grid_resolution {self.grid_resolution} m on a {width} m x "

@@ -108,9 +108,9 @@ class UnreachableGoalWarning(UserWarning):
 
 
 REACHABILITY_RESOLUTION = 0.05
-"""Cell size [m] of the reachability check, the generator's default grid."""
-MAX_REACHABILITY_CELLS = 4_000_000
-"""Cell budget of the check; a larger arena is checked on a coarser grid."""
+"""Cell size [m] of the reachability check, the generator's default grid; an arena too
+large for :data:`~zcbf_gym.envs.free_space.MAX_GRID_CELLS` such cells is checked on a
+coarser grid."""
 
 
 def unreachable_goals(scenario: Scenario) -> list[int]:
@@ -122,12 +122,12 @@ def unreachable_goals(scenario: Scenario) -> list[int]:
     reachable by waiting for a moving obstacle or through a very tight gap; one not
     listed is certainly reachable around the static obstacles and swept areas.
     """
-    from zcbf_gym.envs.free_space import FreeSpaceGrid  # free_space imports scenario
+    from zcbf_gym.envs.free_space import MAX_GRID_CELLS, FreeSpaceGrid, grid_cells
 
     arena = scenario.arena
-    resolution = max(
-        REACHABILITY_RESOLUTION, math.sqrt(arena.width * arena.height / MAX_REACHABILITY_CELLS)
-    )
+    resolution = REACHABILITY_RESOLUTION
+    while grid_cells(arena, resolution) > MAX_GRID_CELLS:  # ceil() may need a second step
+        resolution = max(resolution * 1.01, math.sqrt(arena.width * arena.height / MAX_GRID_CELLS))
     grid = FreeSpaceGrid.of_scenario(scenario, resolution)
 
     def components(point: Sequence[float]) -> set[int]:
