@@ -279,3 +279,10 @@ def test_reachability_of_a_huge_arena_uses_a_coarser_grid():
 
     scenario = Scenario(Arena(0.0, 0.0, 1000.0, 500.0), (), (1.0, 1.0, 0.0), ((990.0, 490.0),))
     assert unreachable_goals(scenario) == []
+
+
+def test_unhashable_yaml_key_is_a_parse_error_not_a_crash(tmp_path):
+    path = tmp_path / "odd.yaml"
+    path.write_text("? [1, 2]\n: 3\n")
+    with pytest.raises(ValueError, match=r"(?s)odd\.yaml: cannot parse: .*unhashable key"):
+        load_scenario(path)

@@ -38,6 +38,7 @@ import dataclasses
 import json
 import os
 import re
+from collections.abc import Hashable
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +78,8 @@ class _Loader(yaml.SafeLoader):
         seen: set[Any] = set()
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)
+            if not isinstance(key, Hashable):
+                continue  # PyYAML's own construct_mapping names an unhashable key
             if key in seen:
                 mark = key_node.start_mark
                 raise DuplicateKeyError(
