@@ -10,6 +10,7 @@ part with only a ``ComplexWarning``): a policy bug would then drive the robot.
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any
 
@@ -38,15 +39,21 @@ def validate_action(action: Any, owner: str = "action") -> np.ndarray:
                     f"{owner} must hold real numbers (int or float), got "
                     f"{type(value).__name__} {value!r} in {action!r}"
                 )
-    array = np.asarray(action)
-    if array.dtype.kind not in _REAL_KINDS:
-        raise TypeError(
-            f"{owner} must be a real numeric array of shape {ACTION_SHAPE} (int or float "
-            f"dtype), got {type(action).__name__} of dtype {array.dtype} {action!r}"
-        )
-    if array.shape != ACTION_SHAPE:
-        raise ValueError(f"{owner} must have shape {ACTION_SHAPE}, got {array.shape}")
-    result = array.astype(np.float64)  # a copy: the caller's array is never aliased
-    if not np.isfinite(result).all():
-        raise ValueError(f"{owner} must be finite (no NaN/inf), got {result}")
-    return result
+        if len(action) != 2:
+            raise ValueError(f"{owner} must have shape {ACTION_SHAPE}, got ({len(action)},)")
+        first, second = float(action[0]), float(action[1])
+    else:
+        array = np.asarray(action)
+        if array.dtype.kind not in _REAL_KINDS:
+            raise TypeError(
+                f"{owner} must be a real numeric array of shape {ACTION_SHAPE} (int or float "
+                f"dtype), got {type(action).__name__} of dtype {array.dtype} {action!r}"
+            )
+        if array.shape != ACTION_SHAPE:
+            raise ValueError(f"{owner} must have shape {ACTION_SHAPE}, got {array.shape}")
+        first, second = array.tolist()
+    # math on two Python floats: several times cheaper than numpy ufuncs on a 2-vector,
+    # and this runs on every step.
+    if not (math.isfinite(first) and math.isfinite(second)):
+        raise ValueError(f"{owner} must be finite (no NaN/inf), got {[first, second]}")
+    return np.array((first, second), dtype=np.float64)  # new: the caller's is never aliased
