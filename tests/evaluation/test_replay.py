@@ -100,8 +100,10 @@ def test_replay_command_writes_the_summary_and_names_bad_input(
     assert main(["replay", str(moving_robot_bag), "--out", str(out), "--no-figures"]) == 0
     assert json.loads(capsys.readouterr().out)["scans"] == 40
     assert (out / "scans.csv").exists()
-    assert main(["replay", str(tmp_path / "absent.bag"), "--out", str(out)]) == 2
-    assert "no recording at" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["replay", str(tmp_path / "absent.bag"), "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert "zcbf-gym replay: error: no recording at" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:
         main(["replay", str(moving_robot_bag), "--command", "fast"])
     assert exit_info.value.code == 2

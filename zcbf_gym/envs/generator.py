@@ -18,146 +18,39 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
 import pymunk
 
-from zcbf_gym.envs.free_space import FreeSpaceGrid, swept_bounds
+from zcbf_gym.envs.free_space import MAX_GRID_CELLS, FreeSpaceGrid, swept_bounds
+from zcbf_gym.envs.generator_config import (
+    MAX_ARENA_SIDE,
+    MAX_ATTEMPTS,
+    MAX_GOALS,
+    MAX_OBSTACLES,
+    GeneratorConfig,
+)
 from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes, union_bounding_box
-from zcbf_gym.envs.obstacle_draws import (
-    MOTION_KINDS,
-    SHAPE_KINDS,
-    GapField,
-    draw_moving,
-    draw_static,
-)
-from zcbf_gym.envs.scenario import (
-    Arena,
-    Obstacle,
-    Scenario,
-)
+from zcbf_gym.envs.obstacle_draws import GapField, draw_moving, draw_static
+from zcbf_gym.envs.scenario import Obstacle, Scenario
+
+__all__ = [
+    "MAX_ARENA_SIDE",
+    "MAX_ATTEMPTS",
+    "MAX_GOALS",
+    "MAX_GRID_CELLS",
+    "MAX_OBSTACLES",
+    "GenerationError",
+    "GeneratorConfig",
+    "generate_scenario",
+    "resolve_scenario",
+]
 
 
 class GenerationError(ValueError):
     """The generator found no valid scenario within its retry budget (config too crowded)."""
-
-
-def _weights(name: str, value: Any, kinds: tuple[str, ...]) -> tuple[float, ...]:
-    if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(kinds))
-        if unknown:
-            raise ValueError(f"GeneratorConfig.{name}: unknown keys {unknown} (allowed: {kinds})")
-        value = [value.get(kind, 0.0) for kind in kinds]
-    weights = tuple(float(w) for w in value)
-    if len(weights) != len(kinds):
-        raise ValueError(f"GeneratorConfig.{name} needs {len(kinds)} weights {kinds}")
-    if any(not math.isfinite(w) or w < 0.0 for w in weights) or sum(weights) <= 0.0:
-        raise ValueError(
-            f"GeneratorConfig.{name} weights must be finite, >= 0, with a positive sum; "
-            f"got {weights}"
-        )
-    return weights
-
-
-def _range(name: str, value: Any) -> tuple[float, float]:
-    low, high = (float(v) for v in value)
-    if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
-        raise ValueError(f"GeneratorConfig.{name} must satisfy 0 < low <= high, got {value}")
-    return (low, high)
-
-
-@dataclass(frozen=True)
-class GeneratorConfig:
-    """What :func:`generate_scenario` draws.
-
-    Args:
-        arena_size: ``(width, height)`` [m] of the arena, centred on the origin.
-        n_static: number of static obstacles (>= 0).
-        n_dynamic: number of moving obstacles (>= 0).
-        shape_mix: relative weights of ``(circle, box, polygon)``; a mapping
-            ``{"circle": w, ...}`` is accepted too.
-        size_range: ``(low, high)`` [m] of an obstacle's size: a circle's diameter, each
-            side of a box, a polygon's circumscribed diameter.
-        min_gap: free space [m] kept between any two obstacles (moving ones with their
-            swept area) and between an obstacle and the walls; >= 0. The default 0.6 m
-            lets the robot (0.21 m wide) pass between any two of them with its buffers.
-        speed_range: ``(low, high)`` [m/s] of the moving obstacles' speed; by default
-            at most half the TurtleBot3 Burger's 0.22 m/s.
-        motion_mix: relative weights of ``(bounce, waypoints, orbit, random_walk)``; a
-            mapping is accepted too.
-        motion_extent: ``(low, high)`` [m] of how far a moving obstacle travels: the
-            length of a bounce region or a waypoint path, an orbit's diameter.
-        n_goals: number of goals (>= 1), visited in order.
-        min_goal_distance: smallest distance [m] from the start to the first goal and
-            between consecutive goals; >= 0.
-        robot_radius: robot footprint radius [m] for the clearance and path checks.
-        clearance_margin: extra free space [m] around the start and goals (>= 0).
-        grid_resolution: cell size [m] of the connectivity grid (> 0; finer is slower
-            and admits narrower passages).
-        max_attempts: whole-scenario redraws before :class:`GenerationError` (>= 1).
-        placement_attempts: tries per obstacle before the scenario is redrawn (>= 1).
-    """
-
-    arena_size: tuple[float, float] = (10.0, 10.0)
-    n_static: int = 10
-    n_dynamic: int = 2
-    shape_mix: tuple[float, float, float] = (0.4, 0.4, 0.2)
-    size_range: tuple[float, float] = (0.2, 0.6)
-    min_gap: float = 0.6
-    speed_range: tuple[float, float] = (0.05, 0.11)
-    motion_mix: tuple[float, float, float, float] = (0.3, 0.3, 0.2, 0.2)
-    motion_extent: tuple[float, float] = (1.0, 2.5)
-    n_goals: int = 1
-    min_goal_distance: float = 3.0
-    robot_radius: float = 0.105
-    clearance_margin: float = 0.05
-    grid_resolution: float = 0.05
-    max_attempts: int = 50
-    placement_attempts: int = 100
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        width, height = (float(v) for v in self.arena_size)
-        if not (math.isfinite(width) and math.isfinite(height) and width > 0 and height > 0):
-            raise ValueError(
-                f"GeneratorConfig.arena_size must be (width, height) > 0 [m], got {self.arena_size}"
-            )
-        set_(self, "arena_size", (width, height))
-        set_(self, "shape_mix", _weights("shape_mix", self.shape_mix, SHAPE_KINDS))
-        set_(self, "motion_mix", _weights("motion_mix", self.motion_mix, MOTION_KINDS))
-        for name in ("size_range", "speed_range", "motion_extent"):
-            set_(self, name, _range(name, getattr(self, name)))
-        for name, low in (
-            ("n_static", 0),
-            ("n_dynamic", 0),
-            ("n_goals", 1),
-            ("max_attempts", 1),
-            ("placement_attempts", 1),
-        ):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise ValueError(f"GeneratorConfig.{name} must be an int >= {low}, got {value!r}")
-            set_(self, name, int(value))
-        for name, strict in (
-            ("min_gap", False),
-            ("min_goal_distance", False),
-            ("robot_radius", True),
-            ("clearance_margin", False),
-            ("grid_resolution", True),
-        ):
-            value = float(getattr(self, name))
-            if not math.isfinite(value) or value < 0.0 or (strict and value == 0.0):
-                bound = "> 0" if strict else ">= 0"
-                raise ValueError(f"GeneratorConfig.{name} must be finite and {bound}, got {value}")
-            set_(self, name, value)
-
-    @property
-    def arena(self) -> Arena:
-        width, height = self.arena_size
-        return Arena(-0.5 * width, -0.5 * height, 0.5 * width, 0.5 * height)
 
 
 # ---------------------------------------------------------------- sampling

@@ -19,7 +19,34 @@ from typing import Any
 
 import numpy as np
 
+from zcbf_gym.envs.render_legend import LegendEntry, band_height, draw_band
+from zcbf_gym.envs.render_overlays import (
+    OVERLAY_TYPES,
+    TEXT,
+    CircleOverlay,
+    EllipseOverlay,
+    OverlayItem,
+    PolylineOverlay,
+    TextOverlay,
+    validate_overlay_items,
+)
 from zcbf_gym.envs.scenario import Arena
+
+__all__ = [
+    "OVERLAY_TYPES",
+    "SCENE_LEGEND",
+    "CircleOverlay",
+    "EllipseOverlay",
+    "LegendEntry",
+    "OverlayItem",
+    "PolylineOverlay",
+    "RenderFrame",
+    "Renderer",
+    "TextOverlay",
+    "goal_caption",
+    "import_pygame",
+    "validate_overlay_items",
+]
 
 Color = tuple[int, int, int]
 Vec2 = tuple[float, float]
@@ -34,141 +61,27 @@ LIDAR_HIT: Color = (220, 30, 30)
 GOAL: Color = (40, 160, 60)
 GOAL_DONE: Color = (170, 210, 175)
 CURRENT_GOAL: Color = (0, 200, 0)
-TEXT: Color = (20, 20, 20)
 
 _ELLIPSE_VERTICES = 48
 
-
-def _vec2(owner: str, name: str, value: Any) -> Vec2:
-    try:
-        x, y = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{owner}.{name} must be a pair of numbers, got {value!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
-    return (x, y)
-
-
-def _color(owner: str, value: Any) -> Color:
-    try:
-        rgb = tuple(int(c) for c in value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{owner}.color must be an RGB triple, got {value!r}") from None
-    if len(rgb) != 3 or any(not 0 <= c <= 255 for c in rgb):
-        raise ValueError(f"{owner}.color must be 3 integers in [0, 255], got {value!r}")
-    return rgb  # type: ignore[return-value]
+SCENE_LEGEND = (
+    LegendEntry("robot", ROBOT),
+    LegendEntry("LiDAR hit", LIDAR_HIT, "dot"),
+    LegendEntry("static obstacle", STATIC_OBSTACLE),
+    LegendEntry("moving obstacle", MOVING_OBSTACLE),
+    LegendEntry("current goal", CURRENT_GOAL),
+    LegendEntry("later goal", GOAL, "ring"),
+    LegendEntry("goal reached", GOAL_DONE),
+)
+"""What the scene's own colours mean; overlays add theirs with :class:`LegendEntry`."""
 
 
-def _width(owner: str, value: Any) -> int:
-    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-        raise ValueError(f"{owner}.width must be an int >= 1 [px], got {value!r}")
-    return int(value)
-
-
-def _finite(owner: str, name: str, value: Any, *, positive: bool = False) -> float:
-    value = float(value)
-    if not math.isfinite(value) or (positive and value <= 0.0):
-        kind = "finite and > 0" if positive else "finite"
-        raise ValueError(f"{owner}.{name} must be {kind}, got {value}")
-    return value
-
-
-@dataclass(frozen=True)
-class EllipseOverlay:
-    """An ellipse in world coordinates.
-
-    Args:
-        center: centre ``(x, y)`` [m].
-        semi_axes: semi-axes ``(a, b)`` [m], both > 0; ``a`` lies along ``angle``.
-        angle: orientation of the ``a`` axis [rad], counter-clockwise from world x.
-        color: RGB colour, integers in [0, 255].
-        width: outline width [px], >= 1 (ignored when ``filled``).
-        filled: fill the ellipse instead of drawing its outline.
-    """
-
-    center: Vec2
-    semi_axes: Vec2
-    angle: float = 0.0
-    color: Color = (200, 0, 200)
-    width: int = 2
-    filled: bool = False
-
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "center", _vec2(owner, "center", self.center))
-        a, b = _vec2(owner, "semi_axes", self.semi_axes)
-        if a <= 0.0 or b <= 0.0:
-            raise ValueError(f"{owner}.semi_axes must both be > 0 [m], got {(a, b)}")
-        object.__setattr__(self, "semi_axes", (a, b))
-        object.__setattr__(self, "angle", _finite(owner, "angle", self.angle))
-        object.__setattr__(self, "color", _color(owner, self.color))
-        object.__setattr__(self, "width", _width(owner, self.width))
-        object.__setattr__(self, "filled", bool(self.filled))
-
-
-@dataclass(frozen=True)
-class CircleOverlay:
-    """A circle in world coordinates: ``center`` [m], ``radius`` [m] > 0, RGB ``color``,
-    outline ``width`` [px] (ignored when ``filled``)."""
-
-    center: Vec2
-    radius: float
-    color: Color = (200, 0, 200)
-    width: int = 2
-    filled: bool = False
-
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "center", _vec2(owner, "center", self.center))
-        object.__setattr__(self, "radius", _finite(owner, "radius", self.radius, positive=True))
-        object.__setattr__(self, "color", _color(owner, self.color))
-        object.__setattr__(self, "width", _width(owner, self.width))
-        object.__setattr__(self, "filled", bool(self.filled))
-
-
-@dataclass(frozen=True)
-class PolylineOverlay:
-    """A polyline through ``points`` (``(x, y)`` [m], at least 2), RGB ``color``, line
-    ``width`` [px]; ``closed`` joins the last point to the first."""
-
-    points: tuple[Vec2, ...]
-    color: Color = (200, 0, 200)
-    width: int = 2
-    closed: bool = False
-
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        points = tuple(_vec2(owner, "points[]", p) for p in self.points)
-        if len(points) < 2:
-            raise ValueError(f"{owner}.points needs at least 2 points, got {len(points)}")
-        object.__setattr__(self, "points", points)
-        object.__setattr__(self, "color", _color(owner, self.color))
-        object.__setattr__(self, "width", _width(owner, self.width))
-        object.__setattr__(self, "closed", bool(self.closed))
-
-
-@dataclass(frozen=True)
-class TextOverlay:
-    """``text`` whose top-left corner is at ``position`` ``(x, y)`` [m] in world
-    coordinates, RGB ``color``, font ``size`` [px] >= 6."""
-
-    position: Vec2
-    text: str
-    color: Color = TEXT
-    size: int = 16
-
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "position", _vec2(owner, "position", self.position))
-        if not isinstance(self.text, str):
-            raise TypeError(f"{owner}.text must be a str, got {type(self.text).__name__}")
-        object.__setattr__(self, "color", _color(owner, self.color))
-        if not isinstance(self.size, (int, np.integer)) or self.size < 6:
-            raise ValueError(f"{owner}.size must be an int >= 6 [px], got {self.size!r}")
-
-
-OverlayItem = EllipseOverlay | CircleOverlay | PolylineOverlay | TextOverlay
-OVERLAY_TYPES = (EllipseOverlay, CircleOverlay, PolylineOverlay, TextOverlay)
+def goal_caption(goal_index: int, n_goals: int) -> str:
+    """``"goal 2/3"`` while goals remain, ``"all 3 goals reached"`` after the last one
+    (not ``"goal 4/3"``)."""
+    if goal_index >= n_goals:
+        return "goal reached" if n_goals == 1 else f"all {n_goals} goals reached"
+    return f"goal {goal_index + 1}/{n_goals}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -215,7 +128,10 @@ def import_pygame() -> Any:
 class Renderer:
     """Draws :class:`RenderFrame` s of one arena, off-screen or in a window.
 
-    The picture keeps the arena's aspect ratio; its longer side is ``size`` pixels.
+    The arena part of the picture keeps the arena's aspect ratio, its longer side
+    ``size`` pixels; a legend band of ``legend_height`` pixels under it says what the
+    colours mean (:mod:`zcbf_gym.envs.render_legend`). Text overlays are kept inside the
+    arena part, so a label next to a robot at the right wall is not cut off.
 
     Args:
         arena: the arena, which fixes the world-to-pixel transform.
@@ -247,7 +163,9 @@ class Renderer:
         margin = 0.03 * max(span_x, span_y)
         self._scale = size / (max(span_x, span_y) + 2.0 * margin)  # px per metre
         self.width = round((span_x + 2.0 * margin) * self._scale)
-        self.height = round((span_y + 2.0 * margin) * self._scale)
+        self.arena_height = round((span_y + 2.0 * margin) * self._scale)
+        self.legend_height = band_height(self.width, len(SCENE_LEGEND))
+        self.height = self.arena_height + self.legend_height
         self._origin = (arena.x_min - margin, arena.y_max + margin)  # world point at px (0, 0)
         self._arena = arena
         self._surface = self.pygame.Surface((self.width, self.height))
@@ -280,9 +198,14 @@ class Renderer:
         self._draw_goals(surface, frame)
         self._draw_scan(surface, frame.scan_points)
         self._draw_robot(surface, frame)
+        legend = list(SCENE_LEGEND)
         for items in frame.overlays.values():
             for item in items:
-                self._draw_overlay(surface, item)
+                if isinstance(item, LegendEntry):
+                    legend.append(item)
+                else:
+                    self._draw_overlay(surface, item)
+        draw_band(self.pygame, surface, self.arena_height, legend, self._font(14))
         if frame.caption:
             surface.blit(self._font(16).render(frame.caption, True, TEXT), (6, 4))
         if self.mode == "human":
@@ -371,10 +294,12 @@ class Renderer:
             pixels = [self._pixel(p) for p in item.points]
             draw.lines(surface, item.color, item.closed, pixels, item.width)
         elif isinstance(item, TextOverlay):
-            surface.blit(
-                self._font(item.size).render(item.text, True, item.color),
-                self._pixel(item.position),
-            )
+            text = self._font(item.size).render(item.text, True, item.color)
+            x, y = self._pixel(item.position)
+            # Shifted inside the arena part rather than cut at the picture's edge.
+            x = max(0, min(x, self.width - text.get_width() - 2))
+            y = max(0, min(y, self.arena_height - text.get_height()))
+            surface.blit(text, (x, y))
         else:  # pragma: no cover - set_render_overlay validates the types
             raise TypeError(f"not an overlay item: {item!r}")
 
@@ -403,17 +328,3 @@ class Renderer:
         if self._window is not None:
             self.pygame.display.quit()
             self._window = None
-
-
-def validate_overlay_items(key: str, items: Sequence[OverlayItem]) -> tuple[OverlayItem, ...]:
-    """Check an overlay batch for :meth:`NavigationEnv.set_render_overlay`."""
-    if not isinstance(key, str) or not key:
-        raise ValueError(f"overlay key must be a non-empty str, got {key!r}")
-    if isinstance(items, OVERLAY_TYPES):
-        items = (items,)
-    items = tuple(items)
-    for item in items:
-        if not isinstance(item, OVERLAY_TYPES):
-            names = ", ".join(t.__name__ for t in OVERLAY_TYPES)
-            raise TypeError(f"overlay items must be {names}; got {type(item).__name__}")
-    return items

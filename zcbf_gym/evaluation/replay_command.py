@@ -56,18 +56,22 @@ def add_replay_parser(commands: Any) -> None:
     replay.add_argument("--robot", default="turtlebot3_burger", help="robot preset (--command)")
     replay.add_argument("--backend", choices=BACKENDS, default="numba", help="perception backend")
     replay.add_argument("--no-figures", action="store_true", help="write no PNG or GIF")
-    replay.set_defaults(handler=run_replay)
+    replay.set_defaults(handler=run_replay, parser=replay)
 
 
 def run_replay(args: argparse.Namespace) -> int:
-    """Handler of ``zcbf-gym replay``; bad input exits 2 with one line on stderr."""
+    """Handler of ``zcbf-gym replay``; bad input exits 2 with the usage and one line."""
     from zcbf_gym.common import ROBOT_PRESETS
+    from zcbf_gym.evaluation.command import check_out, fail
     from zcbf_gym.evaluation.replay import replay
     from zcbf_gym.perception.config import PerceptionConfig
 
     path = Path(args.recording)
     if args.robot not in ROBOT_PRESETS:
-        return _fail(f"--robot must be one of {sorted(ROBOT_PRESETS)}, got {args.robot!r}")
+        fail(args, f"--robot must be one of {sorted(ROBOT_PRESETS)}, got {args.robot!r}")
+    if not path.exists():
+        fail(args, f"no recording at {str(path)!r}")
+    check_out(args, args.out)
     options: dict[str, Any] = {}
     if not path.name.lower().endswith((".log", ".log.gz", ".clf", ".clf.gz")):
         options = {"topic": args.topic, "world_frame": args.world_frame}
@@ -82,12 +86,7 @@ def run_replay(args: argparse.Namespace) -> int:
             figures=not args.no_figures,
             reader_options=options,
         )
-    except (FileNotFoundError, ValueError, ImportError, OSError) as error:
-        return _fail(str(error))
+    except (ValueError, ImportError, OSError) as error:
+        fail(args, str(error))
     sys.stdout.write(json.dumps(report.summary, indent=2) + "\n")
     return 0
-
-
-def _fail(message: str) -> int:
-    sys.stderr.write(f"zcbf-gym replay: error: {message}\n")
-    return 2
