@@ -480,15 +480,18 @@ def test_long_control_period_reports_the_wall_instead_of_driving_through() -> No
     assert env.ground_truth()["in_collision"]
 
 
-def test_very_fast_robot_collides_in_the_first_step() -> None:
-    fast = RobotSpec("f", radius=0.1, v_max=1e3, w_max=1.0)
+def test_very_fast_robot_collides_and_never_leaves_the_arena() -> None:
+    fast = RobotSpec("f", radius=0.1, v_max=10.0, w_max=1.0)  # the fastest RobotSpec allows
     env = NavigationEnv("paper-static-1", robot=fast)
     env.reset(seed=0)
-    _, _, terminated, _, info = env.step(FORWARD)
     arena = env.scenario.arena
-    x, y, _ = env.odometry_pose
+    for _ in range(30):  # 1 m per step: the arena is 10 m long
+        _, _, terminated, _, info = env.step(FORWARD)
+        x, y, _ = env.odometry_pose
+        assert arena.x_min < x < arena.x_max and arena.y_min < y < arena.y_max
+        if terminated:
+            break
     assert terminated and info["collision"]
-    assert arena.x_min < x < arena.x_max and arena.y_min < y < arena.y_max
     assert math.isfinite(info["min_clearance"]) and info["min_clearance"] <= 0.0
 
 

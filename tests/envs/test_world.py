@@ -249,7 +249,8 @@ def test_bad_arguments_are_rejected() -> None:
 
 
 # ---------------------------------------------------------------- continuous contact
-FAST = RobotSpec("fast", radius=0.1, v_max=1e3, w_max=1.0)
+# The fastest robot RobotSpec accepts (v_max <= 10 m/s); World.step itself does not clip.
+FAST = RobotSpec("fast", radius=0.1, v_max=10.0, w_max=1.0)
 
 
 def empty_arena(start, robot=BURGER) -> Scenario:
@@ -302,7 +303,8 @@ def test_fast_robot_stops_at_the_wall_it_drives_into(speed: float, heading: floa
 def test_very_fast_robot_in_paper_layout_collides_at_the_first_obstacle() -> None:
     scenario = get_layout("paper-static-1")
     world = World(scenario, FAST, np.random.default_rng(0))
-    assert world.step(np.array([FAST.v_max, 0.0]))
+    # The 1e3 m/s (World.step takes any input; the env clips it to U).
+    assert world.step(np.array([1e3, 0.0]))
     arena = scenario.arena
     x, y, _ = world.robot_pose
     assert arena.x_min < x < arena.x_max and arena.y_min < y < arena.y_max
@@ -333,17 +335,18 @@ def test_thin_obstacle_is_not_jumped_over(sliver) -> None:
 
 
 def test_fast_obstacle_does_not_jump_over_the_robot() -> None:
-    # A 5 cm disc at 40 m/s moves 1 m per 25 ms substep, ten robot diameters: checked
-    # only at substep ends it would pass the robot unseen.
+    # A 5 cm disc at 5 m/s (the fastest obstacle a scenario accepts) in one 1 s substep
+    # moves 5 m, over twenty robot diameters: checked only at the substep's end it would
+    # pass the robot unseen.
     region = (0.2, 1.6, 5.8, 2.0)
-    dart = Obstacle(Circle(0.05), (0.5, 1.8), motion=Bounce((40.0, 0.0), region))
+    dart = Obstacle(Circle(0.05), (0.5, 1.8), motion=Bounce((5.0, 0.0), region))
     scenario = Scenario(Arena(0.0, 0.0, 6.0, 4.0), (dart,), (3.0, 0.5, 0.0), ((5.0, 3.5),))
-    # Its centre reaches x = 3.3 - 0.105 - 0.05, touching the robot, after 0.066 s: in
-    # the third substep (0.05 .. 0.075 s) of the first control period.
-    world = World(scenario, BURGER, np.random.default_rng(0))
+    world = World(scenario, BURGER, np.random.default_rng(0), control_period=1.0, substeps=1)
     world.teleport_robot((3.3, 1.8, 0.0))
+    # The contact is caught inside the substep (the dart then finishes it, so it may have
+    # moved off the robot by the step's end).
     assert world.step(np.zeros(2))
-    assert world.time == pytest.approx(0.075, abs=1e-12)
+    assert world.collided
     assert world.robot_pose[0] == pytest.approx(3.3, abs=1e-12)
 
 
