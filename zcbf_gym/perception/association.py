@@ -1,13 +1,24 @@
-"""Gated Kuhn-Munkres association of track centres with detections (step 3)."""
+"""Gated Kuhn-Munkres association of track centres with detections (step 3).
+
+The assignment is ``scipy.optimize.linear_sum_assignment`` in both backends (a few
+microseconds at tens of tracks); ``compiled=True`` builds the gated cost matrix in one
+kernel call (:func:`~zcbf_gym.perception.kernels.tracking.gated_cost`) instead of five
+numpy calls, with the same values.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from zcbf_gym.perception.kernels import tracking as kernels
+
 
 def associate(
-    track_centers: np.ndarray, detection_centers: np.ndarray, gate: float
+    track_centers: np.ndarray,
+    detection_centers: np.ndarray,
+    gate: float,
+    compiled: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Gated Kuhn-Munkres assignment on centre distances.
 
@@ -19,6 +30,7 @@ def associate(
         track_centers: ``(n, 2)`` predicted track centres [m].
         detection_centers: ``(m, 2)`` detected ellipse centres [m].
         gate: ``d_max`` [m].
+        compiled: build the cost matrix with the numba kernel (same values).
 
     Returns:
         ``(rows, cols)``: track ``rows[i]`` continues as detection ``cols[i]``.
@@ -27,6 +39,11 @@ def associate(
     if n == 0 or m == 0:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
+    if compiled:
+        cost, admissible = kernels.gated_cost(track_centers, detection_centers, gate)
+        rows, cols = linear_sum_assignment(cost)
+        keep = admissible[rows, cols]
+        return rows[keep], cols[keep]
     distance = np.hypot(
         track_centers[:, None, 0] - detection_centers[None, :, 0],
         track_centers[:, None, 1] - detection_centers[None, :, 1],

@@ -106,6 +106,17 @@ class PerceptionConfig:
         max_missed: consecutive scans a track may go undetected (occlusion) and still be
             kept and reported (>= 0); it is dropped at the next miss. Dynamic tracks coast on
             the Kalman prediction meanwhile.
+        max_tracks: most tracks kept at once (>= 1), so that the worst case per scan is
+            bounded (association, registration, motion windows and the safety filter's
+            constraints all grow with the track count; a scan of random ranges makes up to
+            a third of its beams clusters). When new detections would exceed it, the
+            tracks missed longest go first, then the new detections farthest from the
+            sensor start no track (:meth:`TrackTable._admit
+            <zcbf_gym.perception.tracking.TrackTable._admit>`; counted in the diagnostics
+            ``n_tracks_capped`` and ``n_detections_capped``). 128: twice the clusters of
+            the densest scene measured (50 obstacles in view plus walls cut into 1 m
+            chunks), while a 128 x 128 gated assignment still takes well under a
+            millisecond.
         scan_period: nominal time between scans [s] (> 0); the default step of
             :meth:`LocalPerception.predict`.
         jerk_noise: spectral density of the white jerk driving the constant-acceleration
@@ -155,6 +166,7 @@ class PerceptionConfig:
     static_confirm_scans: int = 10
     shape_jump: float = 0.15
     max_missed: int = 5
+    max_tracks: int = 128
     scan_period: float = 0.1
     jerk_noise: float = 0.05
     shape_noise: float = 0.01
@@ -216,6 +228,7 @@ class PerceptionConfig:
             "dynamic_confirm_scans": 1,
             "static_confirm_scans": 1,
             "max_missed": 0,
+            "max_tracks": 1,
         }
         for name, lowest in minimum.items():
             if getattr(self, name) < lowest:

@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.kernels import tracking as kernels
 
 # Prior information [s^2/m^2] on the window's velocity in every direction (a prior std of
 # 0.45 m/s): where the window has next to no information (a wall chunk: many rank-one
@@ -64,6 +65,11 @@ class MotionEvidence:
         self.config = config
         self._chi2 = config.motion_chi2
         self._speed = config.min_dynamic_speed
+        self._compiled = config.backend == "numba"
+        self._parameters = np.array([_RIDGE, config.min_dynamic_speed, config.motion_chi2])
+        self._counts = np.array(
+            [config.motion_min_scans, config.dynamic_confirm_scans, config.static_confirm_scans]
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -82,6 +88,51 @@ class MotionEvidence:
         self._slot = (self._slot + 1) % self.config.motion_window
         self._evidence[:, self._slot] = 0.0
         self._measured[:, self._slot] = False
+
+    def scan(
+        self,
+        rows: np.ndarray,
+        jumped: np.ndarray,
+        measured: np.ndarray,
+        velocity: np.ndarray,
+        information: np.ndarray,
+        dynamic: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One scan of the matched ``rows``: :meth:`advance`, :meth:`clear` the ``jumped``
+        ones, :meth:`record` the ``measured`` velocities ``(r, 2)`` [m/s] with information
+        ``(r, 2, 2)``, :meth:`vote`, and apply the confirmation counts to the rows'
+        ``dynamic (r,)`` classes.
+
+        Returns ``(turned_dynamic (r,), turned_static (r,), v_bar (r, 2))``. With
+        ``backend="numba"`` all of it is one kernel call
+        (:func:`~zcbf_gym.perception.kernels.tracking.motion_scan`).
+        """
+        if self._compiled:
+            self._slot = (self._slot + 1) % self.config.motion_window
+            return kernels.motion_scan(
+                self._evidence,
+                self._measured,
+                self.moving_votes,
+                self.still_votes,
+                self._slot,
+                rows,
+                jumped,
+                measured,
+                velocity,
+                information,
+                dynamic,
+                self._parameters,
+                self._counts,
+            )
+        c = self.config
+        self.advance()
+        if jumped.any():
+            self.clear(rows[jumped])
+        self.record(rows[measured], velocity[measured], information[measured])
+        moving_votes, still_votes, mean_velocity = self.vote(rows)
+        turned_dynamic = ~dynamic & (moving_votes >= c.dynamic_confirm_scans)
+        turned_static = dynamic & (still_votes >= c.static_confirm_scans)
+        return turned_dynamic, turned_static, mean_velocity
 
     def record(self, rows: np.ndarray, velocity: np.ndarray, information: np.ndarray) -> None:
         """This scan's velocities ``(r, 2)`` [m/s] with (symmetric) information

@@ -10,6 +10,7 @@ import numpy as np
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.perception import clustering, ellipse, segmentation
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.kernels import tracking as tracking_kernels
 from zcbf_gym.perception.tracking import TrackTable
 from zcbf_gym.perception.types import PerceptionResult
 
@@ -93,7 +94,7 @@ class LocalPerception:
         )
         t_ellipse = perf_counter()
 
-        detection_ids = self._tracks.step(ellipses, float(time), points, labels)
+        detection_ids = self._tracks.step(ellipses, float(time), points, labels, pose[:2])
         self._time = float(time)
         result = self._result(points, labels, detection_ids)
         end = perf_counter()
@@ -110,6 +111,8 @@ class LocalPerception:
             n_dynamic=int(result.is_dynamic.sum()),
             n_to_dynamic=self._tracks.n_to_dynamic,
             n_to_static=self._tracks.n_to_static,
+            n_tracks_capped=self._tracks.n_tracks_capped,
+            n_detections_capped=self._tracks.n_detections_capped,
             time_points=t_points - start,
             time_clustering=t_cluster - t_points,
             time_segmentation=t_segment - t_cluster,
@@ -161,8 +164,12 @@ class LocalPerception:
         """Previous ellipse of the track nearest to each cluster's centroid (NaN if none)."""
         if not self.config.ellipse_warm_start:
             return None
-        warm = np.full((n_clusters, 5), np.nan)
         tracks = self._tracks.ellipses
+        if self.config.backend == "numba":
+            return tracking_kernels.nearest_tracks(
+                points, labels, n_clusters, tracks, self.config.association_gate
+            )
+        warm = np.full((n_clusters, 5), np.nan)
         if n_clusters == 0 or tracks.shape[0] == 0:
             return warm
         clustered = labels >= 0
@@ -185,16 +192,24 @@ class LocalPerception:
         self, points: np.ndarray, labels: np.ndarray, detection_ids: np.ndarray
     ) -> PerceptionResult:
         tracks = self._tracks
-        ellipses = tracks.ellipses.copy()
+        if self.config.backend == "numba":
+            # One kernel call for the four arrays the reference builds with np.where.
+            ellipses, velocities, accelerations, covariances = tracking_kernels.result_arrays(
+                tracks.ellipses, tracks.is_dynamic, tracks.filters.x, tracks.filters.P
+            )
+        else:
+            ellipses = tracks.ellipses.copy()
+            velocities, accelerations = tracks.velocities(), tracks.accelerations()
+            covariances = tracks.covariances()
         return PerceptionResult(
             ids=tracks.ids.copy(),
             centers=ellipses[:, :2],
             semi_axes=ellipses[:, 2:4],
             angles=ellipses[:, 4],
             is_dynamic=tracks.is_dynamic.copy(),
-            velocities=tracks.velocities(),
-            accelerations=tracks.accelerations(),
-            covariances=tracks.covariances(),
+            velocities=velocities,
+            accelerations=accelerations,
+            covariances=covariances,
             ages=tracks.ages.copy(),
             missed=tracks.missed.copy(),
             points=points,

@@ -13,6 +13,7 @@ import numpy as np
 
 from zcbf_gym.perception import kalman
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.kernels import kalman as kernels
 
 _DIAGONAL5 = np.arange(kalman.MEASUREMENT_DIM)
 
@@ -48,6 +49,7 @@ class TrackFilters:
             )
             ** 2
         )
+        self._compiled = config.backend == "numba"
         self._model_dt: float | None = None
         self._F = self._Q = self._H7 = np.eye(kalman.STATE_DIM)
         self.reset()
@@ -70,6 +72,10 @@ class TrackFilters:
     def predict(self, rows: np.ndarray, dt: float) -> np.ndarray:
         """Predict ``rows`` (mask or indices) by ``dt`` [s]; return their centre shifts."""
         F, Q, _ = self._model(dt)
+        if self._compiled:
+            if rows.dtype == bool:
+                rows = np.flatnonzero(rows)
+            return kernels.predict_rows(self.x, self.P, rows, F, Q)
         x = self.x[rows]
         predicted, self.P[rows] = kalman.batch_predict(x, self.P[rows], F, Q)
         self.x[rows] = predicted
@@ -111,6 +117,28 @@ class TrackFilters:
         ``use_velocity (r,)`` (empty: nowhere; nowhere either if ``dt`` [s] is not > 0),
         the registered velocities ``(r, 2)`` [m/s] with covariance ``(r, 2, 2)``."""
         if rows.shape[0] == 0:
+            return
+        if self._compiled:
+            # The velocity rows' model only when used: building it for dt = 0 would change
+            # the cached model that the next predict reuses (as the reference does).
+            H7 = self._H7
+            if use_velocity.shape[0] == 0 or not dt > 0.0:
+                use_velocity = np.zeros(rows.shape[0], dtype=bool)
+                velocity = np.zeros((rows.shape[0], 2))
+                velocity_covariance = np.zeros((rows.shape[0], 2, 2))
+            elif use_velocity.any():
+                H7 = self._model(dt)[2]
+            kernels.update_rows(
+                self.x,
+                self.P,
+                rows,
+                matched,
+                velocity,
+                velocity_covariance,
+                use_velocity,
+                H7,
+                *self._measurement_std,
+            )
             return
         x, P = self.x[rows], self.P[rows]
         variances = kalman.measurement_variances(matched, *self._measurement_std)

@@ -29,6 +29,7 @@ import numpy as np
 
 from zcbf_gym.perception.association import associate
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.kernels import tracking as kernels
 from zcbf_gym.perception.motion import MotionEvidence
 from zcbf_gym.perception.reference_scans import ReferenceScans
 from zcbf_gym.perception.surfaces import ScanSurface
@@ -52,6 +53,7 @@ class TrackTable:
 
     def __init__(self, config: PerceptionConfig) -> None:
         self.config = config
+        self._compiled = config.backend == "numba"
         self.evidence = MotionEvidence(config)
         self.filters = TrackFilters(config)
         self.references = ReferenceScans(config)
@@ -72,6 +74,8 @@ class TrackTable:
         self.filters.reset()
         self.n_to_dynamic = 0
         self.n_to_static = 0
+        self.n_tracks_capped = 0
+        self.n_detections_capped = 0
         self.time_registration = 0.0
 
     @property
@@ -91,16 +95,23 @@ class TrackTable:
         return np.where(self.is_dynamic[:, None, None], self.filters.P, 0.0)
 
     def step(
-        self, detections: np.ndarray, time: float, points: np.ndarray, labels: np.ndarray
+        self,
+        detections: np.ndarray,
+        time: float,
+        points: np.ndarray,
+        labels: np.ndarray,
+        origin: np.ndarray | None = None,
     ) -> np.ndarray:
         """Advance all tracks to ``time`` [s] with this scan's ellipses ``(m, 5)``.
 
         ``time`` must not decrease (the caller validates it). ``points (p, 2)`` (world
         frame, beam order) and their cluster ``labels (p,)`` are the scan the detections
-        come from (detection ``j`` is cluster ``j``).
+        come from (detection ``j`` is cluster ``j``). ``origin (2,)`` [m], the sensor
+        position, ranks new detections when the track cap is reached (:meth:`_admit`).
 
         Returns:
-            ``(m,)`` int64: the id of the track each detection now belongs to.
+            ``(m,)`` int64: the id of the track each detection now belongs to, -1 for a
+            detection the cap left without a track (counted in ``n_detections_capped``).
         """
         c = self.config
         dt = 0.0 if self._time is None else time - self._time
@@ -111,29 +122,21 @@ class TrackTable:
             # Reported ellipses move with the filter's predicted displacement until their
             # next detection (coasting, and the centres the association compares).
             self.ellipses[dynamic_rows, :2] += self.filters.predict(dynamic_rows, dt)
-        rows, cols = associate(self.ellipses[:, :2], detections[:, :2], c.association_gate)
-        matched = detections[cols]
-        self.ages += 1
-        self.missed += 1
-        self.missed[rows] = 0
-        # A shape jump is a re-segmentation: the motion it suggests is not the obstacle's.
-        jumped = np.abs(matched[:, 2:4] - self._last_detection[rows, 2:4]).max(axis=1)
-        jumped = jumped > c.shape_jump
+        rows, cols = associate(
+            self.ellipses[:, :2], detections[:, :2], c.association_gate, self._compiled
+        )
+        matched, jumped, young, dynamic = self._match(rows, cols, detections)
         any_jumped = bool(jumped.any())
         surface = ScanSurface(points, labels, detections.shape[0], time)
         surface.centers, surface.shapes = detections[:, :2], detections[:, 2:4]
         start = perf_counter()
-        # Only tracks younger than two motion windows need the fallback registration onto
-        # the previous scan (they may have come into view or range just now).
-        young = self.ages[rows] < 2 * c.motion_window
-        dynamic = dynamic_rows[rows]
         measurements = self.references.measure(
             rows, young, dynamic, self.filters, cols, matched, surface, jumped
         )
         self.time_registration = perf_counter() - start
         evidence_velocity, information, measured, velocity, covariance, registered = measurements
         turned_static = self._classify(
-            rows, matched, jumped if any_jumped else None, evidence_velocity, information, measured
+            rows, matched, jumped, evidence_velocity, information, measured, dynamic
         )
         if any_dynamic:
             # Filter updates: the rows dynamic before this scan that stay dynamic (tracks
@@ -152,11 +155,13 @@ class TrackTable:
                 registered = np.zeros(0, dtype=bool)
             self.filters.update(rows[update], matched[update], dt, velocity, covariance, registered)
 
-        # Every detected track reports its measured ellipse, which encloses all of this
-        # scan's points of the obstacle; the filtered centre lags and jitters by a few cm
-        # and would leave points outside. The filter supplies velocity and prediction.
-        self.ellipses[rows] = matched
-        self._last_detection[rows] = matched
+        if not self._compiled:
+            # Every detected track reports its measured ellipse, which encloses all of this
+            # scan's points of the obstacle; the filtered centre lags and jitters by a few
+            # cm and would leave points outside. The filter supplies velocity and
+            # prediction. (The kernel of _match stored them already.)
+            self.ellipses[rows] = matched
+            self._last_detection[rows] = matched
         if any_jumped:
             self.references.forget(rows[jumped])  # no reference across a re-segmentation
         # A track's first detection is no reference: it is the scan in which it came into
@@ -164,47 +169,128 @@ class TrackTable:
         # reliable (measured on the recorded bag: reappearing wall chunks flipped dynamic).
         # So only the rows matched now (before new tracks are appended) are remembered.
         self.references.remember(rows, cols, surface)
-        detection_ids = np.empty(detections.shape[0], dtype=np.int64)
-        detection_ids[cols] = self.ids[rows]
-        n_new = detections.shape[0] - cols.shape[0]
-        if n_new:
-            unmatched = np.ones(detections.shape[0], dtype=bool)
-            unmatched[cols] = False
-            detection_ids[unmatched] = np.arange(self._next_id, self._next_id + n_new)
-        drop = self.missed > c.max_missed
-        if drop.any():
-            self._drop(drop)
-        if n_new:
-            self._add(detections[unmatched])
+        detection_ids = self._lifecycle(rows, cols, detections, origin)
         surface.track_ids = detection_ids
         return detection_ids
+
+    def _match(
+        self, rows: np.ndarray, cols: np.ndarray, detections: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Age the tracks, reset the misses of the matched ones; return their detections,
+        shape jumps, youth and classes (see :func:`kernels.match_tracks`)."""
+        c = self.config
+        # Only tracks younger than two motion windows need the fallback registration onto
+        # the previous scan (they may have come into view or range just now).
+        young_age = 2 * c.motion_window
+        if self._compiled:
+            return kernels.match_tracks(
+                self.ellipses,
+                self._last_detection,
+                self.ages,
+                self.missed,
+                self.is_dynamic,
+                rows,
+                cols,
+                detections,
+                c.shape_jump,
+                young_age,
+            )
+        matched = detections[cols]
+        self.ages += 1
+        self.missed += 1
+        self.missed[rows] = 0
+        # A shape jump is a re-segmentation: the motion it suggests is not the obstacle's.
+        jumped = np.abs(matched[:, 2:4] - self._last_detection[rows, 2:4]).max(axis=1)
+        jumped = jumped > c.shape_jump
+        return matched, jumped, self.ages[rows] < young_age, self.is_dynamic[rows]
+
+    def _lifecycle(
+        self,
+        rows: np.ndarray,
+        cols: np.ndarray,
+        detections: np.ndarray,
+        origin: np.ndarray | None,
+    ) -> np.ndarray:
+        """Drop the tracks missed too long, start tracks on the unmatched detections
+        (within the cap); return the detections' track ids."""
+        m = detections.shape[0]
+        detection_ids = np.empty(m, dtype=np.int64)
+        detection_ids[cols] = self.ids[rows]
+        drop = self.missed > self.config.max_missed
+        self.n_tracks_capped = self.n_detections_capped = 0
+        new = None
+        if m > cols.shape[0]:
+            unmatched = np.ones(m, dtype=bool)
+            unmatched[cols] = False
+            new = np.flatnonzero(unmatched)
+            excess = self.num_tracks - int(np.count_nonzero(drop)) + new.shape[0]
+            excess -= self.config.max_tracks
+            if excess > 0:
+                drop, new = self._admit(excess, drop, new, detections, origin)
+                detection_ids[unmatched] = -1
+            detection_ids[new] = np.arange(self._next_id, self._next_id + new.shape[0])
+        if drop.any():
+            self._drop(drop)
+        if new is not None and new.shape[0]:
+            self._add(detections[new])
+        return detection_ids
+
+    def _admit(
+        self,
+        excess: int,
+        drop: np.ndarray,
+        new: np.ndarray,
+        detections: np.ndarray,
+        origin: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Make room for ``excess`` tracks over ``max_tracks``: return the rows to drop and
+        the detections that start tracks.
+
+        Rule (the worst case stays bounded, and what goes first is what matters least to
+        the safety filter): first the tracks not detected in this scan, longest missed
+        first and among equal misses the youngest (newest id: the least confirmed); a
+        track detected now is never dropped. If that is not room enough, the new
+        detections farthest from ``origin`` (the sensor; without it, the last ones in
+        beam order) start no track. Both counts go to the diagnostics
+        (``n_tracks_capped``, ``n_detections_capped``).
+        """
+        unseen = np.flatnonzero(~drop & (self.missed > 0))
+        # lexsort: the last key is the primary one.
+        order = np.lexsort((-self.ids[unseen], -self.missed[unseen]))
+        dropped = unseen[order[:excess]]
+        drop = drop.copy()
+        drop[dropped] = True
+        self.n_tracks_capped = int(dropped.shape[0])
+        excess -= dropped.shape[0]
+        if excess > 0:
+            admitted = new.shape[0] - excess
+            if origin is None:
+                new = new[:admitted]
+            else:
+                distance = np.hypot(detections[new, 0] - origin[0], detections[new, 1] - origin[1])
+                new = np.sort(new[np.argsort(distance, kind="stable")[:admitted]])
+            self.n_detections_capped = int(excess)
+        return drop, new
 
     def _classify(
         self,
         rows: np.ndarray,
         matched: np.ndarray,
-        jumped: np.ndarray | None,
+        jumped: np.ndarray,
         velocity: np.ndarray,
         information: np.ndarray,
         measured: np.ndarray,
-    ) -> np.ndarray:
-        """Vote on the matched tracks (:class:`~zcbf_gym.perception.motion.MotionEvidence`)
-        and apply the verdicts: filters of tracks turning dynamic start at their detections
-        ``matched``, those of tracks turning static stop. ``jumped`` is ``None`` when no
-        shape jumped.
+        dynamic: np.ndarray,
+    ) -> np.ndarray | None:
+        """Vote on the matched tracks (:meth:`MotionEvidence.scan`) and apply the verdicts:
+        filters of tracks turning dynamic start at their detections ``matched``, those of
+        tracks turning static stop. ``dynamic``: the rows' classes before the vote.
 
         Returns which of them turned static now (bool), ``None`` if none did.
         """
-        c = self.config
-        evidence = self.evidence
-        evidence.advance()
-        if jumped is not None:
-            evidence.clear(rows[jumped])
-        evidence.record(rows[measured], velocity[measured], information[measured])
-        moving_votes, still_votes, mean_velocity = evidence.vote(rows)
-        dynamic = self.is_dynamic[rows]
-        turned_dynamic = ~dynamic & (moving_votes >= c.dynamic_confirm_scans)
-        turned_static = dynamic & (still_votes >= c.static_confirm_scans)
+        turned_dynamic, turned_static, mean_velocity = self.evidence.scan(
+            rows, jumped, measured, velocity, information, dynamic
+        )
         self.n_to_dynamic = int(np.count_nonzero(turned_dynamic))
         self.n_to_static = int(np.count_nonzero(turned_static))
         if self.n_to_static:

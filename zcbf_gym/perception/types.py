@@ -50,9 +50,11 @@ class PerceptionResult:
     scans since first seen; ``missed (n,)`` consecutive scans without a detection.
     ``points (m, 2)`` are this scan's valid points in the world frame and ``labels (m,)``
     their cluster labels (-1 for noise). ``diagnostics`` holds counts (``n_beams``,
-    ``n_dropped``, ``n_clusters``, ...) and per-stage timings [s].
+    ``n_dropped``, ``n_clusters``, ``n_tracks_capped`` and ``n_detections_capped`` when
+    ``max_tracks`` acted, ...) and per-stage timings [s].
     ``cluster_track_ids (k,) int64``: the id of the track that cluster ``j`` (label ``j``)
-    was assigned to (every cluster continues or starts a track).
+    was assigned to (every cluster continues or starts a track, except that -1 marks a
+    cluster the track cap left without one).
     """
 
     ids: np.ndarray
