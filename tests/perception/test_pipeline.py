@@ -164,3 +164,29 @@ def test_predict_matches_ground_truth_motion_of_a_moving_obstacle() -> None:
     # ~0.1 m at 1 s: the velocity estimate carries the ellipse-centre jitter of a partly
     # seen circle (about 0.07 m/s here).
     np.testing.assert_allclose(displacement, expected, atol=0.12)
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_track_cap_acts_on_the_pipeline_and_says_so(backend: str) -> None:
+    # Three circles in view, room for two tracks: the farthest starts none.
+    scene = report.Scene(
+        np.array([[1.0, 0.0, 0.2], [0.0, 2.0, 0.2], [-3.0, 0.0, 0.2]]),
+        np.zeros((3, 2)),
+        np.zeros((0, 5)),
+        np.zeros((0, 2)),
+        np.zeros(3),
+        robot_speed=0.0,
+        range_noise=0.0,
+        dropout=0.0,
+    )
+    scan, _ = scene.raycast(0.0, np.random.default_rng(0))
+    perception = LocalPerception(PerceptionConfig(backend=backend, max_tracks=2))
+    result = perception.update(scan, np.zeros(3), 0.0)
+    assert result.num_tracks == 2
+    assert result.diagnostics["n_detections_capped"] == 1
+    assert result.diagnostics["n_tracks_capped"] == 0
+    far = result.cluster_track_ids == -1
+    assert far.sum() == 1
+    centroid = result.points[result.labels == np.flatnonzero(far)[0]].mean(axis=0)
+    assert centroid[0] < -2.5  # the circle 3 m away is the one left out
+    assert np.all(np.hypot(*result.centers.T) < 2.5)

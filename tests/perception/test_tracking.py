@@ -165,3 +165,62 @@ def test_predict_extrapolates_dynamic_and_holds_static_without_changing_state() 
     np.testing.assert_array_equal(table.predict(10, DT), horizon)
     for a, b in zip(before, (table.ellipses, table.velocities(), table.covariances()), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def _step_circles(
+    table: TrackTable, centers: list, t: float, origin: np.ndarray | None = None
+) -> np.ndarray:
+    """One scan seeing circles (r = 0.2 m) at ``centers``, in that (detection) order."""
+    arcs = [_arc(np.asarray(c, dtype=float), 0.2, np.zeros(2)) for c in centers]
+    points = np.concatenate(arcs) if arcs else np.zeros((0, 2))
+    labels = np.repeat(np.arange(len(centers)), 15)
+    detections = np.array([[*c, 0.2, 0.18, 0.3] for c in centers]).reshape(-1, 5)
+    return table.step(detections, t, points, labels, origin)
+
+
+A, B, C, D, E, F, G = ((2.0 * k, 0.0) for k in range(1, 8))
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_cap_drops_the_longest_missed_tracks_first_then_refuses_far_detections(
+    backend: str,
+) -> None:
+    table = TrackTable(PerceptionConfig(backend=backend, max_tracks=3))
+    assert _step_circles(table, [A, B, C], 0.0).tolist() == [0, 1, 2]
+    _step_circles(table, [A, B], DT)  # C missed once
+    # C (missed 2) goes before B (missed 1) to make room for D.
+    assert _step_circles(table, [A, D], 2 * DT).tolist() == [0, 3]
+    assert table.ids.tolist() == [0, 1, 3] and table.missed.tolist() == [0, 1, 0]
+    assert (table.n_tracks_capped, table.n_detections_capped) == (1, 0)
+    # B and D both missed (2 and 1 scans) make room for E and F; A (seen) stays.
+    assert _step_circles(table, [A, F, E], 3 * DT).tolist() == [0, 4, 5]
+    assert table.ids.tolist() == [0, 4, 5]
+    assert table.n_tracks_capped == 2
+    # E (missed) makes room for one; of G and D the nearer to the origin gets it.
+    ids = _step_circles(table, [G, A, F, D], 4 * DT, origin=np.array([13.0, 0.0]))
+    assert ids.tolist() == [6, 0, 4, -1]
+    assert table.ids.tolist() == [0, 4, 6]
+    assert (table.n_tracks_capped, table.n_detections_capped) == (1, 1)
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_cap_among_equal_misses_drops_the_youngest_and_never_a_seen_track(
+    backend: str,
+) -> None:
+    table = TrackTable(PerceptionConfig(backend=backend, max_tracks=3))
+    _step_circles(table, [A, B, C], 0.0)
+    # B and C both missed once: the younger (C, the newer id) goes.
+    assert _step_circles(table, [A, D], DT).tolist() == [0, 3]
+    assert table.ids.tolist() == [0, 1, 3]
+    # All three seen: without an origin, the last new detections in scan order are refused.
+    ids = _step_circles(table, [A, B, D, E, F], 2 * DT)
+    assert ids.tolist() == [0, 1, 3, -1, -1]
+    assert table.ids.tolist() == [0, 1, 3]
+    assert (table.n_tracks_capped, table.n_detections_capped) == (0, 2)
+
+
+def test_max_tracks_must_be_positive() -> None:
+    with pytest.raises(ValueError, match="max_tracks must be >= 1"):
+        PerceptionConfig(max_tracks=0)
+    with pytest.raises(TypeError, match="max_tracks must be an int"):
+        PerceptionConfig(max_tracks=12.5)
