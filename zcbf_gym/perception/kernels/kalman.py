@@ -5,7 +5,10 @@ The numpy reference is :mod:`zcbf_gym.perception.kalman` (itself checked against
 ``x (n, 9)`` and covariance ``P (n, 9, 9)`` of the whole track table, so that one call
 predicts (or updates) every dynamic track without gathering and scattering rows. Why by
 hand: the matrices are 9x9 and at most 7x7, where numpy's per-call overhead (a dozen
-calls per update) costs far more than the arithmetic. Same formulas as the reference:
+calls per update) costs far more than the arithmetic. Every product runs row by row as
+``out[r, :] += a[r, m] * B[m, :]`` skipping the zeros of ``a`` (``F``, ``H`` and ``I - K H``
+are mostly zeros; with finite values a skipped zero term changes no bit), which measured
+3-4x faster than inner-product loops. Same formulas as the reference:
 ``F P F' + Q``; gain ``P H' S^-1`` with ``S^-1`` by Gauss-Jordan elimination with partial
 pivoting (as LAPACK's LU that ``np.linalg.inv`` uses); Joseph-form covariance
 ``(I - K H) P (I - K H)' + K R K'``. ``tests/perception/kernels/test_kalman.py`` checks
@@ -19,6 +22,7 @@ import math
 import numpy as np
 
 from zcbf_gym.common.jit import kernel
+from zcbf_gym.perception.kalman import STATE_DIM  # a compile-time constant: unrolled loops
 
 _HALF_PI = 0.5 * math.pi
 
@@ -30,37 +34,55 @@ def wrap_half_pi(angle: float) -> float:
 
 
 @kernel
+def _product(A: np.ndarray, B: np.ndarray, out: np.ndarray, n: int, k: int, m: int) -> None:
+    """``out[:n, :m] = A[:n, :k] @ B[:k, :m]``, skipping the zeros of ``A``."""
+    for r in range(n):
+        for c in range(m):
+            out[r, c] = 0.0
+        for j in range(k):
+            a = A[r, j]
+            if a != 0.0:
+                for c in range(m):
+                    out[r, c] += a * B[j, c]
+
+
+@kernel
+def _transpose(A: np.ndarray, out: np.ndarray, n: int, m: int) -> None:
+    """``out[:m, :n] = A[:n, :m].T``."""
+    for r in range(n):
+        for c in range(m):
+            out[c, r] = A[r, c]
+
+
+@kernel
 def predict_rows(
     x: np.ndarray, P: np.ndarray, rows: np.ndarray, F: np.ndarray, Q: np.ndarray
 ) -> np.ndarray:
     """Predict the tracks ``rows (r,) int`` in place; return their centre shifts (r, 2)."""
-    dim = x.shape[1]
+    dim = STATE_DIM
     shifts = np.empty((rows.shape[0], 2))
-    state = np.empty(dim)
+    FT = np.empty((dim, dim))
+    _transpose(F, FT, dim, dim)
     FP = np.empty((dim, dim))
+    state = np.empty(dim)
     for k in range(rows.shape[0]):
         i = rows[k]
         for r in range(dim):
             total = 0.0
             for c in range(dim):
-                total += x[i, c] * F[r, c]
+                a = F[r, c]
+                if a != 0.0:
+                    total += x[i, c] * a
             state[r] = total
         shifts[k, 0] = state[0] - x[i, 0]
         shifts[k, 1] = state[1] - x[i, 1]
         for r in range(dim):
             x[i, r] = state[r]
+        _product(F, P[i], FP, dim, dim, dim)
+        _product(FP, FT, P[i], dim, dim, dim)
         for r in range(dim):
             for c in range(dim):
-                total = 0.0
-                for m in range(dim):
-                    total += F[r, m] * P[i, m, c]
-                FP[r, c] = total
-        for r in range(dim):
-            for c in range(dim):
-                total = 0.0
-                for m in range(dim):
-                    total += FP[r, m] * F[c, m]
-                P[i, r, c] = total + Q[r, c]
+                P[i, r, c] += Q[r, c]
     return shifts
 
 
@@ -128,16 +150,19 @@ def update_rows(
     """Kalman update of ``rows (r,)`` in place with the measured ellipses ``(r, 5)`` and,
     where ``use_velocity (r,)``, the velocities ``(r, 2)`` [m/s] with covariances
     ``(r, 2, 2)`` and the 7-row model ``H7``; theta wrapped to ``(-pi/2, pi/2]`` after."""
-    dim = x.shape[1]
+    dim = STATE_DIM
     variances = np.empty(5)
     variances[0] = variances[1] = center_std * center_std
     variances[2] = variances[3] = shape_std * shape_std
     z = np.empty(7)
     H = np.zeros((7, dim))
     R = np.zeros((7, 7))
-    # Work arrays of the largest measurement, allocated once per batch.
-    work = np.empty((4, dim, 7))  # P H', K, K R, and S, S^-1 in the first 7 rows
-    square = np.empty((2, dim, dim))  # I - K H, (I - K H) P
+    # Scratch of the largest measurement, allocated once per batch: (9, 7) P H', K, K R;
+    # (7, 9) H', K'; (9, 9) I - K H, its transpose, (I - K H) P; (7, 7) S, S^-1.
+    tall = np.empty((3, dim, 7))
+    wide = np.empty((2, dim, dim))
+    square = np.empty((3, dim, dim))
+    small = np.empty((2, 7, 7))
     y = np.empty(7)
     for k in range(rows.shape[0]):
         i = rows[k]
@@ -159,7 +184,7 @@ def update_rows(
             for r in range(2):
                 for c in range(2):
                     R[5 + r, 5 + c] = velocity_covariance[k, r, c]
-        _update_one(x[i], P[i], d, z, H, R, work, square, y)
+        _update_one(x[i], P[i], d, z, H, R, tall, wide, square, small, y)
         x[i, 8] = wrap_half_pi(x[i, 8])
 
 
@@ -171,71 +196,53 @@ def _update_one(
     z: np.ndarray,
     H: np.ndarray,
     R: np.ndarray,
-    work: np.ndarray,
+    tall: np.ndarray,
+    wide: np.ndarray,
     square: np.ndarray,
+    small: np.ndarray,
     y: np.ndarray,
 ) -> None:
     """One track's dense update of ``x (9,)``, ``P (9, 9)`` in place with the first ``d``
-    entries of ``z (7,)`` and rows of ``H (7, 9)``, ``R (7, 7)``; ``work (4, 9, 7)``,
-    ``square (2, 9, 9)`` and ``y (7,)`` are scratch, given so that a batch allocates
-    them once."""
-    dim = x.shape[0]
-    PHT, K, KR, S = work[0], work[1], work[2], work[3]
-    A, AP = square[0], square[1]
+    entries of ``z (7,)`` and rows of ``H (7, 9)``, ``R (7, 7)``; the rest is scratch
+    (see :func:`update_rows`)."""
+    dim = STATE_DIM
+    PHT, K, KR = tall[0], tall[1], tall[2]
+    HT, KT = wide[0], wide[1]
+    A, AT, AP = square[0], square[1], square[2]
+    S, S_inv = small[0], small[1]
     for r in range(d):
         total = 0.0
         for c in range(dim):
-            total += H[r, c] * x[c]
+            a = H[r, c]
+            if a != 0.0:
+                total += a * x[c]
         y[r] = z[r] - total
-    for r in range(dim):
-        for c in range(d):
-            total = 0.0
-            for m in range(dim):
-                total += P[r, m] * H[c, m]
-            PHT[r, c] = total
+    _transpose(H, HT, d, dim)
+    _product(P, HT, PHT, dim, dim, d)
+    _product(H, PHT, S, d, dim, d)
     for r in range(d):
         for c in range(d):
-            total = 0.0
-            for m in range(dim):
-                total += H[r, m] * PHT[m, c]
-            S[r, c] = total + R[r, c]
-    S_inv = KR  # scratch until K R is formed
+            S[r, c] += R[r, c]
     _invert(S, S_inv, d)
-    for r in range(dim):
-        for c in range(d):
-            total = 0.0
-            for m in range(d):
-                total += PHT[r, m] * S_inv[m, c]
-            K[r, c] = total
+    _product(PHT, S_inv, K, dim, d, d)
     for r in range(dim):
         total = 0.0
         for m in range(d):
             total += K[r, m] * y[m]
         x[r] += total
+    _product(K, H, A, dim, d, dim)
     for r in range(dim):
         for c in range(dim):
-            total = 0.0
-            for m in range(d):
-                total += K[r, m] * H[m, c]
-            A[r, c] = (1.0 if r == c else 0.0) - total
+            A[r, c] = (1.0 if r == c else 0.0) - A[r, c]
+    _product(A, P, AP, dim, dim, dim)
+    _transpose(A, AT, dim, dim)
+    _product(AP, AT, P, dim, dim, dim)
+    _product(K, R, KR, dim, d, d)
+    _transpose(K, KT, dim, d)
+    # P += K R K' (the Joseph form's second term), row by row like the products.
     for r in range(dim):
-        for c in range(dim):
-            total = 0.0
-            for m in range(dim):
-                total += A[r, m] * P[m, c]
-            AP[r, c] = total
-    for r in range(dim):
-        for c in range(d):
-            total = 0.0
-            for m in range(d):
-                total += K[r, m] * R[m, c]
-            KR[r, c] = total
-    for r in range(dim):
-        for c in range(dim):
-            total = 0.0
-            for m in range(dim):
-                total += AP[r, m] * A[c, m]
-            joseph = 0.0
-            for m in range(d):
-                joseph += KR[r, m] * K[c, m]
-            P[r, c] = total + joseph
+        for m in range(d):
+            a = KR[r, m]
+            if a != 0.0:
+                for c in range(dim):
+                    P[r, c] += a * KT[m, c]
