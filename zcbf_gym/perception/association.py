@@ -40,9 +40,9 @@ def associate(
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
     if compiled:
-        cost, admissible = kernels.gated_cost(track_centers, detection_centers, gate)
+        cost = kernels.gated_cost(track_centers, detection_centers, gate)
         rows, cols = linear_sum_assignment(cost)
-        keep = admissible[rows, cols]
+        keep = cost[rows, cols] <= gate
         return rows[keep], cols[keep]
     distance = np.hypot(
         track_centers[:, None, 0] - detection_centers[None, :, 0],

@@ -69,13 +69,19 @@ class TrackFilters:
             self._model_dt = dt
         return self._F, self._Q, self._H7
 
-    def predict(self, rows: np.ndarray, dt: float) -> np.ndarray:
-        """Predict ``rows`` (mask or indices) by ``dt`` [s]; return their centre shifts."""
+    def predict(self, rows: np.ndarray, dt: float, centers: np.ndarray | None = None) -> np.ndarray:
+        """Predict ``rows`` (mask or indices) by ``dt`` [s]; return their centre shifts.
+
+        With the numba backend, ``centers`` (an ``(n, >= 2)`` array of all rows, e.g. the
+        track ellipses) are moved by the shifts in the same kernel call.
+        """
         F, Q, _ = self._model(dt)
         if self._compiled:
             if rows.dtype == bool:
                 rows = np.flatnonzero(rows)
-            return kernels.predict_rows(self.x, self.P, rows, F, Q)
+            if centers is None:
+                centers = np.zeros((0, 2))
+            return kernels.predict_rows(self.x, self.P, rows, F, Q, centers)
         x = self.x[rows]
         predicted, self.P[rows] = kalman.batch_predict(x, self.P[rows], F, Q)
         self.x[rows] = predicted

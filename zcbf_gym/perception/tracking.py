@@ -19,6 +19,15 @@ each scan costs a fixed number of numpy calls whatever the number of obstacles. 
 New tracks start static, as in the paper. Deviation from the paper: every detected track
 reports its measured ellipse, which encloses all its points (the filtered centre lags);
 the filter supplies velocity, acceleration, coasting and the prediction.
+
+At most ``max_tracks`` tracks exist (a bounded worst case, :meth:`TrackTable._admit`).
+With ``backend="numba"`` the cost matrix, the bookkeeping of matched tracks, the motion
+vote and the Kalman predict/update are one kernel call each
+(:mod:`zcbf_gym.perception.kernels.tracking`, :mod:`zcbf_gym.perception.kernels.kalman`);
+``backend="numpy"`` is the reference, with the same ids, classes, ages and misses and
+floats within 1e-9 (``tests/perception/kernels/test_tracking.py``). Measured with
+``python scripts/benchmark_tracking.py`` (20 obstacles, 360 beams, interleaved, shared
+machine): the stage without registration costs about a third of the reference's time.
 """
 
 from __future__ import annotations
@@ -45,7 +54,9 @@ class TrackTable:
     tracks disappear and new ones are appended): ``ids``, ``ellipses (n, 5)``,
     ``is_dynamic``, ``ages``, ``missed``; :meth:`velocities`, :meth:`accelerations` and
     :meth:`covariances` give the Kalman estimates (zero for static tracks).
-    ``time_registration`` [s] is the time the last step spent registering.
+    ``time_registration`` [s] is the time the last step spent registering;
+    ``n_tracks_capped`` and ``n_detections_capped`` count the unseen tracks dropped and
+    the new detections left without a track by the ``max_tracks`` cap in the last step.
 
     Args:
         config: the perception parameters.
@@ -121,7 +132,10 @@ class TrackTable:
         if dt > 0.0 and any_dynamic:
             # Reported ellipses move with the filter's predicted displacement until their
             # next detection (coasting, and the centres the association compares).
-            self.ellipses[dynamic_rows, :2] += self.filters.predict(dynamic_rows, dt)
+            if self._compiled:
+                self.filters.predict(dynamic_rows, dt, centers=self.ellipses)
+            else:
+                self.ellipses[dynamic_rows, :2] += self.filters.predict(dynamic_rows, dt)
         rows, cols = associate(
             self.ellipses[:, :2], detections[:, :2], c.association_gate, self._compiled
         )
@@ -183,7 +197,7 @@ class TrackTable:
         # the previous scan (they may have come into view or range just now).
         young_age = 2 * c.motion_window
         if self._compiled:
-            return kernels.match_tracks(
+            matched, flags = kernels.match_tracks(
                 self.ellipses,
                 self._last_detection,
                 self.ages,
@@ -195,6 +209,7 @@ class TrackTable:
                 c.shape_jump,
                 young_age,
             )
+            return matched, flags[0], flags[1], flags[2]
         matched = detections[cols]
         self.ages += 1
         self.missed += 1

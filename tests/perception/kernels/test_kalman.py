@@ -92,7 +92,10 @@ def test_kernels_match_filterpy(seed: int) -> None:
         dt = rng.uniform(0.05, 0.2)
         F = kalman.transition_matrix(dt)
         Q = kalman.process_noise(dt, c.jerk_noise, c.shape_noise, c.angle_noise)
-        kernels.predict_rows(x, P, rows, F, Q)
+        before = x[:, :2].copy()
+        centers = before.copy()
+        shifts = kernels.predict_rows(x, P, rows, F, Q, centers)
+        np.testing.assert_array_equal(centers, before + shifts)  # moved in the same call
         z = x[:, kalman.MEASURED] + rng.normal(scale=0.03, size=(n, 5))
         R = kalman.measurement_noise(z, *stds)
         aligned = kalman.align_measurements(z, x, R)

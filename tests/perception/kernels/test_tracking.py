@@ -70,9 +70,10 @@ def test_gated_cost_gives_the_reference_assignment(seed: int) -> None:
     for a, b in zip(found, expected, strict=True):
         np.testing.assert_array_equal(a, b)
     if n and m:
-        cost, admissible = kernels.gated_cost(tracks, detections, 0.4)
+        cost = kernels.gated_cost(tracks, detections, 0.4)
         distance = np.hypot(*(tracks[:, None, :] - detections[None, :, :]).transpose(2, 0, 1))
-        np.testing.assert_array_equal(admissible, distance <= 0.4)
+        admissible = distance <= 0.4
+        np.testing.assert_array_equal(cost <= 0.4, admissible)
         np.testing.assert_array_equal(cost[admissible], distance[admissible])
         assert np.all(cost[~admissible] == 0.4 * (min(n, m) + 1))
 

@@ -56,9 +56,15 @@ def _transpose(A: np.ndarray, out: np.ndarray, n: int, m: int) -> None:
 
 @kernel
 def predict_rows(
-    x: np.ndarray, P: np.ndarray, rows: np.ndarray, F: np.ndarray, Q: np.ndarray
+    x: np.ndarray,
+    P: np.ndarray,
+    rows: np.ndarray,
+    F: np.ndarray,
+    Q: np.ndarray,
+    centers: np.ndarray,
 ) -> np.ndarray:
-    """Predict the tracks ``rows (r,) int`` in place; return their centre shifts (r, 2)."""
+    """Predict the tracks ``rows (r,) int`` in place; return their centre shifts (r, 2)
+    and add them to ``centers[rows, :2]`` unless ``centers`` is empty."""
     dim = STATE_DIM
     shifts = np.empty((rows.shape[0], 2))
     FT = np.empty((dim, dim))
@@ -76,6 +82,9 @@ def predict_rows(
             state[r] = total
         shifts[k, 0] = state[0] - x[i, 0]
         shifts[k, 1] = state[1] - x[i, 1]
+        if centers.shape[0]:
+            centers[i, 0] += shifts[k, 0]
+            centers[i, 1] += shifts[k, 1]
         for r in range(dim):
             x[i, r] = state[r]
         _product(F, P[i], FP, dim, dim, dim)

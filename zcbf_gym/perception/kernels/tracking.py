@@ -18,14 +18,12 @@ from zcbf_gym.common.jit import kernel
 
 
 @kernel
-def gated_cost(
-    track_centers: np.ndarray, detection_centers: np.ndarray, gate: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(cost (n, m), admissible (n, m))`` of :func:`associate`: centre distances [m],
-    replaced by ``gate * (min(n, m) + 1)`` beyond the gate."""
+def gated_cost(track_centers: np.ndarray, detection_centers: np.ndarray, gate: float) -> np.ndarray:
+    """``cost (n, m)`` of :func:`associate`: centre distances [m], replaced by
+    ``gate * (min(n, m) + 1)`` beyond the gate (so ``cost <= gate`` is "admissible",
+    for ``gate > 0``)."""
     n, m = track_centers.shape[0], detection_centers.shape[0]
     cost = np.empty((n, m))
-    admissible = np.empty((n, m), dtype=np.bool_)
     beyond = gate * (min(n, m) + 1)
     for i in range(n):
         for j in range(m):
@@ -33,10 +31,8 @@ def gated_cost(
                 track_centers[i, 0] - detection_centers[j, 0],
                 track_centers[i, 1] - detection_centers[j, 1],
             )
-            inside = distance <= gate
-            admissible[i, j] = inside
-            cost[i, j] = distance if inside else beyond
-    return cost, admissible
+            cost[i, j] = distance if distance <= gate else beyond
+    return cost
 
 
 @kernel
@@ -51,21 +47,20 @@ def match_tracks(
     detections: np.ndarray,
     shape_jump: float,
     young_age: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray]:
     """Age every track, reset the misses of the matched ``rows`` and give them their
     detections ``cols`` (``ellipses`` and ``last_detection`` rows, in place).
 
-    Returns ``(matched (k, 5), jumped (k,), young (k,), dynamic (k,))``: the detections,
-    whether a semi-axis changed by more than ``shape_jump`` [m] since the last one,
-    whether the track is younger than ``young_age`` scans, whether it is dynamic.
+    Returns ``(matched (k, 5), flags (3, k) bool)``: the detections, and per row whether
+    a semi-axis changed by more than ``shape_jump`` [m] since the last one (jumped),
+    whether the track is younger than ``young_age`` scans, whether it is dynamic (one
+    array: every returned array costs about a microsecond to box).
     """
     ages += 1
     missed += 1
     k = rows.shape[0]
     matched = np.empty((k, 5))
-    jumped = np.empty(k, dtype=np.bool_)
-    young = np.empty(k, dtype=np.bool_)
-    dynamic = np.empty(k, dtype=np.bool_)
+    flags = np.empty((3, k), dtype=np.bool_)
     for n in range(k):
         i, j = rows[n], cols[n]
         missed[i] = 0
@@ -73,14 +68,14 @@ def match_tracks(
             abs(detections[j, 2] - last_detection[i, 2]),
             abs(detections[j, 3] - last_detection[i, 3]),
         )
-        jumped[n] = change > shape_jump
-        young[n] = ages[i] < young_age
-        dynamic[n] = is_dynamic[i]
+        flags[0, n] = change > shape_jump
+        flags[1, n] = ages[i] < young_age
+        flags[2, n] = is_dynamic[i]
         for c in range(5):
             matched[n, c] = detections[j, c]
             ellipses[i, c] = detections[j, c]
             last_detection[i, c] = detections[j, c]
-    return matched, jumped, young, dynamic
+    return matched, flags
 
 
 @kernel
