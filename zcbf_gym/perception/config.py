@@ -106,17 +106,20 @@ class PerceptionConfig:
         max_missed: consecutive scans a track may go undetected (occlusion) and still be
             kept and reported (>= 0); it is dropped at the next miss. Dynamic tracks coast on
             the Kalman prediction meanwhile.
-        max_tracks: most tracks kept at once (>= 1), so that the worst case per scan is
-            bounded (association, registration, motion windows and the safety filter's
-            constraints all grow with the track count; a scan of random ranges makes up to
-            a third of its beams clusters). When new detections would exceed it, the
-            tracks missed longest go first, then the new detections farthest from the
-            sensor start no track (:meth:`TrackTable._admit
+        max_tracks: most tracks kept at once (>= 1), so that the work per scan that grows
+            with the track count is bounded (association rows, registration, motion
+            windows, Kalman filters, the safety filter's constraints); a scan of random
+            ranges makes up to a third of its beams clusters. When new detections would
+            exceed it, the tracks missed longest go first, then the new detections
+            farthest from the sensor start no track (:meth:`TrackTable._admit
             <zcbf_gym.perception.tracking.TrackTable._admit>`; counted in the diagnostics
-            ``n_tracks_capped`` and ``n_detections_capped``). 128: twice the clusters of
-            the densest scene measured (50 obstacles in view plus walls cut into 1 m
-            chunks), while a 128 x 128 gated assignment still takes well under a
-            millisecond.
+            ``n_tracks_capped`` and ``n_detections_capped``). 128: almost four times the
+            34 clusters of the densest benchmark scene (50 obstacles in view,
+            ``scripts/benchmark_perception.py``) and over six times the 19 tracks the
+            recorded bag ever holds at once. The association still grows with the
+            detections: on scans of random ranges (1-4000 beams) it took a median of
+            1.0 ms and a 95th percentile of 16 ms per scan at 128 tracks (0.4 / 14 ms at
+            64), almost all in ``linear_sum_assignment``.
         scan_period: nominal time between scans [s] (> 0); the default step of
             :meth:`LocalPerception.predict`.
         jerk_noise: spectral density of the white jerk driving the constant-acceleration
