@@ -5,10 +5,12 @@ obstacles by default, 360 beams, a third moving), interleaved scan by scan so th
 see the same machine load. "track" is ``time_tracking - time_registration`` of the
 diagnostics: prediction, association, bookkeeping, motion vote, Kalman update, lifecycle
 and the result arrays. Also: the same for scans of random ranges (1 to 4000 beams, the
-track cap acting), the first-call (compile) time of the tracking kernels in a fresh
-numba cache (``--compile``, a subprocess), and as the yardstick the time of ``np.add``
-on 8 floats. Medians; the machine may be shared, so compare the ratios.
-Usage: ``python scripts/benchmark_tracking.py [--obstacles N] [--scans N] [--compile]``.
+track cap acting) and their association time at two caps, the first-call (compile)
+time of the tracking kernels in a fresh numba cache (``--compile``, a subprocess), the
+most tracks at once on the recorded bag (``--bag``), and as the yardstick the time of
+``np.add`` on 8 floats. Medians; the machine may be shared, so compare the ratios.
+Usage: ``python scripts/benchmark_tracking.py [--obstacles N] [--scans N] [--compile]
+[--bag]``.
 """
 
 from __future__ import annotations
@@ -25,9 +27,11 @@ import numpy as np
 from benchmark_perception import scene_in_view, scene_time
 
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.perception import LocalPerception, PerceptionConfig
+from zcbf_gym.perception import LocalPerception, PerceptionConfig, read_laser_scans
 
 BACKENDS = ("numba", "numpy")
+BAG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+BAG = BAG / "demo_stationary_simple_environment.bag"
 
 
 def yardstick() -> float:
@@ -36,9 +40,11 @@ def yardstick() -> float:
     return float(np.median(timeit.repeat(lambda: np.add(a, b), number=1000, repeat=7)) / 1000)
 
 
-def interleaved(scans: list, poses: list, warm_up: int = 10) -> dict[str, dict[str, float]]:
+def interleaved(
+    scans: list, poses: list, warm_up: int = 10, **config: object
+) -> dict[str, dict[str, float]]:
     """Median track time (without registration) and whole-update time per backend [s]."""
-    pipelines = {b: LocalPerception(PerceptionConfig(backend=b)) for b in BACKENDS}
+    pipelines = {b: LocalPerception(PerceptionConfig(backend=b, **config)) for b in BACKENDS}
     track = {b: [] for b in BACKENDS}
     total = {b: [] for b in BACKENDS}
     capped = 0
@@ -68,7 +74,7 @@ def print_row(name: str, times: dict, unit: float) -> None:
 _COMPILE_PROBE = """
 import time, numpy as np
 from benchmark_perception import scene_in_view, scene_time
-from zcbf_gym.perception import LocalPerception, PerceptionConfig
+from zcbf_gym.perception import LocalPerception, PerceptionConfig, read_laser_scans
 scene = scene_in_view(20)
 rng = np.random.default_rng(0)
 scans = [scene.raycast(t, rng)[0] for t in scene_time(np.arange(40) * 0.1)]
@@ -106,11 +112,36 @@ def compile_time() -> None:
             )
 
 
+def association_on_random_scans(scans: list, caps: tuple[int, ...] = (64, 128)) -> None:
+    """Median and 95th percentile of the association time (numba backend) per cap."""
+    for cap in caps:
+        perception = LocalPerception(PerceptionConfig(max_tracks=cap))
+        times = [
+            perception.update(scan, np.zeros(3), 0.1 * k).diagnostics["time_association"]
+            for k, scan in enumerate(scans)
+        ][2:]
+        print(
+            f"{'':>24} association, max_tracks {cap}: median {1e3 * np.median(times):.2f} ms, "
+            f"p95 {1e3 * np.percentile(times, 95):.2f} ms"
+        )
+
+
+def most_tracks_on_the_bag() -> None:
+    """The largest number of tracks at once over the recorded bag (if present)."""
+    if not BAG.is_file():
+        print(f"bag not found: {BAG}")
+        return
+    perception = LocalPerception()
+    most = max(perception.update(s, np.zeros(3), t).num_tracks for t, s in read_laser_scans(BAG))
+    print(f"recorded bag: at most {most} tracks at once")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--obstacles", type=int, default=20)
     parser.add_argument("--scans", type=int, default=300)
     parser.add_argument("--compile", action="store_true")
+    parser.add_argument("--bag", action="store_true", help="most tracks on the recorded bag")
     args = parser.parse_args()
     unit = yardstick()
     print(f"yardstick: np.add on 8 floats {1e9 * unit:.0f} ns")
@@ -128,9 +159,12 @@ def main() -> None:
     random_times = interleaved(random_scans, [np.zeros(3)] * len(random_scans), warm_up=2)
     print_row("random 1-4000 beams", random_times, unit)
     print(f"{'':>24} cap acted {random_times['capped']['count']:.0f} times (tracks+detections)")
+    association_on_random_scans(random_scans)
     print(f"yardstick again: np.add on 8 floats {1e9 * yardstick():.0f} ns")
     if args.compile:
         compile_time()
+    if args.bag:
+        most_tracks_on_the_bag()
 
 
 if __name__ == "__main__":

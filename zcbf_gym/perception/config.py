@@ -118,8 +118,9 @@ class PerceptionConfig:
             ``scripts/benchmark_perception.py``) and over six times the 19 tracks the
             recorded bag ever holds at once. The association still grows with the
             detections: on scans of random ranges (1-4000 beams) it took a median of
-            1.0 ms and a 95th percentile of 16 ms per scan at 128 tracks (0.4 / 14 ms at
-            64), almost all in ``linear_sum_assignment``.
+            1.0-1.2 ms and a 95th percentile of 12-16 ms per scan at 128 tracks
+            (0.4-0.5 / 10-14 ms at 64; two runs), almost all in ``linear_sum_assignment``
+            (``python scripts/benchmark_tracking.py --bag``, shared machine).
         scan_period: nominal time between scans [s] (> 0); the default step of
             :meth:`LocalPerception.predict`.
         jerk_noise: spectral density of the white jerk driving the constant-acceleration

@@ -119,6 +119,7 @@ class LocalPerception:
             time_ellipses=t_ellipse - t_segment,
             time_tracking=end - t_ellipse,
             time_registration=self._tracks.time_registration,
+            time_association=self._tracks.time_association,
             time_total=end - start,
         )
         return result

@@ -54,7 +54,8 @@ class TrackTable:
     tracks disappear and new ones are appended): ``ids``, ``ellipses (n, 5)``,
     ``is_dynamic``, ``ages``, ``missed``; :meth:`velocities`, :meth:`accelerations` and
     :meth:`covariances` give the Kalman estimates (zero for static tracks).
-    ``time_registration`` [s] is the time the last step spent registering;
+    ``time_registration`` and ``time_association`` [s] are the times the last step spent
+    registering and associating;
     ``n_tracks_capped`` and ``n_detections_capped`` count the unseen tracks dropped and
     the new detections left without a track by the ``max_tracks`` cap in the last step.
 
@@ -88,6 +89,7 @@ class TrackTable:
         self.n_tracks_capped = 0
         self.n_detections_capped = 0
         self.time_registration = 0.0
+        self.time_association = 0.0
 
     @property
     def num_tracks(self) -> int:
@@ -136,9 +138,11 @@ class TrackTable:
                 self.filters.predict(dynamic_rows, dt, centers=self.ellipses)
             else:
                 self.ellipses[dynamic_rows, :2] += self.filters.predict(dynamic_rows, dt)
+        start = perf_counter()
         rows, cols = associate(
             self.ellipses[:, :2], detections[:, :2], c.association_gate, self._compiled
         )
+        self.time_association = perf_counter() - start
         matched, jumped, young, dynamic = self._match(rows, cols, detections)
         any_jumped = bool(jumped.any())
         surface = ScanSurface(points, labels, detections.shape[0], time)
