@@ -8,7 +8,9 @@ hand: the matrices are 9x9 and at most 7x7, where numpy's per-call overhead (a d
 calls per update) costs far more than the arithmetic. Every product runs row by row as
 ``out[r, :] += a[r, m] * B[m, :]`` skipping the zeros of ``a`` (``F``, ``H`` and ``I - K H``
 are mostly zeros; with finite values a skipped zero term changes no bit), which measured
-3-4x faster than inner-product loops. Same formulas as the reference:
+1.2-2x faster than inner-product loops. The state size is read from the arrays, not a
+compile-time constant: the constant let LLVM unroll every loop and doubled the compile
+time (21 vs 10 s on the loaded machine) for 20 % less run time. Same formulas as the reference:
 ``F P F' + Q``; gain ``P H' S^-1`` with ``S^-1`` by Gauss-Jordan elimination with partial
 pivoting (as LAPACK's LU that ``np.linalg.inv`` uses); Joseph-form covariance
 ``(I - K H) P (I - K H)' + K R K'``. ``tests/perception/kernels/test_kalman.py`` checks
@@ -22,7 +24,6 @@ import math
 import numpy as np
 
 from zcbf_gym.common.jit import kernel
-from zcbf_gym.perception.kalman import STATE_DIM  # a compile-time constant: unrolled loops
 
 _HALF_PI = 0.5 * math.pi
 
@@ -65,7 +66,7 @@ def predict_rows(
 ) -> np.ndarray:
     """Predict the tracks ``rows (r,) int`` in place; return their centre shifts (r, 2)
     and add them to ``centers[rows, :2]`` unless ``centers`` is empty."""
-    dim = STATE_DIM
+    dim = x.shape[1]
     shifts = np.empty((rows.shape[0], 2))
     FT = np.empty((dim, dim))
     _transpose(F, FT, dim, dim)
@@ -159,7 +160,7 @@ def update_rows(
     """Kalman update of ``rows (r,)`` in place with the measured ellipses ``(r, 5)`` and,
     where ``use_velocity (r,)``, the velocities ``(r, 2)`` [m/s] with covariances
     ``(r, 2, 2)`` and the 7-row model ``H7``; theta wrapped to ``(-pi/2, pi/2]`` after."""
-    dim = STATE_DIM
+    dim = x.shape[1]
     variances = np.empty(5)
     variances[0] = variances[1] = center_std * center_std
     variances[2] = variances[3] = shape_std * shape_std
@@ -214,7 +215,7 @@ def _update_one(
     """One track's dense update of ``x (9,)``, ``P (9, 9)`` in place with the first ``d``
     entries of ``z (7,)`` and rows of ``H (7, 9)``, ``R (7, 7)``; the rest is scratch
     (see :func:`update_rows`)."""
-    dim = STATE_DIM
+    dim = x.shape[0]
     PHT, K, KR = tall[0], tall[1], tall[2]
     HT, KT = wide[0], wide[1]
     A, AT, AP = square[0], square[1], square[2]
