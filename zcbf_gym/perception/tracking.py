@@ -36,8 +36,10 @@ from time import perf_counter
 
 import numpy as np
 
+from zcbf_gym.perception import kalman
 from zcbf_gym.perception.association import associate
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.kernels import kalman as kalman_kernels
 from zcbf_gym.perception.kernels import tracking as kernels
 from zcbf_gym.perception.motion import MotionEvidence
 from zcbf_gym.perception.reference_scans import ReferenceScans
@@ -365,8 +367,14 @@ class TrackTable:
 
         Dynamic tracks move by their Kalman model's predicted displacement (no update,
         state unchanged) and keep their reported shape (the model's shape is constant);
-        static tracks stay where they are.
+        static tracks stay where they are. (numba backend: one kernel call,
+        :func:`~zcbf_gym.perception.kernels.kalman.horizon_ellipses`.)
         """
+        if self._compiled:
+            F = kalman.transition_matrix(dt)
+            return kalman_kernels.horizon_ellipses(
+                self.ellipses, self.is_dynamic, self.filters.x, F, steps
+            )
         out = np.broadcast_to(self.ellipses[:, None, :], (self.num_tracks, steps, 5)).copy()
         dynamic = self.is_dynamic
         if steps and dynamic.any():

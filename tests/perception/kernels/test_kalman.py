@@ -109,3 +109,18 @@ def test_kernels_match_filterpy(seed: int) -> None:
     for i, kf in enumerate(references):
         np.testing.assert_allclose(x[i], kf.x[:, 0], rtol=0, atol=1e-10)
         np.testing.assert_allclose(P[i], kf.P, rtol=0, atol=1e-10)
+
+
+def test_horizon_matches_the_reference_and_holds_static_rows() -> None:
+    rng = np.random.default_rng(5)
+    n, steps, dt = 6, 12, 0.1
+    x = rng.normal(size=(n, kalman.STATE_DIM))
+    ellipses = _random_ellipses(rng, n)
+    dynamic = np.array([True, False, True, True, False, True])
+    found = kernels.horizon_ellipses(ellipses, dynamic, x, kalman.transition_matrix(dt), steps)
+    states = kalman.predict_horizon(x[dynamic], kalman.transition_matrix(dt), steps)
+    expected = np.repeat(ellipses[:, None, :], steps, axis=1)
+    expected[dynamic, :, :2] += states[:, :, :2] - x[dynamic, None, :2]
+    np.testing.assert_allclose(found, expected, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(found[~dynamic], expected[~dynamic])
+    assert kernels.horizon_ellipses(ellipses, dynamic, x, np.eye(9), 0).shape == (n, 0, 5)

@@ -51,12 +51,13 @@ def run_both(stamped_scans: list, poses: list, **config: object) -> list[Percept
     compiled = LocalPerception(PerceptionConfig(backend="numba", **config))
     reference = LocalPerception(PerceptionConfig(backend="numpy", **config))
     results = []
-    for (t, scan), pose in zip(stamped_scans, poses, strict=True):
+    for k, ((t, scan), pose) in enumerate(zip(stamped_scans, poses, strict=True)):
         result = compiled.update(scan, pose, t)
         assert_same_result(result, reference.update(scan, pose, t))
         results.append(result)
-    compiled_horizon, reference_horizon = compiled.predict(10), reference.predict(10)
-    np.testing.assert_allclose(compiled_horizon, reference_horizon, rtol=0, atol=1e-9)
+        if k % 10 == 9:  # the horizon the safety filter asks for, state unchanged
+            horizon = compiled.predict(10)
+            np.testing.assert_allclose(horizon, reference.predict(10), rtol=0, atol=1e-9)
     return results
 
 

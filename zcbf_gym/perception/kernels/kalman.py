@@ -97,6 +97,40 @@ def predict_rows(
 
 
 @kernel
+def horizon_ellipses(
+    ellipses: np.ndarray, is_dynamic: np.ndarray, x: np.ndarray, F: np.ndarray, steps: int
+) -> np.ndarray:
+    """``(n, steps, 5)``: the ``ellipses`` after ``1..steps`` predict steps ``F``, dynamic
+    rows moved by their states' centre displacement, static rows held (the state is not
+    changed); as ``TrackTable.predict``."""
+    n, dim = x.shape[0], x.shape[1]
+    out = np.empty((n, steps, 5))
+    state = np.empty(dim)
+    previous = np.empty(dim)
+    for i in range(n):
+        for k in range(steps):
+            for c in range(5):
+                out[i, k, c] = ellipses[i, c]
+        if not is_dynamic[i]:
+            continue
+        for c in range(dim):
+            state[c] = x[i, c]
+        for k in range(steps):
+            for c in range(dim):
+                previous[c] = state[c]
+            for r in range(dim):
+                total = 0.0
+                for c in range(dim):
+                    a = F[r, c]
+                    if a != 0.0:
+                        total += previous[c] * a
+                state[r] = total
+            out[i, k, 0] += state[0] - x[i, 0]
+            out[i, k, 1] += state[1] - x[i, 1]
+    return out
+
+
+@kernel
 def _invert(S: np.ndarray, inverse: np.ndarray, d: int) -> None:
     """``inverse[:d, :d] = S[:d, :d]^-1`` for a small well-conditioned matrix (``S`` is
     overwritten)."""
