@@ -106,6 +106,21 @@ class PerceptionConfig:
         max_missed: consecutive scans a track may go undetected (occlusion) and still be
             kept and reported (>= 0); it is dropped at the next miss. Dynamic tracks coast on
             the Kalman prediction meanwhile.
+        max_tracks: most tracks kept at once (>= 1), so that the work per scan that grows
+            with the track count is bounded (association rows, registration, motion
+            windows, Kalman filters, the safety filter's constraints); a scan of random
+            ranges makes up to a third of its beams clusters. When new detections would
+            exceed it, the tracks missed longest go first, then the new detections
+            farthest from the sensor start no track (:meth:`TrackTable._admit
+            <zcbf_gym.perception.tracking.TrackTable._admit>`; counted in the diagnostics
+            ``n_tracks_capped`` and ``n_detections_capped``). 128: almost four times the
+            34 clusters of the densest benchmark scene (50 obstacles in view,
+            ``scripts/benchmark_perception.py``) and over six times the 19 tracks the
+            recorded bag ever holds at once. The association still grows with the
+            detections: on scans of random ranges (1-4000 beams) it took a median of
+            1.0-1.2 ms and a 95th percentile of 12-16 ms per scan at 128 tracks
+            (0.4-0.5 / 10-14 ms at 64; two runs), almost all in ``linear_sum_assignment``
+            (``python scripts/benchmark_tracking.py --bag``, shared machine).
         scan_period: nominal time between scans [s] (> 0); the default step of
             :meth:`LocalPerception.predict`.
         jerk_noise: spectral density of the white jerk driving the constant-acceleration
@@ -155,6 +170,7 @@ class PerceptionConfig:
     static_confirm_scans: int = 10
     shape_jump: float = 0.15
     max_missed: int = 5
+    max_tracks: int = 128
     scan_period: float = 0.1
     jerk_noise: float = 0.05
     shape_noise: float = 0.01
@@ -216,6 +232,7 @@ class PerceptionConfig:
             "dynamic_confirm_scans": 1,
             "static_confirm_scans": 1,
             "max_missed": 0,
+            "max_tracks": 1,
         }
         for name, lowest in minimum.items():
             if getattr(self, name) < lowest:
