@@ -51,6 +51,17 @@ class PerceptionConfig:
             predict the new ones under 1 cm range noise, and finding each cluster's
             nearest track costs time of its own.
         ellipse_tolerance: convergence tolerance of the minimum bounding ellipse (> 0).
+        ellipse_max_iterations: rounds cap of the ``"fast"`` ellipse solver per cluster
+            (iterations of the reference methods), >= 1. A cluster that runs out keeps its
+            last certificate ellipse rescaled to enclose every point (counted in the
+            diagnostics' ``n_ellipse_unconverged``). 50: the 13861 clusters of the recorded
+            bag need at most 7 rounds at tolerance 1e-3; the cap bounds the worst case.
+        max_exact_ellipses: at most this many clusters per scan (>= 0) get the exact
+            minimum ellipse: those with the most points (ties: lower label), since few
+            points mean a small or far obstacle. The others get the covariance ellipse of
+            their points rescaled to enclose them (``n_ellipse_capped`` in the
+            diagnostics), which bounds the time of a scan with very many clusters. 64:
+            three times the clusters of a cluttered 360-beam scene (20 obstacles in view).
         min_semi_axis: smallest semi-axis [m] of an ellipse (> 0); a cluster of collinear
             points gets this thickness instead of a degenerate ellipse.
         association_gate: ``d_max`` [m], the largest centre distance at which a detection
@@ -141,6 +152,8 @@ class PerceptionConfig:
     ellipse_method: str = "fast"
     ellipse_warm_start: bool = False
     ellipse_tolerance: float = 1e-3
+    ellipse_max_iterations: int = 50
+    max_exact_ellipses: int = 64
     min_semi_axis: float = 0.03
     association_gate: float = 0.5
     motion_window: int = 10
@@ -228,6 +241,7 @@ class PerceptionConfig:
                 f"= {self.motion_window}, got {self.motion_min_scans}"
             )
         self._validate_segment_length()
+        self._validate_ellipse_caps()
         if self.backend not in BACKENDS:
             raise ValueError(
                 f"PerceptionConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
@@ -257,3 +271,14 @@ class PerceptionConfig:
                 f"got {value}"
             )
         object.__setattr__(self, "max_segment_length", float(value))
+
+    def _validate_ellipse_caps(self) -> None:
+        if self.ellipse_max_iterations < 1:
+            raise ValueError(
+                "PerceptionConfig.ellipse_max_iterations must be >= 1, "
+                f"got {self.ellipse_max_iterations}"
+            )
+        if self.max_exact_ellipses < 0:
+            raise ValueError(
+                f"PerceptionConfig.max_exact_ellipses must be >= 0, got {self.max_exact_ellipses}"
+            )

@@ -48,15 +48,19 @@ from __future__ import annotations
 import numpy as np
 
 from zcbf_gym.perception import ellipse_solvers as solvers
+from zcbf_gym.perception.ellipse_solvers import COLLINEAR_THICKNESS, ENCLOSURE_MARGIN
+from zcbf_gym.perception.kernels import ellipse as ellipse_kernels
 
 ELLIPSE_METHODS = ("fast", "todd-yildirim", "khachiyan")
 DEFAULT_TOLERANCE = 5e-3
 DEFAULT_MIN_SEMI_AXIS = 0.02
 DEFAULT_MAX_ITERATIONS = 1000
+STATUS_CERTIFIED = ellipse_kernels.STATUS_CERTIFIED
+STATUS_ITERATION_CAP = ellipse_kernels.STATUS_ITERATION_CAP
+STATUS_EXACT_CAP = ellipse_kernels.STATUS_EXACT_CAP
+STATUS_SOLVER_FAILURE = ellipse_kernels.STATUS_SOLVER_FAILURE
+BACKENDS = ("numba", "numpy")
 
-ENCLOSURE_MARGIN = 1e-9
-# A cluster thinner than this (relative to its half-size) is treated as collinear.
-COLLINEAR_THICKNESS = 1e-3
 # Todd-Yildirim warm start: points whose value under the previous ellipse is within this
 # fraction of the largest one start in the support.
 WARM_BAND = 0.05
@@ -77,8 +81,40 @@ def minimum_bounding_ellipses(
     warm_start: np.ndarray | None = None,
     method: str = "fast",
     max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    max_exact: int | None = None,
+    backend: str = "numba",
 ) -> np.ndarray:
-    """Minimum-area enclosing ellipse of every cluster.
+    """Minimum-area enclosing ellipse of every cluster: the rows of :func:`fit_ellipses`."""
+    return fit_ellipses(
+        points,
+        labels,
+        n_clusters,
+        tolerance=tolerance,
+        min_semi_axis=min_semi_axis,
+        warm_start=warm_start,
+        method=method,
+        max_iterations=max_iterations,
+        max_exact=max_exact,
+        backend=backend,
+    )[0]
+
+
+def fit_ellipses(
+    points: np.ndarray,
+    labels: np.ndarray,
+    n_clusters: int,
+    *,
+    tolerance: float = DEFAULT_TOLERANCE,
+    min_semi_axis: float = DEFAULT_MIN_SEMI_AXIS,
+    warm_start: np.ndarray | None = None,
+    method: str = "fast",
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    max_exact: int | None = None,
+    backend: str = "numba",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-area enclosing ellipse of every cluster, and how each one was found.
+
+    Every returned ellipse encloses every point of its cluster, whatever cap applied.
 
     Args:
         points: ``(m, 2)`` points [m].
@@ -93,16 +129,28 @@ def minimum_bounding_ellipses(
             the clusters' tracks; rows with a NaN are ignored (no prior). Only the starting
             weights depend on it, the stopping test does not.
         method: one of :data:`ELLIPSE_METHODS`.
-        max_iterations: iteration cap per cluster (> 0); a cluster stopped by it is still
-            enclosed, only less tight.
+        max_iterations: iteration cap per cluster (> 0; rounds of ``"fast"``); a cluster
+            stopped by it keeps its last certificate ellipse, rescaled to enclose every
+            point, only less tight (status :data:`STATUS_ITERATION_CAP`).
+        max_exact: at most this many clusters (>= 0; ``None``: all) get the exact ellipse,
+            those with the most points (ties: lower label first), since few points mean a
+            small or far obstacle. The others get the covariance ellipse of their points
+            rescaled to enclose them (status :data:`STATUS_EXACT_CAP`), which bounds the
+            worst case of a scan with very many clusters.
+        backend: ``"numba"`` (one compiled kernel call for all clusters,
+            :mod:`zcbf_gym.perception.kernels.ellipse`) or ``"numpy"`` (the batched
+            reference). Both agree to 1e-9; the reference methods ``"todd-yildirim"`` and
+            ``"khachiyan"`` and a warm start always run the numpy code.
 
     Returns:
         ``(k, 5)`` rows ``[x_c, y_c, a, b, theta]`` with ``a >= b >= min_semi_axis`` [m]
-        and ``theta`` in ``(-pi/2, pi/2]`` [rad], the direction of the ``a`` axis.
+        and ``theta`` in ``(-pi/2, pi/2]`` [rad], the direction of the ``a`` axis; and the
+        ``(k,)`` status of each row (:data:`STATUS_CERTIFIED`, :data:`STATUS_ITERATION_CAP`,
+        :data:`STATUS_EXACT_CAP` or :data:`STATUS_SOLVER_FAILURE`, a guard that has not
+        been seen to trigger: the covariance ellipse replaced a non-finite result).
     """
     points, labels = _validated(points, labels, n_clusters, tolerance, min_semi_axis, method)
-    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-        raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+    _validate_caps(max_iterations, max_exact, backend)
     if warm_start is not None:
         warm_start = np.asarray(warm_start, dtype=np.float64)
         if warm_start.shape != (n_clusters, 5):
@@ -111,23 +159,78 @@ def minimum_bounding_ellipses(
                 f"got {warm_start.shape}"
             )
     if n_clusters == 0:
-        return np.empty((0, 5))
+        return np.empty((0, 5)), np.empty(0, dtype=np.int64)
+    if backend == "numba" and method == "fast" and warm_start is None:
+        _check_every_cluster_occurs(labels, n_clusters)
+        return ellipse_kernels.fit_ellipses(
+            points,
+            labels,
+            int(n_clusters),
+            float(tolerance),
+            float(min_semi_axis),
+            int(max_iterations),
+            -1 if max_exact is None else int(max_exact),
+            solvers.START_NEWTON_STEPS,
+        )
     clusters = _PaddedClusters(points, labels, n_clusters)
+    exact = ellipse_kernels.exact_clusters(clusters.counts, -1 if max_exact is None else max_exact)
+    status = np.where(exact, STATUS_CERTIFIED, STATUS_EXACT_CAP)
+    raw = solvers.raw_moments(clusters.covariance_weights(), clusters.features)
+    if exact.any():
+        rows = np.flatnonzero(exact)
+        raw[rows], certified = _exact_moments(
+            clusters, rows, warm_start, method, tolerance, max_iterations
+        )
+        status[rows[~certified]] = STATUS_ITERATION_CAP
+    ellipses = clusters.ellipses(raw, float(min_semi_axis))
+    failed = ~np.isfinite(ellipses).all(axis=1)
+    if failed.any():
+        fallback = solvers.raw_moments(clusters.covariance_weights(), clusters.features)
+        ellipses[failed] = clusters.ellipses(fallback, float(min_semi_axis))[failed]
+        status[failed] = STATUS_SOLVER_FAILURE
+    return ellipses, status
+
+
+def fallback_counts(status: np.ndarray) -> dict[str, int]:
+    """Diagnostics of :func:`fit_ellipses`' status: ``n_ellipse_fallback`` rows not
+    certified, of them ``n_ellipse_capped`` beyond ``max_exact``,
+    ``n_ellipse_unconverged`` out of iterations, ``n_ellipse_failed`` solver failures."""
+    counts = np.bincount(status, minlength=4)
+    return {
+        "n_ellipse_fallback": int(status.size - counts[STATUS_CERTIFIED]),
+        "n_ellipse_capped": int(counts[STATUS_EXACT_CAP]),
+        "n_ellipse_unconverged": int(counts[STATUS_ITERATION_CAP]),
+        "n_ellipse_failed": int(counts[STATUS_SOLVER_FAILURE]),
+    }
+
+
+def _exact_moments(
+    clusters: _PaddedClusters,
+    rows: np.ndarray,
+    warm_start: np.ndarray | None,
+    method: str,
+    tolerance: float,
+    max_iterations: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Raw moments of the solver's weights for the clusters ``rows``, and whether each
+    one is certified (``max_j M_j <= 3 + 2 tolerance``)."""
+    features, lifted = clusters.features[rows], clusters.lifted[rows]
     if method == "fast":
         start, start_weights = clusters.newton_start(warm_start)
-        raw, _, _ = solvers.active_set_newton(
-            clusters.features, clusters.lifted, start, start_weights, tolerance, max_iterations
+        raw, largest, _ = solvers.active_set_newton(
+            features, lifted, start[rows], start_weights[rows], tolerance, max_iterations
         )
     else:
         if method == "khachiyan":
             weights = solvers.textbook_weights(
-                clusters.lifted, clusters.counts, tolerance, max_iterations
+                lifted, clusters.counts[rows], tolerance, max_iterations
             )
         else:
-            initial = clusters.warm_weights(warm_start)
-            weights, _ = solvers.todd_yildirim(clusters.lifted, initial, tolerance, max_iterations)
-        raw = solvers.raw_moments(weights, clusters.features)
-    return clusters.ellipses(raw, float(min_semi_axis))
+            initial = clusters.warm_weights(warm_start)[rows]
+            weights, _ = solvers.todd_yildirim(lifted, initial, tolerance, max_iterations)
+        raw = solvers.raw_moments(weights, features)
+        largest = solvers.values(features, solvers.inverse_moment(raw)).max(axis=1)
+    return raw, largest <= 3.0 + 2.0 * tolerance
 
 
 def minimum_bounding_ellipse(
@@ -138,6 +241,7 @@ def minimum_bounding_ellipse(
     warm_start: np.ndarray | None = None,
     method: str = "fast",
     max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    backend: str = "numba",
 ) -> np.ndarray:
     """Minimum-area enclosing ellipse ``[x_c, y_c, a, b, theta]`` of one cluster.
 
@@ -157,6 +261,7 @@ def minimum_bounding_ellipse(
         warm_start=warm,
         method=method,
         max_iterations=max_iterations,
+        backend=backend,
     )[0]
 
 
@@ -246,6 +351,7 @@ class _PaddedClusters:
         weights[:, :4] = 0.25
         high, low = across.max(axis=1), across.min(axis=1)
         collinear = (high - low < COLLINEAR_THICKNESS) | self.is_point
+        self.collinear = collinear
         if collinear.any():
             self._add_virtual_points(collinear, along, high, low, cos_t[:, 0], sin_t[:, 0])
             start[collinear, 2:4] = [p_max, p_max + 1]
@@ -274,6 +380,14 @@ class _PaddedClusters:
             self.x[self.is_point, -2:] = -1.0
             self.y[self.is_point, -2:] = [0.5, -0.5]
         self.features[collinear] = solvers.lifted_features(self.lifted[collinear])
+
+    def covariance_weights(self) -> np.ndarray:
+        """Uniform weights on the real points (and the virtual points of collinear
+        clusters, so that the covariance is not singular): the capped fallback."""
+        width = self.x.shape[1]
+        columns = np.arange(width)
+        used = (columns < self.counts[:, None]) | (self.collinear[:, None] & (columns >= width - 2))
+        return used / used.sum(axis=1, keepdims=True)
 
     def warm_weights(self, warm_start: np.ndarray | None) -> np.ndarray:
         """Todd-Yildirim start: the extreme points, mixed 50/50 with the points near the
@@ -347,12 +461,14 @@ class _PaddedClusters:
         rows[:, 0], rows[:, 1], rows[:, 4] = cx, cy, theta
         rows[:, 2] = np.sqrt(larger)
         rows[:, 3] = np.maximum(np.sqrt(np.maximum(smaller, 0.0)), 1e-12 * rows[:, 2])
-        # The stretch is measured on the rows as returned (angle and semi-axes rounded),
-        # not on S, so that enclosure holds in the representation the caller uses.
-        largest = _row_values(rows, self.x, self.y).max(axis=1)
-        stretch = np.sqrt(largest) * (1.0 + ENCLOSURE_MARGIN)
-        rows[:, 2:4] *= (stretch * self.scale)[:, None]
-        rows[:, :2] = rows[:, :2] * self.scale[:, None] + self.origin
+        rows[:, :4] *= self.scale[:, None]
+        rows[:, :2] += self.origin
+        # The stretch is measured on the rows as returned (centre, angle and semi-axes
+        # rounded) and on the points as given, not on S in normalised coordinates: far
+        # from the origin the rounding of the centre alone (1e-10 m at 1e6 m) would move a
+        # boundary point of a small ellipse out by more than the margin.
+        largest = _row_values(rows, self.raw_x, self.raw_y).max(axis=1)
+        rows[:, 2:4] *= (np.sqrt(largest) * (1.0 + ENCLOSURE_MARGIN))[:, None]
         point = self.is_point
         if point.any():
             offset_x = self.raw_x[point] - self.origin[point, 0:1]
@@ -373,6 +489,22 @@ def _row_values(rows: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     along = (dx * cos_t + dy * sin_t) / rows[:, 2:3]
     across = (dy * cos_t - dx * sin_t) / rows[:, 3:4]
     return along * along + across * across
+
+
+def _validate_caps(max_iterations: int, max_exact: int | None, backend: str) -> None:
+    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
+        raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+    if max_exact is not None and (not isinstance(max_exact, (int, np.integer)) or max_exact < 0):
+        raise ValueError(f"max_exact must be None or an integer >= 0, got {max_exact!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
+def _check_every_cluster_occurs(labels: np.ndarray, n_clusters: int) -> None:
+    counts = np.bincount(labels[labels >= 0], minlength=n_clusters)
+    if not counts.all():
+        missing = int(np.flatnonzero(counts == 0)[0])
+        raise ValueError(f"labels: cluster {missing} of n_clusters={n_clusters} has no points")
 
 
 def _validated(

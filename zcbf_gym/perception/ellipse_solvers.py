@@ -53,6 +53,11 @@ START_NEWTON_STEPS = 1
 NEWTON_RIDGE = 1e-10
 # Weights below this after a ratio-test step are rounding residue of a dropped point.
 DROP_WEIGHT = 1e-12
+# Relative margin on both semi-axes of every returned ellipse, so that enclosure survives
+# rounding in any representation (see :mod:`.ellipse`).
+ENCLOSURE_MARGIN = 1e-9
+# A cluster thinner than this (relative to its half-size) is treated as collinear.
+COLLINEAR_THICKNESS = 1e-3
 
 
 def quadratic_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -65,7 +70,11 @@ def quadratic_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def lifted_features(lifted: np.ndarray) -> np.ndarray:
     """:func:`quadratic_features` from lifted points ``(k, w, 3)`` ``(x, y, 1)``: two
     gathers and two products instead of six arrays stacked (same values)."""
-    return lifted[:, :, _FEATURE_FIRST] * lifted[:, :, _FEATURE_SECOND] * _FEATURE_FACTOR
+    # C order: the gathers' layout (feature axis outermost) would make the sum over points
+    # in :func:`raw_moments` numpy's pairwise sum instead of the sequential one.
+    return np.multiply(
+        lifted[:, :, _FEATURE_FIRST] * lifted[:, :, _FEATURE_SECOND], _FEATURE_FACTOR, order="C"
+    )
 
 
 def scatter(raw: np.ndarray) -> Moments:
@@ -89,8 +98,16 @@ def inverse_moment(raw: np.ndarray) -> np.ndarray:
 
 
 def values(features: np.ndarray, inverse: np.ndarray) -> np.ndarray:
-    """``M_j = q_j^T X^{-1} q_j``, ``(k, w)``, from :func:`inverse_moment`."""
-    return np.matmul(features, inverse[:, :, None])[:, :, 0]
+    """``M_j = q_j^T X^{-1} q_j``, ``(k, w)``, from :func:`inverse_moment`.
+
+    Summed term by term in feature order rather than by ``np.matmul``: BLAS may round
+    rows differently (SIMD lanes, FMA, remainder loops), so identical points (the padding
+    copies) got different values and the argmax picked a copy instead of the point itself,
+    changing the trajectory; the compiled kernel sums in this same order, bit for bit."""
+    total = features[:, :, 0] * inverse[:, None, 0]
+    for f in range(1, 6):
+        total += features[:, :, f] * inverse[:, None, f]
+    return total
 
 
 def active_set_newton(
@@ -156,8 +173,12 @@ def _inverse(weights: np.ndarray, cand_features: np.ndarray) -> np.ndarray:
 
 
 def raw_moments(weights: np.ndarray, features: np.ndarray) -> np.ndarray:
-    """``u @ features`` per cluster: ``(k, 6)`` from weights ``(k, n)`` and ``(k, n, 6)``."""
-    return np.matmul(weights[:, None, :], features)[:, 0]
+    """``u @ features`` per cluster: ``(k, 6)`` from weights ``(k, n)`` and ``(k, n, 6)``.
+
+    A sum over axis 1 of a C-ordered product (numpy then adds the points one after the
+    other, checked bit for bit; along a contiguous axis it would sum pairwise) instead of
+    ``np.matmul`` (BLAS order), so that the compiled kernel adds them in the same order."""
+    return np.multiply(weights[:, :, None], features, order="C").sum(axis=1)
 
 
 def _enter(
@@ -193,7 +214,13 @@ def _newton_step(
     """One Newton step of ``log det X(u)`` on the face ``u > 0`` (rows in ``frozen`` are
     left alone), cut by the ratio test at the first weight that reaches zero."""
     symmetric = inverse[:, _UPPER_TO_SYMMETRIC].reshape(-1, 3, 3)
-    gram = cand_lifted @ symmetric @ cand_lifted.transpose(0, 2, 1)
+    # Both products summed term by term (not by matmul), in the kernel's order.
+    half = cand_lifted[:, :, 0, None] * symmetric[:, None, 0]
+    half += cand_lifted[:, :, 1, None] * symmetric[:, None, 1]
+    half += cand_lifted[:, :, 2, None] * symmetric[:, None, 2]
+    gram = half[:, :, None, 0] * cand_lifted[:, None, :, 0]
+    gram += half[:, :, None, 1] * cand_lifted[:, None, :, 1]
+    gram += half[:, :, None, 2] * cand_lifted[:, None, :, 2]
     active = weights > 0.0
     both = active[:, :, None] & active[:, None, :]
     hessian = np.where(both, gram * gram + _RIDGE_EYE, _EYE)

@@ -82,7 +82,7 @@ class LocalPerception:
             )
         t_segment = perf_counter()
 
-        ellipses = ellipse.minimum_bounding_ellipses(
+        ellipses, ellipse_status = ellipse.fit_ellipses(
             points,
             labels,
             n_clusters,
@@ -90,6 +90,9 @@ class LocalPerception:
             min_semi_axis=c.min_semi_axis,
             warm_start=self._warm_start(points, labels, n_clusters),
             method=c.ellipse_method,
+            max_iterations=c.ellipse_max_iterations,
+            max_exact=c.max_exact_ellipses,
+            backend=c.backend,
         )
         t_ellipse = perf_counter()
 
@@ -106,6 +109,7 @@ class LocalPerception:
             n_points=points.shape[0],
             n_dbscan_clusters=n_dbscan_clusters,
             n_clusters=n_clusters,
+            **ellipse.fallback_counts(ellipse_status),
             n_tracks=result.num_tracks,
             n_dynamic=int(result.is_dynamic.sum()),
             n_to_dynamic=self._tracks.n_to_dynamic,

@@ -1,0 +1,489 @@
+"""Compiled minimum bounding ellipses: every cluster of a scan in one kernel call.
+
+The numpy reference (:func:`zcbf_gym.perception.ellipse.fit_ellipses` with
+``backend="numpy"``, solver :func:`zcbf_gym.perception.ellipse_solvers.active_set_newton`)
+is batched over clusters, so its cost is the number of numpy calls, not arithmetic. Here
+the same algorithm runs one cluster after another in plain loops: the same normalisation,
+the same start (extreme points along the principal axes, virtual points for collinear
+clusters), one Newton step on the start face, then rounds of the certificate check, the
+Khachiyan entering step and one Newton step, stopped by the same certificate
+``max_j M_j <= 3 + 2 tolerance``, and the same rescaling to enclose every point. Sums run
+in the order numpy sums them where numpy's order is fixed (the pairwise sum of the eight
+slot weights); elsewhere (BLAS dot products, LAPACK's LU) the kernel sums in order, so the
+two backends agree to rounding, and the tests check 1e-9.
+
+Caps that bound the worst case (the reference applies the same ones):
+- at most ``max_exact`` clusters get the exact ellipse, those with the most points (ties:
+  lower label first), because few points mean a small or far obstacle; the others get
+  the covariance fallback;
+- at most ``max_rounds`` rounds per cluster; a cluster that runs out keeps its current
+  certificate ellipse, rescaled to enclose every point (it is only less tight);
+- a solver result that is not finite (never seen; a guard) is replaced by the fallback.
+
+The fallback is the covariance ellipse of the points (with the two virtual points of a
+collinear cluster, so that it is not singular), rescaled to enclose every point with the
+same margin and widened to ``min_semi_axis``: it encloses every point by construction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from zcbf_gym.common.jit import kernel
+from zcbf_gym.perception.ellipse_solvers import (
+    COLLINEAR_THICKNESS,
+    DROP_WEIGHT,
+    ENCLOSURE_MARGIN,
+    NEWTON_RIDGE,
+    SUPPORT_SLOTS,
+)
+
+STATUS_CERTIFIED = 0
+"""Exact ellipse: certified within the tolerance of the minimum area."""
+STATUS_ITERATION_CAP = 1
+"""The cluster ran out of rounds: its last certificate ellipse, rescaled to enclose."""
+STATUS_EXACT_CAP = 2
+"""Beyond ``max_exact`` clusters: the covariance ellipse, rescaled to enclose."""
+STATUS_SOLVER_FAILURE = 3
+"""The solver's ellipse was not finite: the covariance ellipse, rescaled to enclose."""
+
+_MOMENT_RIDGE = 1e-13
+
+
+@kernel
+def fit_ellipses(
+    points: np.ndarray,
+    labels: np.ndarray,
+    n_clusters: int,
+    tolerance: float,
+    min_semi_axis: float,
+    max_rounds: int,
+    max_exact: int,
+    start_newton_steps: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ellipse rows ``(k, 5)`` ``[x_c, y_c, a, b, theta]`` and a status per cluster.
+
+    Args: as :func:`zcbf_gym.perception.ellipse.fit_ellipses` (validated there), with
+    ``labels`` int64, ``max_exact < 0`` for no cap and ``max_rounds`` the rounds cap.
+    """
+    k = n_clusters
+    rows = np.empty((k, 5))
+    status = np.zeros(k, dtype=np.int64)
+    counts = np.zeros(k, dtype=np.int64)
+    for j in range(labels.shape[0]):
+        if labels[j] >= 0:
+            counts[labels[j]] += 1
+    starts = np.zeros(k + 1, dtype=np.int64)
+    for i in range(k):
+        starts[i + 1] = starts[i] + counts[i]
+    order = np.empty(starts[k], dtype=np.int64)
+    fill = starts[:k].copy()
+    for j in range(labels.shape[0]):
+        label = labels[j]
+        if label >= 0:
+            order[fill[label]] = j
+            fill[label] += 1
+    exact = exact_clusters(counts, max_exact)
+    width = counts.max() + 2 if k else 2
+    raw_xy = np.empty((width, 2))
+    xy = np.empty((width, 2))
+    features = np.empty((width, 6))
+    workspace = _scratch()
+    threshold = 3.0 + 2.0 * tolerance
+    for i in range(k):
+        n = counts[i]
+        for c in range(n):
+            raw_xy[c] = points[order[starts[i] + c]]
+        frame = _normalise(raw_xy, n, xy)
+        start, start_weights, collinear = _extreme_points(xy, n, features, frame[3] > 0.0)
+        if exact[i]:
+            moments, certified = _solve(
+                xy, features, n + 2, start, start_weights, threshold, max_rounds,
+                start_newton_steps, workspace,
+            )  # fmt: skip
+            status[i] = STATUS_CERTIFIED if certified else STATUS_ITERATION_CAP
+        else:
+            moments = _covariance_moments(features, n, collinear)
+            status[i] = STATUS_EXACT_CAP
+        ok = _finish(moments, raw_xy, n, frame, min_semi_axis, rows[i])
+        if not ok:
+            _finish(_covariance_moments(features, n, collinear), raw_xy, n, frame,
+                    min_semi_axis, rows[i])  # fmt: skip
+            status[i] = STATUS_SOLVER_FAILURE
+    return rows, status
+
+
+@kernel
+def exact_clusters(counts: np.ndarray, max_exact: int) -> np.ndarray:
+    """The clusters that get an exact ellipse: all if ``max_exact < 0``, else the
+    ``max_exact`` with the most points (stable: ties go to the lower label)."""
+    k = counts.shape[0]
+    exact = np.ones(k, dtype=np.bool_)
+    if max_exact < 0 or k <= max_exact:
+        return exact
+    exact[:] = False
+    ranking = np.argsort(-counts, kind="mergesort")
+    for r in range(max_exact):
+        exact[ranking[r]] = True
+    return exact
+
+
+@kernel
+def _scratch() -> tuple:
+    """Scratch arrays of one solve, allocated once per kernel call: candidate columns,
+    weights, candidate lifted points and features, moments, inverse, Newton matrix."""
+    slots = SUPPORT_SLOTS
+    return (
+        np.empty(slots, dtype=np.int64),
+        np.empty(slots),
+        np.empty((slots, 3)),
+        np.empty((slots, 6)),
+        np.empty(6),
+        np.empty(6),
+        np.empty((slots, slots)),
+        np.empty(slots),
+        np.empty(slots, dtype=np.int64),
+    )
+
+
+@kernel
+def _normalise(raw_xy: np.ndarray, n: int, xy: np.ndarray) -> tuple:
+    """Copies of the first point in columns ``n, n+1``; ``xy`` = the points shifted to the
+    bounding-box centre and divided by the half-size. Returns (origin x, y, scale,
+    is_point as 1.0 or 0.0)."""
+    raw_xy[n] = raw_xy[0]
+    raw_xy[n + 1] = raw_xy[0]
+    low_x = high_x = raw_xy[0, 0]
+    low_y = high_y = raw_xy[0, 1]
+    for c in range(1, n):
+        low_x = min(low_x, raw_xy[c, 0])
+        high_x = max(high_x, raw_xy[c, 0])
+        low_y = min(low_y, raw_xy[c, 1])
+        high_y = max(high_y, raw_xy[c, 1])
+    origin_x, origin_y = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
+    half_size = 0.5 * max(high_x - low_x, high_y - low_y)
+    is_point = half_size <= 1e-9 * max(1.0, max(abs(origin_x), abs(origin_y)))
+    scale = 1.0 if is_point else half_size
+    inverse_scale = 1.0 / scale
+    for c in range(n + 2):
+        xy[c, 0] = (raw_xy[c, 0] - origin_x) * inverse_scale
+        xy[c, 1] = (raw_xy[c, 1] - origin_y) * inverse_scale
+    return origin_x, origin_y, scale, 1.0 if is_point else 0.0
+
+
+@kernel
+def _set_features(xy: np.ndarray, width: int, features: np.ndarray) -> None:
+    """``(x^2, 2xy, y^2, 2x, 2y, 1)`` of the first ``width`` columns."""
+    for c in range(width):
+        x, y = xy[c, 0], xy[c, 1]
+        features[c, 0] = x * x
+        features[c, 1] = x * y * 2.0
+        features[c, 2] = y * y
+        features[c, 3] = x * 2.0
+        features[c, 4] = y * 2.0
+        features[c, 5] = 1.0
+
+
+@kernel
+def _extreme_points(xy: np.ndarray, n: int, features: np.ndarray, is_point: bool) -> tuple:
+    """Start columns and weights (the extreme points along the principal axes); the two
+    virtual points of a collinear cluster (a dummy triangle for a single point) in columns
+    ``n, n+1``; fills ``features``. Returns (start, weights, collinear)."""
+    _set_features(xy, n + 2, features)
+    share = 1.0 / n
+    moments = np.zeros(6)
+    for c in range(n):
+        for f in range(6):
+            moments[f] += share * features[c, f]
+    cx, cy = 0.5 * moments[3], 0.5 * moments[4]
+    sxx, sxy, syy = moments[0] - cx * cx, 0.5 * moments[1] - cx * cy, moments[2] - cy * cy
+    theta = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    cos_t, sin_t = math.cos(theta), math.sin(theta)
+    along_max = along_min = xy[0, 0] * cos_t + xy[0, 1] * sin_t
+    across_max = across_min = xy[0, 1] * cos_t - xy[0, 0] * sin_t
+    slots = np.zeros(4, dtype=np.int64)
+    for c in range(1, n):
+        along = xy[c, 0] * cos_t + xy[c, 1] * sin_t
+        across = xy[c, 1] * cos_t - xy[c, 0] * sin_t
+        if along > along_max:
+            along_max, slots[0] = along, c
+        if along < along_min:
+            along_min, slots[1] = along, c
+        if across > across_max:
+            across_max, slots[2] = across, c
+        if across < across_min:
+            across_min, slots[3] = across, c
+    start = np.full(SUPPORT_SLOTS, slots[0])
+    start[:4] = slots
+    weights = np.zeros(SUPPORT_SLOTS)
+    weights[:4] = 0.25
+    collinear = across_max - across_min < COLLINEAR_THICKNESS or is_point
+    if collinear:
+        mid_along = 0.5 * (along_max + along_min)
+        mid_across = 0.5 * (across_max + across_min)
+        for column, sign in ((n, 1.0), (n + 1, -1.0)):
+            across = mid_across + sign * 2.0 * COLLINEAR_THICKNESS
+            xy[column, 0] = mid_along * cos_t - across * sin_t
+            xy[column, 1] = mid_along * sin_t + across * cos_t
+        if is_point:
+            xy[:, 0] = 1.0
+            xy[:, 1] = 0.0
+            xy[n, 0] = xy[n + 1, 0] = -1.0
+            xy[n, 1], xy[n + 1, 1] = 0.5, -0.5
+        _set_features(xy, n + 2, features)
+        start[2], start[3] = n, n + 1
+    return start, weights, collinear
+
+
+@kernel
+def _covariance_moments(features: np.ndarray, n: int, collinear: bool) -> np.ndarray:
+    """Raw moments of uniform weights on the points (and the virtual points if
+    collinear): the fallback's covariance ellipse."""
+    width = n + 2 if collinear else n
+    share = 1.0 / width
+    moments = np.zeros(6)
+    for c in range(width):
+        for f in range(6):
+            moments[f] += share * features[c, f]
+    return moments
+
+
+@kernel
+def _moments(weights: np.ndarray, cand_features: np.ndarray, out: np.ndarray) -> None:
+    """``u @ features`` over the slots."""
+    for f in range(6):
+        total = weights[0] * cand_features[0, f]
+        for s in range(1, weights.shape[0]):
+            total += weights[s] * cand_features[s, f]
+        out[f] = total
+
+
+@kernel
+def _inverse_moment(raw: np.ndarray, out: np.ndarray) -> None:
+    """Upper triangle of ``X^{-1}`` (feature order), the closed-form adjugate of
+    :func:`zcbf_gym.perception.ellipse_solvers.inverse_moment`, same operations."""
+    e0, e1, e2 = raw[0] + _MOMENT_RIDGE, raw[1] * 0.5, raw[2] + _MOMENT_RIDGE
+    e3, e4, e5 = raw[3] * 0.5, raw[4] * 0.5, raw[5] + _MOMENT_RIDGE
+    out[0] = e2 * e5 - e4 * e4
+    out[1] = e3 * e4 - e1 * e5
+    out[2] = e0 * e5 - e3 * e3
+    out[3] = e1 * e4 - e3 * e2
+    out[4] = e1 * e3 - e0 * e4
+    out[5] = e0 * e2 - e1 * e1
+    det = e0 * out[0] + e1 * out[1] + e3 * out[3]
+    det = max(det, 1e-300) if det == det else det
+    for f in range(6):
+        out[f] = out[f] / det
+
+
+@kernel
+def _pairwise_sum8(values: np.ndarray) -> float:
+    """The sum of eight values in numpy's pairwise order (``np.sum`` on a length-8 axis)."""
+    return ((values[0] + values[1]) + (values[2] + values[3])) + (
+        (values[4] + values[5]) + (values[6] + values[7])
+    )
+
+
+@kernel
+def _solve(
+    xy: np.ndarray,
+    features: np.ndarray,
+    width: int,
+    start: np.ndarray,
+    start_weights: np.ndarray,
+    threshold: float,
+    max_rounds: int,
+    start_newton_steps: int,
+    workspace: tuple,
+) -> tuple:
+    """The active-set Newton method on one cluster (see
+    :func:`zcbf_gym.perception.ellipse_solvers.active_set_newton`). Returns the raw
+    moments of the final weights and whether the certificate holds."""
+    candidates, weights, cand_lifted, cand_features, raw, inverse = workspace[:6]
+    for s in range(SUPPORT_SLOTS):
+        column = start[s]
+        candidates[s] = column
+        weights[s] = start_weights[s]
+        cand_lifted[s, 0], cand_lifted[s, 1], cand_lifted[s, 2] = xy[column, 0], xy[column, 1], 1.0
+        cand_features[s] = features[column]
+    for _ in range(start_newton_steps):
+        if not _newton_step(weights, cand_lifted, cand_features, workspace):
+            return np.full(6, np.nan), False
+    rounds = 0
+    while True:
+        _moments(weights, cand_features, raw)
+        _inverse_moment(raw, inverse)
+        worst, largest = 0, -np.inf
+        for c in range(width):
+            value = features[c, 0] * inverse[0]
+            for f in range(1, 6):
+                value += features[c, f] * inverse[f]
+            if value > largest or value != value:
+                worst, largest = c, value
+                if value != value:
+                    return np.full(6, np.nan), False
+        if largest <= threshold:
+            return raw.copy(), True
+        if rounds == max_rounds:
+            return raw.copy(), False
+        rounds += 1
+        slot = _enter(candidates, weights, worst, largest)
+        candidates[slot] = worst
+        cand_lifted[slot, 0], cand_lifted[slot, 1], cand_lifted[slot, 2] = (
+            xy[worst, 0], xy[worst, 1], 1.0,
+        )  # fmt: skip
+        cand_features[slot] = features[worst]
+        if not _newton_step(weights, cand_lifted, cand_features, workspace):
+            return np.full(6, np.nan), False
+
+
+@kernel
+def _enter(candidates: np.ndarray, weights: np.ndarray, worst: int, largest: float) -> int:
+    """Khachiyan's step toward column ``worst`` (in place, exact line search): its own slot
+    if it is a candidate, else the lightest slot (first one if tied). Returns the slot."""
+    slot = -1
+    for s in range(SUPPORT_SLOTS):
+        if candidates[s] == worst:
+            slot = s
+            break
+    kept = 0.0
+    if slot >= 0:
+        kept = weights[slot]
+    else:
+        slot = 0
+        for s in range(1, SUPPORT_SLOTS):
+            if weights[s] < weights[slot]:
+                slot = s
+    step = (largest - 3.0) / (3.0 * (largest - 1.0))
+    weights[slot] = 0.0
+    others = _pairwise_sum8(weights)
+    others = max(others, 1e-300) if others == others else others
+    factor = (1.0 - step) * (1.0 - kept) / others
+    for s in range(SUPPORT_SLOTS):
+        weights[s] *= factor
+    weights[slot] = (1.0 - step) * kept + step
+    return slot
+
+
+@kernel
+def _newton_step(
+    weights: np.ndarray, cand_lifted: np.ndarray, cand_features: np.ndarray, workspace: tuple
+) -> bool:
+    """One Newton step of ``log det X(u)`` on the face ``u > 0``, cut by the ratio test
+    (in place); False if it is not finite."""
+    raw, inverse, hessian, solution, active = workspace[4:]
+    _moments(weights, cand_features, raw)
+    _inverse_moment(raw, inverse)
+    i0, i1, i2, i3, i4, i5 = inverse[0], inverse[1], inverse[2], inverse[3], inverse[4], inverse[5]
+    n_active = 0
+    for s in range(SUPPORT_SLOTS):
+        if weights[s] > 0.0:
+            active[n_active] = s
+            n_active += 1
+    for a in range(n_active):
+        x, y, one = cand_lifted[active[a], 0], cand_lifted[active[a], 1], cand_lifted[active[a], 2]
+        t0 = x * i0 + y * i1 + one * i3
+        t1 = x * i1 + y * i2 + one * i4
+        t2 = x * i3 + y * i4 + one * i5
+        for b in range(n_active):
+            lifted = cand_lifted[active[b]]
+            gram = t0 * lifted[0] + t1 * lifted[1] + t2 * lifted[2]
+            hessian[a, b] = gram * gram + (NEWTON_RIDGE if a == b else 0.0)
+    if not _lu_solve_ones(hessian, n_active, solution):
+        return False
+    full = np.zeros(SUPPORT_SLOTS)
+    for a in range(n_active):
+        full[active[a]] = solution[a]
+    total = _pairwise_sum8(full)
+    step = 1.0
+    for s in range(SUPPORT_SLOTS):
+        full[s] = weights[s] - full[s] / total
+        if full[s] < 0.0:
+            step = min(step, weights[s] / -full[s])
+    if not (math.isfinite(step) and math.isfinite(total)):
+        return False
+    for s in range(SUPPORT_SLOTS):
+        value = weights[s] + step * full[s]
+        weights[s] = value if value > DROP_WEIGHT else 0.0
+    return True
+
+
+@kernel
+def _lu_solve_ones(matrix: np.ndarray, n: int, solution: np.ndarray) -> bool:
+    """Solve ``matrix[:n, :n] y = 1`` by LU with partial pivoting (in place, as LAPACK's
+    ``gesv`` that the reference calls); False if a pivot is zero or not finite."""
+    solution[:n] = 1.0
+    for j in range(n):
+        pivot = j
+        for r in range(j + 1, n):
+            if abs(matrix[r, j]) > abs(matrix[pivot, j]):
+                pivot = r
+        if not (abs(matrix[pivot, j]) > 0.0 and math.isfinite(matrix[pivot, j])):
+            return False
+        if pivot != j:
+            for c in range(n):
+                matrix[j, c], matrix[pivot, c] = matrix[pivot, c], matrix[j, c]
+            solution[j], solution[pivot] = solution[pivot], solution[j]
+        for r in range(j + 1, n):
+            factor = matrix[r, j] / matrix[j, j]
+            for c in range(j + 1, n):
+                matrix[r, c] -= factor * matrix[j, c]
+            solution[r] -= factor * solution[j]
+    for j in range(n - 1, -1, -1):
+        total = solution[j]
+        for c in range(j + 1, n):
+            total -= matrix[j, c] * solution[c]
+        solution[j] = total / matrix[j, j]
+    return True
+
+
+@kernel
+def _finish(
+    moments: np.ndarray,
+    raw_xy: np.ndarray,
+    n: int,
+    frame: tuple,
+    min_semi_axis: float,
+    row: np.ndarray,
+) -> bool:
+    """The ellipse row in world coordinates from the raw moments, rescaled to enclose
+    every point (the reference's ``_PaddedClusters.ellipses``); False if not finite."""
+    origin_x, origin_y, scale, is_point = frame
+    if is_point > 0.0:
+        largest = 0.0
+        for c in range(n + 2):
+            dx, dy = raw_xy[c, 0] - origin_x, raw_xy[c, 1] - origin_y
+            largest = max(largest, dx * dx + dy * dy)
+        radius = math.sqrt(largest) * (1.0 + ENCLOSURE_MARGIN)
+        row[0], row[1], row[4] = origin_x, origin_y, 0.0
+        row[2] = row[3] = max(radius, min_semi_axis)
+        return True
+    cx, cy = 0.5 * moments[3], 0.5 * moments[4]
+    xx, xy_, yy = moments[0] - cx * cx, 0.5 * moments[1] - cx * cy, moments[2] - cy * cy
+    mean = 0.5 * (xx + yy)
+    larger = mean + math.hypot(0.5 * (xx - yy), xy_)
+    smaller = (xx * yy - xy_ * xy_) / larger if larger > 0.0 else 0.0
+    theta = 0.5 * math.atan2(2.0 * xy_, xx - yy)
+    if theta <= -0.5 * np.pi:
+        theta += np.pi
+    a = math.sqrt(larger) if larger >= 0.0 else np.nan
+    b = max(math.sqrt(max(smaller, 0.0)), 1e-12 * a)
+    row[0], row[1] = cx * scale + origin_x, cy * scale + origin_y
+    row[2], row[3], row[4] = a * scale, b * scale, theta
+    cos_t, sin_t = math.cos(theta), math.sin(theta)
+    largest = 0.0
+    for c in range(n):
+        dx, dy = raw_xy[c, 0] - row[0], raw_xy[c, 1] - row[1]
+        along = (dx * cos_t + dy * sin_t) / row[2]
+        across = (dy * cos_t - dx * sin_t) / row[3]
+        value = along * along + across * across
+        if not value <= largest:  # also takes a NaN, which stays
+            largest = value if largest == largest else largest
+    stretch = math.sqrt(largest) * (1.0 + ENCLOSURE_MARGIN)
+    row[2], row[3] = row[2] * stretch, row[3] * stretch
+    if not np.isfinite(row).all():
+        return False
+    row[2], row[3] = max(row[2], min_semi_axis), max(row[3], min_semi_axis)
+    return True
