@@ -224,7 +224,7 @@ def _newton_step(
     active = weights > 0.0
     both = active[:, :, None] & active[:, None, :]
     hessian = np.where(both, gram * gram + _RIDGE_EYE, _EYE)
-    solution = np.linalg.solve(hessian, active[:, :, None].astype(np.float64))[:, :, 0]
+    solution = solve_symmetric_positive(hessian, active.astype(np.float64))
     direction = weights - solution / solution.sum(axis=1, keepdims=True)
     shrinking = direction < 0.0
     limit = np.where(shrinking, weights, np.inf) / np.where(shrinking, -direction, 1.0)
@@ -232,6 +232,32 @@ def _newton_step(
     step[frozen] = 0.0
     weights = weights + step[:, None] * direction
     return np.where(weights > DROP_WEIGHT, weights, 0.0)
+
+
+def solve_symmetric_positive(matrices: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``matrices @ y = rhs`` for symmetric positive definite ``(k, n, n)`` (the
+    Newton matrices: Schur products of Gram matrices plus a ridge, identity rows for the
+    empty slots) by Gaussian elimination without pivoting, in a fixed order.
+
+    Why not ``np.linalg.solve``: LAPACK's blocked LU rounds differently from any loop the
+    compiled kernel can run, and a point set with an exact symmetry (a regular polygon)
+    has exact ties between candidate points that the last bit then breaks one way in one
+    backend and the other way in the other, giving two different (mirrored) ellipses.
+    Without pivoting the elimination is stable for positive definite matrices; the
+    kernel (:func:`zcbf_gym.perception.kernels.ellipse`) runs the same operations, and
+    skipping the identity rows there changes no bit (they subtract exact zeros).
+    """
+    work = matrices.copy()
+    solution = rhs.copy()
+    n = work.shape[1]
+    for j in range(n - 1):
+        factor = work[:, j + 1 :, j] / work[:, j, j, None]
+        work[:, j + 1 :, j + 1 :] -= factor[:, :, None] * work[:, None, j, j + 1 :]
+        solution[:, j + 1 :] -= factor * solution[:, j, None]
+    for j in range(n - 1, -1, -1):
+        solution[:, j] /= work[:, j, j]
+        solution[:, :j] -= work[:, :j, j] * solution[:, j, None]
+    return solution
 
 
 # Feature (x^2, 2xy, y^2, 2x, 2y, 1) = factor * lifted[first] * lifted[second].

@@ -78,7 +78,7 @@ def cluster_strategy() -> st.SearchStrategy[np.ndarray]:
     @st.composite
     def build(draw: st.DrawFn) -> np.ndarray:
         points = np.array(draw(base), dtype=np.float64)
-        kind = draw(st.sampled_from(["plain", "collinear", "duplicates", "thin"]))
+        kind = draw(st.sampled_from(["plain", "collinear", "duplicates", "thin", "circle"]))
         if kind == "collinear":
             points = np.column_stack((points[:, 0], 0.3 * points[:, 0] - 0.1))
         elif kind == "duplicates":

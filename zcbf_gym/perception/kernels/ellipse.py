@@ -391,7 +391,7 @@ def _newton_step(
             lifted = cand_lifted[active[b]]
             gram = t0 * lifted[0] + t1 * lifted[1] + t2 * lifted[2]
             hessian[a, b] = gram * gram + (NEWTON_RIDGE if a == b else 0.0)
-    if not _lu_solve_ones(hessian, n_active, solution):
+    if not _solve_ones(hessian, n_active, solution):
         return False
     full = np.zeros(SUPPORT_SLOTS)
     for a in range(n_active):
@@ -411,31 +411,24 @@ def _newton_step(
 
 
 @kernel
-def _lu_solve_ones(matrix: np.ndarray, n: int, solution: np.ndarray) -> bool:
-    """Solve ``matrix[:n, :n] y = 1`` by LU with partial pivoting (in place, as LAPACK's
-    ``gesv`` that the reference calls); False if a pivot is zero or not finite."""
+def _solve_ones(matrix: np.ndarray, n: int, solution: np.ndarray) -> bool:
+    """Solve ``matrix[:n, :n] y = 1`` (symmetric positive definite) in place by the
+    elimination of :func:`zcbf_gym.perception.ellipse_solvers.solve_symmetric_positive`,
+    same operations in the same order; False if a pivot is not positive and finite."""
     solution[:n] = 1.0
     for j in range(n):
-        pivot = j
-        for r in range(j + 1, n):
-            if abs(matrix[r, j]) > abs(matrix[pivot, j]):
-                pivot = r
-        if not (abs(matrix[pivot, j]) > 0.0 and math.isfinite(matrix[pivot, j])):
+        pivot = matrix[j, j]
+        if not (pivot > 0.0 and math.isfinite(pivot)):
             return False
-        if pivot != j:
-            for c in range(n):
-                matrix[j, c], matrix[pivot, c] = matrix[pivot, c], matrix[j, c]
-            solution[j], solution[pivot] = solution[pivot], solution[j]
         for r in range(j + 1, n):
-            factor = matrix[r, j] / matrix[j, j]
+            factor = matrix[r, j] / pivot
             for c in range(j + 1, n):
                 matrix[r, c] -= factor * matrix[j, c]
             solution[r] -= factor * solution[j]
     for j in range(n - 1, -1, -1):
-        total = solution[j]
-        for c in range(j + 1, n):
-            total -= matrix[j, c] * solution[c]
-        solution[j] = total / matrix[j, j]
+        solution[j] /= matrix[j, j]
+        for r in range(j):
+            solution[r] -= matrix[r, j] * solution[j]
     return True
 
 
