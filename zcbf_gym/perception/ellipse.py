@@ -149,8 +149,11 @@ def fit_ellipses(
         :data:`STATUS_EXACT_CAP` or :data:`STATUS_SOLVER_FAILURE`, a guard that has not
         been seen to trigger: the covariance ellipse replaced a non-finite result).
     """
-    points, labels = _validated(points, labels, n_clusters, tolerance, min_semi_axis, method)
     _validate_caps(max_iterations, max_exact, backend)
+    compiled = backend == "numba" and method == "fast" and warm_start is None
+    points, labels = _validated(
+        points, labels, n_clusters, tolerance, min_semi_axis, method, values=not compiled
+    )
     if warm_start is not None:
         warm_start = np.asarray(warm_start, dtype=np.float64)
         if warm_start.shape != (n_clusters, 5):
@@ -158,22 +161,14 @@ def fit_ellipses(
                 f"warm_start must have shape (n_clusters, 5) = ({n_clusters}, 5), "
                 f"got {warm_start.shape}"
             )
+    if compiled:
+        return _fit_compiled(
+            points, labels, n_clusters, tolerance, min_semi_axis, max_iterations, max_exact
+        )
     if n_clusters == 0:
         return np.empty((0, 5)), np.empty(0, dtype=np.int64)
-    if backend == "numba" and method == "fast" and warm_start is None:
-        _check_every_cluster_occurs(labels, n_clusters)
-        return ellipse_kernels.fit_ellipses(
-            points,
-            labels,
-            int(n_clusters),
-            float(tolerance),
-            float(min_semi_axis),
-            int(max_iterations),
-            -1 if max_exact is None else int(max_exact),
-            solvers.START_NEWTON_STEPS,
-        )
     clusters = _PaddedClusters(points, labels, n_clusters)
-    exact = ellipse_kernels.exact_clusters(clusters.counts, -1 if max_exact is None else max_exact)
+    exact = solvers.exact_clusters(clusters.counts, max_exact)
     status = np.where(exact, STATUS_CERTIFIED, STATUS_EXACT_CAP)
     raw = solvers.raw_moments(clusters.covariance_weights(), clusters.features)
     if exact.any():
@@ -500,11 +495,34 @@ def _validate_caps(max_iterations: int, max_exact: int | None, backend: str) -> 
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
-def _check_every_cluster_occurs(labels: np.ndarray, n_clusters: int) -> None:
-    counts = np.bincount(labels[labels >= 0], minlength=n_clusters)
-    if not counts.all():
-        missing = int(np.flatnonzero(counts == 0)[0])
-        raise ValueError(f"labels: cluster {missing} of n_clusters={n_clusters} has no points")
+def _fit_compiled(
+    points: np.ndarray,
+    labels: np.ndarray,
+    n_clusters: int,
+    tolerance: float,
+    min_semi_axis: float,
+    max_iterations: int,
+    max_exact: int | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel call; it checks the values (finite points, labels in range, no empty
+    cluster) in its first pass over the points, which costs less than numpy's checks."""
+    rows, status, problem, where = ellipse_kernels.fit_ellipses(
+        points,
+        labels,
+        int(n_clusters),
+        float(tolerance),
+        float(min_semi_axis),
+        int(max_iterations),
+        -1 if max_exact is None else int(max_exact),
+        solvers.START_NEWTON_STEPS,
+    )
+    if problem == ellipse_kernels.INPUT_NOT_FINITE:
+        raise ValueError(f"points must be finite (point {where} is not)")
+    if problem == ellipse_kernels.INPUT_LABEL_OUT_OF_RANGE:
+        raise ValueError(f"labels must lie in -1 .. n_clusters-1 = {n_clusters - 1}")
+    if problem == ellipse_kernels.INPUT_EMPTY_CLUSTER:
+        raise ValueError(f"labels: cluster {where} of n_clusters={n_clusters} has no points")
+    return rows, status
 
 
 def _validated(
@@ -514,11 +532,14 @@ def _validated(
     tolerance: float,
     min_semi_axis: float,
     method: str,
+    values: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Shapes and parameters always; the values of points and labels only if ``values``
+    (the kernel checks them itself)."""
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 2:
         raise ValueError(f"points must have shape (m, 2), got {points.shape}")
-    if not np.all(np.isfinite(points)):
+    if values and not np.all(np.isfinite(points)):
         raise ValueError("points must be finite")
     labels = np.asarray(labels)
     if labels.shape != (points.shape[0],) or not np.issubdtype(labels.dtype, np.integer):
@@ -526,7 +547,7 @@ def _validated(
     labels = labels.astype(np.int64, copy=False)
     if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 0:
         raise ValueError(f"n_clusters must be an integer >= 0, got {n_clusters!r}")
-    if labels.size and (labels.max() >= n_clusters or labels.min() < -1):
+    if values and labels.size and (labels.max() >= n_clusters or labels.min() < -1):
         raise ValueError(f"labels must lie in -1 .. n_clusters-1 = {n_clusters - 1}")
     if not (0.0 < tolerance < 1.0):
         raise ValueError(f"tolerance must be in (0, 1), got {tolerance}")

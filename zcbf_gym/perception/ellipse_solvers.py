@@ -60,6 +60,16 @@ ENCLOSURE_MARGIN = 1e-9
 COLLINEAR_THICKNESS = 1e-3
 
 
+def exact_clusters(counts: np.ndarray, max_exact: int | None) -> np.ndarray:
+    """Mask of the clusters that get the exact ellipse: all if ``max_exact`` is ``None``,
+    else the ``max_exact`` with the most points, ties to the lower label (a stable sort)."""
+    exact = np.ones(counts.shape[0], dtype=bool)
+    if max_exact is not None and counts.shape[0] > max_exact:
+        exact[:] = False
+        exact[np.argsort(-counts, kind="stable")[:max_exact]] = True
+    return exact
+
+
 def quadratic_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``(k, w, 6)`` features ``(x^2, 2xy, y^2, 2x, 2y, 1)``: with them, ``u @ features`` is
     the upper triangle of ``X(u)`` (off-diagonals doubled) and ``features @ coefficients``

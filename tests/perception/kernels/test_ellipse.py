@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from zcbf_gym.perception import ellipse_solvers as solvers
 from zcbf_gym.perception.clustering import cluster_points
 from zcbf_gym.perception.ellipse import (
     STATUS_CERTIFIED,
@@ -131,9 +132,13 @@ def test_exact_cap_keeps_the_largest_clusters_and_encloses_the_rest(scan_of, sce
 
 
 def test_ties_at_the_exact_cap_go_to_the_lower_label() -> None:
-    exact = kernels.exact_clusters(np.array([3, 5, 3, 3, 5]), 3)
-    np.testing.assert_array_equal(exact, [True, True, False, False, True])
+    counts = np.array([3, 5, 3, 3, 5])
+    for exact in (kernels.exact_clusters(counts, 3), solvers.exact_clusters(counts, 3)):
+        np.testing.assert_array_equal(exact, [True, True, False, False, True])
     assert kernels.exact_clusters(np.array([1, 2]), -1).all()
+    assert solvers.exact_clusters(np.array([1, 2]), None).all()
+    assert not solvers.exact_clusters(np.array([1, 2]), 0).any()
+    assert not kernels.exact_clusters(np.array([1, 2]), 0).any()
 
 
 def test_iteration_cap_rescales_the_certificate_ellipse(scan_of, scene_of) -> None:

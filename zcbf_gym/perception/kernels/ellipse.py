@@ -52,6 +52,13 @@ STATUS_SOLVER_FAILURE = 3
 _MOMENT_RIDGE = 1e-13
 
 
+INPUT_OK = 0
+"""Input codes of :func:`fit_ellipses` (the Python layer raises on the others)."""
+INPUT_NOT_FINITE = 1
+INPUT_LABEL_OUT_OF_RANGE = 2
+INPUT_EMPTY_CLUSTER = 3
+
+
 @kernel
 def fit_ellipses(
     points: np.ndarray,
@@ -62,21 +69,31 @@ def fit_ellipses(
     max_rounds: int,
     max_exact: int,
     start_newton_steps: int,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Ellipse rows ``(k, 5)`` ``[x_c, y_c, a, b, theta]`` and a status per cluster.
 
-    Args: as :func:`zcbf_gym.perception.ellipse.fit_ellipses` (validated there), with
-    ``labels`` int64, ``max_exact < 0`` for no cap and ``max_rounds`` the rounds cap.
+    Args: as :func:`zcbf_gym.perception.ellipse.fit_ellipses`, with ``labels`` int64,
+    ``max_exact < 0`` for no cap and ``max_rounds`` the rounds cap. The shapes are checked
+    there; the values here, in the same pass that sorts the points: the last two outputs
+    are an input code (``INPUT_*``) and the offending point or cluster, and the rows are
+    meaningless unless the code is :data:`INPUT_OK`.
     """
     k = n_clusters
     rows = np.empty((k, 5))
     status = np.zeros(k, dtype=np.int64)
     counts = np.zeros(k, dtype=np.int64)
     for j in range(labels.shape[0]):
-        if labels[j] >= 0:
-            counts[labels[j]] += 1
+        label = labels[j]
+        if not (math.isfinite(points[j, 0]) and math.isfinite(points[j, 1])):
+            return rows, status, INPUT_NOT_FINITE, j
+        if label < -1 or label >= k:
+            return rows, status, INPUT_LABEL_OUT_OF_RANGE, j
+        if label >= 0:
+            counts[label] += 1
     starts = np.zeros(k + 1, dtype=np.int64)
     for i in range(k):
+        if counts[i] == 0:
+            return rows, status, INPUT_EMPTY_CLUSTER, i
         starts[i + 1] = starts[i] + counts[i]
     order = np.empty(starts[k], dtype=np.int64)
     fill = starts[:k].copy()
@@ -87,32 +104,32 @@ def fit_ellipses(
             fill[label] += 1
     exact = exact_clusters(counts, max_exact)
     width = counts.max() + 2 if k else 2
-    raw_xy = np.empty((width, 2))
-    xy = np.empty((width, 2))
-    features = np.empty((width, 6))
+    raw_xy, xy, features = np.empty((width, 2)), np.empty((width, 2)), np.empty((width, 6))
     workspace = _scratch()
+    start, start_weights, moments = workspace[9], workspace[10], workspace[11]
     threshold = 3.0 + 2.0 * tolerance
     for i in range(k):
         n = counts[i]
         for c in range(n):
             raw_xy[c] = points[order[starts[i] + c]]
         frame = _normalise(raw_xy, n, xy)
-        start, start_weights, collinear = _extreme_points(xy, n, features, frame[3] > 0.0)
+        collinear = _extreme_points(xy, n, features, frame[3] > 0.0, start, start_weights)
         if exact[i]:
-            moments, certified = _solve(
+            outcome = _solve(
                 xy, features, n + 2, start, start_weights, threshold, max_rounds,
-                start_newton_steps, workspace,
+                start_newton_steps, workspace, moments,
             )  # fmt: skip
-            status[i] = STATUS_CERTIFIED if certified else STATUS_ITERATION_CAP
+            status[i] = outcome
         else:
-            moments = _covariance_moments(features, n, collinear)
+            _covariance_moments(features, n, collinear, moments)
             status[i] = STATUS_EXACT_CAP
-        ok = _finish(moments, raw_xy, n, frame, min_semi_axis, rows[i])
-        if not ok:
-            _finish(_covariance_moments(features, n, collinear), raw_xy, n, frame,
-                    min_semi_axis, rows[i])  # fmt: skip
+        if status[i] == STATUS_SOLVER_FAILURE or not _finish(
+            moments, raw_xy, n, frame, min_semi_axis, rows[i]
+        ):
+            _covariance_moments(features, n, collinear, moments)
+            _finish(moments, raw_xy, n, frame, min_semi_axis, rows[i])
             status[i] = STATUS_SOLVER_FAILURE
-    return rows, status
+    return rows, status, INPUT_OK, 0
 
 
 @kernel
@@ -132,8 +149,10 @@ def exact_clusters(counts: np.ndarray, max_exact: int) -> np.ndarray:
 
 @kernel
 def _scratch() -> tuple:
-    """Scratch arrays of one solve, allocated once per kernel call: candidate columns,
-    weights, candidate lifted points and features, moments, inverse, Newton matrix."""
+    """Scratch arrays, allocated once per kernel call (an allocation costs more than a
+    cluster's arithmetic): candidate columns, weights, candidate lifted points and
+    features, moments, inverse, Newton matrix, its solution, active slots; start columns,
+    start weights, result moments, Newton direction."""
     slots = SUPPORT_SLOTS
     return (
         np.empty(slots, dtype=np.int64),
@@ -145,6 +164,10 @@ def _scratch() -> tuple:
         np.empty((slots, slots)),
         np.empty(slots),
         np.empty(slots, dtype=np.int64),
+        np.empty(slots, dtype=np.int64),
+        np.empty(slots),
+        np.empty(6),
+        np.empty(slots),
     )
 
 
@@ -187,38 +210,47 @@ def _set_features(xy: np.ndarray, width: int, features: np.ndarray) -> None:
 
 
 @kernel
-def _extreme_points(xy: np.ndarray, n: int, features: np.ndarray, is_point: bool) -> tuple:
-    """Start columns and weights (the extreme points along the principal axes); the two
-    virtual points of a collinear cluster (a dummy triangle for a single point) in columns
-    ``n, n+1``; fills ``features``. Returns (start, weights, collinear)."""
+def _extreme_points(
+    xy: np.ndarray,
+    n: int,
+    features: np.ndarray,
+    is_point: bool,
+    start: np.ndarray,
+    weights: np.ndarray,
+) -> bool:
+    """Start columns and weights (the extreme points along the principal axes, in place);
+    the two virtual points of a collinear cluster (a dummy triangle for a single point) in
+    columns ``n, n+1``; fills ``features``. Returns whether the cluster is collinear."""
     _set_features(xy, n + 2, features)
     share = 1.0 / n
-    moments = np.zeros(6)
+    m0 = m1 = m2 = m3 = m4 = 0.0
     for c in range(n):
-        for f in range(6):
-            moments[f] += share * features[c, f]
-    cx, cy = 0.5 * moments[3], 0.5 * moments[4]
-    sxx, sxy, syy = moments[0] - cx * cx, 0.5 * moments[1] - cx * cy, moments[2] - cy * cy
+        m0 += share * features[c, 0]
+        m1 += share * features[c, 1]
+        m2 += share * features[c, 2]
+        m3 += share * features[c, 3]
+        m4 += share * features[c, 4]
+    cx, cy = 0.5 * m3, 0.5 * m4
+    sxx, sxy, syy = m0 - cx * cx, 0.5 * m1 - cx * cy, m2 - cy * cy
     theta = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
     cos_t, sin_t = math.cos(theta), math.sin(theta)
     along_max = along_min = xy[0, 0] * cos_t + xy[0, 1] * sin_t
     across_max = across_min = xy[0, 1] * cos_t - xy[0, 0] * sin_t
-    slots = np.zeros(4, dtype=np.int64)
+    start[:4] = 0
     for c in range(1, n):
         along = xy[c, 0] * cos_t + xy[c, 1] * sin_t
         across = xy[c, 1] * cos_t - xy[c, 0] * sin_t
         if along > along_max:
-            along_max, slots[0] = along, c
+            along_max, start[0] = along, c
         if along < along_min:
-            along_min, slots[1] = along, c
+            along_min, start[1] = along, c
         if across > across_max:
-            across_max, slots[2] = across, c
+            across_max, start[2] = across, c
         if across < across_min:
-            across_min, slots[3] = across, c
-    start = np.full(SUPPORT_SLOTS, slots[0])
-    start[:4] = slots
-    weights = np.zeros(SUPPORT_SLOTS)
+            across_min, start[3] = across, c
+    start[4:] = start[0]
     weights[:4] = 0.25
+    weights[4:] = 0.0
     collinear = across_max - across_min < COLLINEAR_THICKNESS or is_point
     if collinear:
         mid_along = 0.5 * (along_max + along_min)
@@ -234,20 +266,19 @@ def _extreme_points(xy: np.ndarray, n: int, features: np.ndarray, is_point: bool
             xy[n, 1], xy[n + 1, 1] = 0.5, -0.5
         _set_features(xy, n + 2, features)
         start[2], start[3] = n, n + 1
-    return start, weights, collinear
+    return collinear
 
 
 @kernel
-def _covariance_moments(features: np.ndarray, n: int, collinear: bool) -> np.ndarray:
-    """Raw moments of uniform weights on the points (and the virtual points if
+def _covariance_moments(features: np.ndarray, n: int, collinear: bool, moments: np.ndarray) -> None:
+    """Raw moments (in place) of uniform weights on the points (and the virtual points if
     collinear): the fallback's covariance ellipse."""
     width = n + 2 if collinear else n
     share = 1.0 / width
-    moments = np.zeros(6)
+    moments[:] = 0.0
     for c in range(width):
         for f in range(6):
             moments[f] += share * features[c, f]
-    return moments
 
 
 @kernel
@@ -297,11 +328,14 @@ def _solve(
     max_rounds: int,
     start_newton_steps: int,
     workspace: tuple,
-) -> tuple:
+    moments: np.ndarray,
+) -> int:
     """The active-set Newton method on one cluster (see
-    :func:`zcbf_gym.perception.ellipse_solvers.active_set_newton`). Returns the raw
-    moments of the final weights and whether the certificate holds."""
-    candidates, weights, cand_lifted, cand_features, raw, inverse = workspace[:6]
+    :func:`zcbf_gym.perception.ellipse_solvers.active_set_newton`): the raw moments of the
+    final weights in ``moments``; returns :data:`STATUS_CERTIFIED`,
+    :data:`STATUS_ITERATION_CAP` or :data:`STATUS_SOLVER_FAILURE` (not finite)."""
+    candidates, weights, cand_lifted, cand_features = workspace[:4]
+    inverse = workspace[5]
     for s in range(SUPPORT_SLOTS):
         column = start[s]
         candidates[s] = column
@@ -310,24 +344,24 @@ def _solve(
         cand_features[s] = features[column]
     for _ in range(start_newton_steps):
         if not _newton_step(weights, cand_lifted, cand_features, workspace):
-            return np.full(6, np.nan), False
+            return STATUS_SOLVER_FAILURE
     rounds = 0
     while True:
-        _moments(weights, cand_features, raw)
-        _inverse_moment(raw, inverse)
+        _moments(weights, cand_features, moments)
+        _inverse_moment(moments, inverse)
         worst, largest = 0, -np.inf
         for c in range(width):
             value = features[c, 0] * inverse[0]
             for f in range(1, 6):
                 value += features[c, f] * inverse[f]
-            if value > largest or value != value:
+            if value != value:
+                return STATUS_SOLVER_FAILURE
+            if value > largest:
                 worst, largest = c, value
-                if value != value:
-                    return np.full(6, np.nan), False
         if largest <= threshold:
-            return raw.copy(), True
+            return STATUS_CERTIFIED
         if rounds == max_rounds:
-            return raw.copy(), False
+            return STATUS_ITERATION_CAP
         rounds += 1
         slot = _enter(candidates, weights, worst, largest)
         candidates[slot] = worst
@@ -336,7 +370,7 @@ def _solve(
         )  # fmt: skip
         cand_features[slot] = features[worst]
         if not _newton_step(weights, cand_lifted, cand_features, workspace):
-            return np.full(6, np.nan), False
+            return STATUS_SOLVER_FAILURE
 
 
 @kernel
@@ -373,7 +407,8 @@ def _newton_step(
 ) -> bool:
     """One Newton step of ``log det X(u)`` on the face ``u > 0``, cut by the ratio test
     (in place); False if it is not finite."""
-    raw, inverse, hessian, solution, active = workspace[4:]
+    raw, inverse, hessian, solution, active = workspace[4:9]
+    full = workspace[12]
     _moments(weights, cand_features, raw)
     _inverse_moment(raw, inverse)
     i0, i1, i2, i3, i4, i5 = inverse[0], inverse[1], inverse[2], inverse[3], inverse[4], inverse[5]
@@ -393,7 +428,7 @@ def _newton_step(
             hessian[a, b] = gram * gram + (NEWTON_RIDGE if a == b else 0.0)
     if not _solve_ones(hessian, n_active, solution):
         return False
-    full = np.zeros(SUPPORT_SLOTS)
+    full[:] = 0.0
     for a in range(n_active):
         full[active[a]] = solution[a]
     total = _pairwise_sum8(full)
@@ -476,7 +511,8 @@ def _finish(
             largest = value if largest == largest else largest
     stretch = math.sqrt(largest) * (1.0 + ENCLOSURE_MARGIN)
     row[2], row[3] = row[2] * stretch, row[3] * stretch
-    if not np.isfinite(row).all():
-        return False
+    for entry in range(5):
+        if not math.isfinite(row[entry]):
+            return False
     row[2], row[3] = max(row[2], min_semi_axis), max(row[3], min_semi_axis)
     return True
