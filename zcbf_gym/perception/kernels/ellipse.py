@@ -96,7 +96,9 @@ def fit_ellipses(
             return rows, status, INPUT_EMPTY_CLUSTER, i
         starts[i + 1] = starts[i] + counts[i]
     order = np.empty(starts[k], dtype=np.int64)
-    fill = starts[:k].copy()
+    fill = np.empty(k, dtype=np.int64)
+    for i in range(k):
+        fill[i] = starts[i]
     for j in range(labels.shape[0]):
         label = labels[j]
         if label >= 0:
@@ -105,29 +107,37 @@ def fit_ellipses(
     exact = exact_clusters(counts, max_exact)
     width = counts.max() + 2 if k else 2
     raw_xy, xy, features = np.empty((width, 2)), np.empty((width, 2)), np.empty((width, 6))
-    workspace = _scratch()
-    start, start_weights, moments = workspace[9], workspace[10], workspace[11]
+    # Scratch arrays, allocated once per call (an allocation costs more than a cluster's
+    # arithmetic). Rows of ``slot_columns``: start, candidates, active slots; of
+    # ``slot_values``: start weights, weights, Newton solution, Newton direction; of
+    # ``moments``: the result, the Newton step's, the inverse.
+    slot_columns = np.empty((3, SUPPORT_SLOTS), dtype=np.int64)
+    slot_values = np.empty((4, SUPPORT_SLOTS))
+    moments = np.empty((3, 6))
+    cand_lifted, cand_features = np.empty((SUPPORT_SLOTS, 3)), np.empty((SUPPORT_SLOTS, 6))
+    hessian = np.empty((SUPPORT_SLOTS, SUPPORT_SLOTS))
+    start, start_weights, result = slot_columns[0], slot_values[0], moments[0]
     threshold = 3.0 + 2.0 * tolerance
     for i in range(k):
         n = counts[i]
         for c in range(n):
-            raw_xy[c] = points[order[starts[i] + c]]
+            j = order[starts[i] + c]
+            raw_xy[c, 0], raw_xy[c, 1] = points[j, 0], points[j, 1]
         frame = _normalise(raw_xy, n, xy)
         collinear = _extreme_points(xy, n, features, frame[3] > 0.0, start, start_weights)
         if exact[i]:
-            outcome = _solve(
-                xy, features, n + 2, start, start_weights, threshold, max_rounds,
-                start_newton_steps, workspace, moments,
+            status[i] = _solve(
+                xy, features, n + 2, threshold, max_rounds, start_newton_steps,
+                slot_columns, slot_values, cand_lifted, cand_features, moments, hessian,
             )  # fmt: skip
-            status[i] = outcome
         else:
-            _covariance_moments(features, n, collinear, moments)
+            _covariance_moments(features, n, collinear, result)
             status[i] = STATUS_EXACT_CAP
         if status[i] == STATUS_SOLVER_FAILURE or not _finish(
-            moments, raw_xy, n, frame, min_semi_axis, rows[i]
+            result, raw_xy, n, frame, min_semi_axis, rows[i]
         ):
-            _covariance_moments(features, n, collinear, moments)
-            _finish(moments, raw_xy, n, frame, min_semi_axis, rows[i])
+            _covariance_moments(features, n, collinear, result)
+            _finish(result, raw_xy, n, frame, min_semi_axis, rows[i])
             status[i] = STATUS_SOLVER_FAILURE
     return rows, status, INPUT_OK, 0
 
@@ -135,40 +145,27 @@ def fit_ellipses(
 @kernel
 def exact_clusters(counts: np.ndarray, max_exact: int) -> np.ndarray:
     """The clusters that get an exact ellipse: all if ``max_exact < 0``, else the
-    ``max_exact`` with the most points (stable: ties go to the lower label)."""
+    ``max_exact`` with the most points, ties to the lower label (the reference's stable
+    sort). A histogram of the counts, not a sort: compiling ``np.argsort`` costs seconds."""
     k = counts.shape[0]
     exact = np.ones(k, dtype=np.bool_)
     if max_exact < 0 or k <= max_exact:
         return exact
-    exact[:] = False
-    ranking = np.argsort(-counts, kind="mergesort")
-    for r in range(max_exact):
-        exact[ranking[r]] = True
+    histogram = np.zeros(counts.max() + 1, dtype=np.int64)
+    for i in range(k):
+        histogram[counts[i]] += 1
+    boundary, above = counts.max(), 0
+    while above + histogram[boundary] < max_exact:
+        above += histogram[boundary]
+        boundary -= 1
+    ties_left = max_exact - above
+    for i in range(k):
+        if counts[i] > boundary:
+            continue
+        exact[i] = counts[i] == boundary and ties_left > 0
+        if exact[i]:
+            ties_left -= 1
     return exact
-
-
-@kernel
-def _scratch() -> tuple:
-    """Scratch arrays, allocated once per kernel call (an allocation costs more than a
-    cluster's arithmetic): candidate columns, weights, candidate lifted points and
-    features, moments, inverse, Newton matrix, its solution, active slots; start columns,
-    start weights, result moments, Newton direction."""
-    slots = SUPPORT_SLOTS
-    return (
-        np.empty(slots, dtype=np.int64),
-        np.empty(slots),
-        np.empty((slots, 3)),
-        np.empty((slots, 6)),
-        np.empty(6),
-        np.empty(6),
-        np.empty((slots, slots)),
-        np.empty(slots),
-        np.empty(slots, dtype=np.int64),
-        np.empty(slots, dtype=np.int64),
-        np.empty(slots),
-        np.empty(6),
-        np.empty(slots),
-    )
 
 
 @kernel
@@ -176,8 +173,8 @@ def _normalise(raw_xy: np.ndarray, n: int, xy: np.ndarray) -> tuple:
     """Copies of the first point in columns ``n, n+1``; ``xy`` = the points shifted to the
     bounding-box centre and divided by the half-size. Returns (origin x, y, scale,
     is_point as 1.0 or 0.0)."""
-    raw_xy[n] = raw_xy[0]
-    raw_xy[n + 1] = raw_xy[0]
+    for copy in (n, n + 1):
+        raw_xy[copy, 0], raw_xy[copy, 1] = raw_xy[0, 0], raw_xy[0, 1]
     low_x = high_x = raw_xy[0, 0]
     low_y = high_y = raw_xy[0, 1]
     for c in range(1, n):
@@ -236,7 +233,7 @@ def _extreme_points(
     cos_t, sin_t = math.cos(theta), math.sin(theta)
     along_max = along_min = xy[0, 0] * cos_t + xy[0, 1] * sin_t
     across_max = across_min = xy[0, 1] * cos_t - xy[0, 0] * sin_t
-    start[:4] = 0
+    start[0] = start[1] = start[2] = start[3] = 0
     for c in range(1, n):
         along = xy[c, 0] * cos_t + xy[c, 1] * sin_t
         across = xy[c, 1] * cos_t - xy[c, 0] * sin_t
@@ -248,9 +245,10 @@ def _extreme_points(
             across_max, start[2] = across, c
         if across < across_min:
             across_min, start[3] = across, c
-    start[4:] = start[0]
-    weights[:4] = 0.25
-    weights[4:] = 0.0
+    for s in range(SUPPORT_SLOTS):
+        weights[s] = 0.25 if s < 4 else 0.0
+        if s >= 4:
+            start[s] = start[0]
     collinear = across_max - across_min < COLLINEAR_THICKNESS or is_point
     if collinear:
         mid_along = 0.5 * (along_max + along_min)
@@ -260,8 +258,8 @@ def _extreme_points(
             xy[column, 0] = mid_along * cos_t - across * sin_t
             xy[column, 1] = mid_along * sin_t + across * cos_t
         if is_point:
-            xy[:, 0] = 1.0
-            xy[:, 1] = 0.0
+            for c in range(n):
+                xy[c, 0], xy[c, 1] = 1.0, 0.0
             xy[n, 0] = xy[n + 1, 0] = -1.0
             xy[n, 1], xy[n + 1, 1] = 0.5, -0.5
         _set_features(xy, n + 2, features)
@@ -275,7 +273,8 @@ def _covariance_moments(features: np.ndarray, n: int, collinear: bool, moments: 
     collinear): the fallback's covariance ellipse."""
     width = n + 2 if collinear else n
     share = 1.0 / width
-    moments[:] = 0.0
+    for f in range(6):
+        moments[f] = 0.0
     for c in range(width):
         for f in range(6):
             moments[f] += share * features[c, f]
@@ -322,33 +321,39 @@ def _solve(
     xy: np.ndarray,
     features: np.ndarray,
     width: int,
-    start: np.ndarray,
-    start_weights: np.ndarray,
     threshold: float,
     max_rounds: int,
     start_newton_steps: int,
-    workspace: tuple,
+    slot_columns: np.ndarray,
+    slot_values: np.ndarray,
+    cand_lifted: np.ndarray,
+    cand_features: np.ndarray,
     moments: np.ndarray,
+    hessian: np.ndarray,
 ) -> int:
     """The active-set Newton method on one cluster (see
-    :func:`zcbf_gym.perception.ellipse_solvers.active_set_newton`): the raw moments of the
-    final weights in ``moments``; returns :data:`STATUS_CERTIFIED`,
-    :data:`STATUS_ITERATION_CAP` or :data:`STATUS_SOLVER_FAILURE` (not finite)."""
-    candidates, weights, cand_lifted, cand_features = workspace[:4]
-    inverse = workspace[5]
+    :func:`zcbf_gym.perception.ellipse_solvers.active_set_newton`) from the start in row 0
+    of ``slot_columns, slot_values``: the raw moments of the final weights in
+    ``moments[0]``; returns :data:`STATUS_CERTIFIED`, :data:`STATUS_ITERATION_CAP` or
+    :data:`STATUS_SOLVER_FAILURE` (not finite). Scratch: see :func:`fit_ellipses`."""
+    start, candidates = slot_columns[0], slot_columns[1]
+    weights, result, inverse = slot_values[1], moments[0], moments[2]
     for s in range(SUPPORT_SLOTS):
         column = start[s]
         candidates[s] = column
-        weights[s] = start_weights[s]
+        weights[s] = slot_values[0, s]
         cand_lifted[s, 0], cand_lifted[s, 1], cand_lifted[s, 2] = xy[column, 0], xy[column, 1], 1.0
-        cand_features[s] = features[column]
+        for f in range(6):
+            cand_features[s, f] = features[column, f]
     for _ in range(start_newton_steps):
-        if not _newton_step(weights, cand_lifted, cand_features, workspace):
+        if not _newton_step(
+            cand_lifted, cand_features, slot_columns, slot_values, moments, hessian
+        ):
             return STATUS_SOLVER_FAILURE
     rounds = 0
     while True:
-        _moments(weights, cand_features, moments)
-        _inverse_moment(moments, inverse)
+        _moments(weights, cand_features, result)
+        _inverse_moment(result, inverse)
         worst, largest = 0, -np.inf
         for c in range(width):
             value = features[c, 0] * inverse[0]
@@ -368,8 +373,11 @@ def _solve(
         cand_lifted[slot, 0], cand_lifted[slot, 1], cand_lifted[slot, 2] = (
             xy[worst, 0], xy[worst, 1], 1.0,
         )  # fmt: skip
-        cand_features[slot] = features[worst]
-        if not _newton_step(weights, cand_lifted, cand_features, workspace):
+        for f in range(6):
+            cand_features[slot, f] = features[worst, f]
+        if not _newton_step(
+            cand_lifted, cand_features, slot_columns, slot_values, moments, hessian
+        ):
             return STATUS_SOLVER_FAILURE
 
 
@@ -403,12 +411,18 @@ def _enter(candidates: np.ndarray, weights: np.ndarray, worst: int, largest: flo
 
 @kernel
 def _newton_step(
-    weights: np.ndarray, cand_lifted: np.ndarray, cand_features: np.ndarray, workspace: tuple
+    cand_lifted: np.ndarray,
+    cand_features: np.ndarray,
+    slot_columns: np.ndarray,
+    slot_values: np.ndarray,
+    moments: np.ndarray,
+    hessian: np.ndarray,
 ) -> bool:
-    """One Newton step of ``log det X(u)`` on the face ``u > 0``, cut by the ratio test
-    (in place); False if it is not finite."""
-    raw, inverse, hessian, solution, active = workspace[4:9]
-    full = workspace[12]
+    """One Newton step of ``log det X(u)`` on the face ``u > 0`` of the weights
+    ``slot_values[1]``, cut by the ratio test (in place); False if it is not finite."""
+    active = slot_columns[2]
+    weights, solution, full = slot_values[1], slot_values[2], slot_values[3]
+    raw, inverse = moments[1], moments[2]
     _moments(weights, cand_features, raw)
     _inverse_moment(raw, inverse)
     i0, i1, i2, i3, i4, i5 = inverse[0], inverse[1], inverse[2], inverse[3], inverse[4], inverse[5]
@@ -428,7 +442,8 @@ def _newton_step(
             hessian[a, b] = gram * gram + (NEWTON_RIDGE if a == b else 0.0)
     if not _solve_ones(hessian, n_active, solution):
         return False
-    full[:] = 0.0
+    for s in range(SUPPORT_SLOTS):
+        full[s] = 0.0
     for a in range(n_active):
         full[active[a]] = solution[a]
     total = _pairwise_sum8(full)
@@ -450,7 +465,8 @@ def _solve_ones(matrix: np.ndarray, n: int, solution: np.ndarray) -> bool:
     """Solve ``matrix[:n, :n] y = 1`` (symmetric positive definite) in place by the
     elimination of :func:`zcbf_gym.perception.ellipse_solvers.solve_symmetric_positive`,
     same operations in the same order; False if a pivot is not positive and finite."""
-    solution[:n] = 1.0
+    for j in range(n):
+        solution[j] = 1.0
     for j in range(n):
         pivot = matrix[j, j]
         if not (pivot > 0.0 and math.isfinite(pivot)):
