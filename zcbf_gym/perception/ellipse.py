@@ -30,6 +30,31 @@ except the baseline, all stopped by the certificate above):
 - ``"khachiyan"``: the textbook iteration (toward steps only, ``X`` rebuilt and inverted
   every step, uniform start), one cluster at a time -- the benchmark baseline.
 
+Backends (``backend`` argument, ``PerceptionConfig.backend``): ``"numba"`` (default) runs
+``"fast"`` for all clusters in one call of the compiled kernel
+:mod:`zcbf_gym.perception.kernels.ellipse`; ``"numpy"`` runs the batched reference. They
+agree bit for bit (the reference sums in a fixed order for that, see the kernel module).
+The reference methods and a warm start always run the numpy code.
+
+Caps bound the worst case of a scan; each capped row still encloses every point and is
+reported in the status that :func:`fit_ellipses` returns (:func:`fallback_counts` makes
+the pipeline's diagnostics of it):
+
+- ``max_exact``: only the clusters with the most points get the exact ellipse, the others
+  the covariance ellipse of their points rescaled to enclose them (a few more loops over
+  their points instead of rounds of Newton steps);
+- ``max_iterations``: a cluster that runs out keeps its last certificate ellipse rescaled
+  to enclose every point;
+- a non-finite solver result (a guard; never seen) is replaced by the covariance ellipse.
+
+Measured with ``python scripts/benchmark_ellipse_kernel.py`` (shared 2-core machine under
+load, ``np.add`` on 8 floats at 0.65-0.96 us): 20 obstacles, 360 beams, 18 clusters per
+scan: kernel 28 us per scan, numpy reference 2.6 ms; 4000 random beams, 208 clusters:
+kernel 0.28 ms with ``max_exact=64`` (0.36 ms without), reference 0.17 s. With the caps
+a scan costs at most ``max_iterations + 2`` passes over the points of the ``max_exact``
+largest clusters plus a few passes over the others. First call: 15 s compiling with an
+empty cache, 0.5 s loading from it.
+
 No convex hull is taken: ``M_j`` is a convex quadratic in the point, so its maximum over a
 cluster is always at a hull vertex and interior points never receive weight; one check
 of all points costs one small matmul, less than a Qhull call per cluster.

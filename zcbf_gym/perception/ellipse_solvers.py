@@ -21,8 +21,12 @@ plus ``max_j V_j`` per cluster, so the caller can build the enclosing ellipse.
   test keeps the weights non-negative and drops the point that reaches zero. Newton
   converges quadratically, so a round or two after a good start usually certifies.
   Everything is elementwise on ``(k, w)``, ``(k, C)`` and ``(k, C, C)`` arrays plus one
-  batched ``np.linalg.solve`` per Newton step: the cost is the number of numpy calls, not
-  the number of points.
+  batched elimination per Newton step: the cost is the number of numpy calls, not the
+  number of points. Sums run in a fixed order (no BLAS or LAPACK) so that the compiled
+  kernel :mod:`zcbf_gym.perception.kernels.ellipse` gives the same bits; that made this
+  reference 1.5x slower than with ``np.matmul``/``np.linalg.solve`` (ellipse stage on the
+  20-obstacle scene of ``scripts/benchmark_ellipse_kernel.py``, the code of commit 58c12fb
+  loaded beside this one in one process, interleaved).
 - :func:`todd_yildirim`: Khachiyan's coordinate steps plus away steps (Todd & Yildirim
   2007) on all points, with rank-one updates (the previous default, kept for comparison).
 - :func:`textbook_khachiyan`: the original iteration, one cluster at a time, uniform start,
@@ -234,7 +238,12 @@ def _newton_step(
     active = weights > 0.0
     both = active[:, :, None] & active[:, None, :]
     hessian = np.where(both, gram * gram + _RIDGE_EYE, _EYE)
-    solution = solve_symmetric_positive(hessian, active.astype(np.float64))
+    # Slots empty in every row are identity rows: only the leading block needs solving.
+    used = int(np.flatnonzero(active.any(axis=0)).max(initial=0)) + 1
+    solution = np.zeros_like(weights)
+    solution[:, :used] = solve_symmetric_positive(
+        hessian[:, :used, :used], active[:, :used].astype(np.float64)
+    )
     direction = weights - solution / solution.sum(axis=1, keepdims=True)
     shrinking = direction < 0.0
     limit = np.where(shrinking, weights, np.inf) / np.where(shrinking, -direction, 1.0)

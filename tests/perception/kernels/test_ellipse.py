@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from zcbf_gym.perception import LocalPerception, PerceptionConfig
 from zcbf_gym.perception import ellipse_solvers as solvers
 from zcbf_gym.perception.clustering import cluster_points
 from zcbf_gym.perception.ellipse import (
@@ -217,3 +218,34 @@ def test_matches_reference_on_every_recorded_scan(real_scans) -> None:
         compiled, reference = both(points, labels, k)
         assert_same(compiled, reference)
         assert_enclosed(compiled[0], points, labels, 0.03)
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_pipeline_reports_the_fallbacks(scan_of, scene_of, backend: str) -> None:
+    rng = np.random.default_rng(5)
+    pose = np.array([0.5, -0.2, 0.3])
+    recorded = scan_of(scene_of(rng, 20, pose), pose, noise_std=0.01, rng=rng)
+    config = PerceptionConfig(backend=backend, max_exact_ellipses=2, ellipse_max_iterations=1)
+    diagnostics = LocalPerception(config).update(recorded, pose, 0.0).diagnostics
+    assert diagnostics["n_clusters"] > 2
+    assert diagnostics["n_ellipse_capped"] == diagnostics["n_clusters"] - 2
+    assert diagnostics["n_ellipse_fallback"] == (
+        diagnostics["n_ellipse_capped"] + diagnostics["n_ellipse_unconverged"]
+    )
+    assert diagnostics["n_ellipse_failed"] == 0
+    default = LocalPerception(PerceptionConfig(backend=backend)).update(recorded, pose, 0.0)
+    assert default.diagnostics["n_ellipse_fallback"] == 0
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "error"),
+    [
+        ("max_exact_ellipses", -1, ValueError),
+        ("max_exact_ellipses", 2.5, TypeError),
+        ("ellipse_max_iterations", 0, ValueError),
+        ("ellipse_max_iterations", True, TypeError),
+    ],
+)
+def test_config_caps_are_validated(field: str, value, error: type) -> None:
+    with pytest.raises(error, match=field):
+        PerceptionConfig(**{field: value})

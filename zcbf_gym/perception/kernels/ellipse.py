@@ -7,10 +7,18 @@ the same algorithm runs one cluster after another in plain loops: the same norma
 the same start (extreme points along the principal axes, virtual points for collinear
 clusters), one Newton step on the start face, then rounds of the certificate check, the
 Khachiyan entering step and one Newton step, stopped by the same certificate
-``max_j M_j <= 3 + 2 tolerance``, and the same rescaling to enclose every point. Sums run
-in the order numpy sums them where numpy's order is fixed (the pairwise sum of the eight
-slot weights); elsewhere (BLAS dot products, LAPACK's LU) the kernel sums in order, so the
-two backends agree to rounding, and the tests check 1e-9.
+``max_j M_j <= 3 + 2 tolerance``, and the same rescaling to enclose every point.
+
+Every floating-point operation is the reference's, in the reference's order, so the two
+backends agree bit for bit (measured: identical rows on the 13861 clusters of the recorded
+bag and on 200 synthetic 20-obstacle scans; the tests check 1e-9). That took changes to
+the reference, each explained where it is made: its dot products and sums are written
+term by term instead of BLAS calls (whose rounding depends on the row's SIMD lane, so
+identical padding copies of a point got different values and one was picked as the worst
+point), its features are C-ordered (numpy sums along a contiguous axis pairwise), and its
+Newton systems are solved by one fixed elimination instead of LAPACK (a regular polygon
+has exact ties that the last bit breaks). Where numpy's order is its own (the pairwise sum
+of the eight slot weights), the kernel copies it.
 
 Caps that bound the worst case (the reference applies the same ones):
 - at most ``max_exact`` clusters get the exact ellipse, those with the most points (ties:
