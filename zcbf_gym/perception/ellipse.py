@@ -343,9 +343,11 @@ def _fit_compiled(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The kernel call; it checks the values (finite points, labels in range, no empty
     cluster) in its first pass over the points, which costs less than numpy's checks."""
+    # Contiguous arrays only: another memory layout would compile another specialisation
+    # (seconds) in the middle of an episode.
     rows, status, problem, where = ellipse_kernels.fit_ellipses(
-        points,
-        labels,
+        np.ascontiguousarray(points),
+        np.ascontiguousarray(labels),
         int(n_clusters),
         float(tolerance),
         float(min_semi_axis),

@@ -249,3 +249,11 @@ def test_pipeline_reports_the_fallbacks(scan_of, scene_of, backend: str) -> None
 def test_config_caps_are_validated(field: str, value, error: type) -> None:
     with pytest.raises(error, match=field):
         PerceptionConfig(**{field: value})
+
+
+def test_one_compiled_signature_whatever_the_input_layout() -> None:
+    wide = np.random.default_rng(0).normal(size=(30, 3))
+    labels = np.repeat(np.arange(3), 10).astype(np.int32)
+    fit_ellipses(wide[:, :2], labels, 3)  # a strided view and int32 labels
+    fit_ellipses(np.ascontiguousarray(wide[:, :2]), labels.astype(np.int64), 3)
+    assert len(kernels.fit_ellipses.signatures) == 1
