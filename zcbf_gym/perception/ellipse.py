@@ -70,6 +70,8 @@ cluster with a relative margin of ``1e-9`` on both semi-axes, so that
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from zcbf_gym.perception import ellipse_solvers as solvers
@@ -381,7 +383,7 @@ def _validated(
     if values and not np.all(np.isfinite(points)):
         raise ValueError("points must be finite")
     labels = np.asarray(labels)
-    if labels.shape != (points.shape[0],) or not np.issubdtype(labels.dtype, np.integer):
+    if labels.shape != (points.shape[0],) or labels.dtype.kind not in "iu":
         raise ValueError(f"labels must be an integer array of shape ({points.shape[0]},)")
     labels = labels.astype(np.int64, copy=False)
     if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 0:
@@ -390,7 +392,7 @@ def _validated(
         raise ValueError(f"labels must lie in -1 .. n_clusters-1 = {n_clusters - 1}")
     if not (0.0 < tolerance < 1.0):
         raise ValueError(f"tolerance must be in (0, 1), got {tolerance}")
-    if not (np.isfinite(min_semi_axis) and min_semi_axis > 0.0):
+    if not (math.isfinite(min_semi_axis) and min_semi_axis > 0.0):
         raise ValueError(f"min_semi_axis must be finite and > 0 [m], got {min_semi_axis}")
     if method not in ELLIPSE_METHODS:
         raise ValueError(f"method must be one of {ELLIPSE_METHODS}, got {method!r}")
