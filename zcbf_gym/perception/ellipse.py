@@ -47,13 +47,13 @@ the pipeline's diagnostics of it):
   to enclose every point;
 - a non-finite solver result (a guard; never seen) is replaced by the covariance ellipse.
 
-Measured with ``python scripts/benchmark_ellipse_kernel.py`` (shared 2-core machine under
-load, ``np.add`` on 8 floats at 0.65-0.96 us): 20 obstacles, 360 beams, 18 clusters per
-scan: kernel 28 us per scan, numpy reference 2.6 ms; 4000 random beams, 208 clusters:
-kernel 0.28 ms with ``max_exact=64`` (0.36 ms without), reference 0.17 s. With the caps
-a scan costs at most ``max_iterations + 2`` passes over the points of the ``max_exact``
-largest clusters plus a few passes over the others. First call: 15 s compiling with an
-empty cache, 0.5 s loading from it.
+Measured with ``python scripts/benchmark_ellipse_kernel.py`` (shared 2-core machine,
+``np.add`` on 8 floats at 0.55-0.97 us): 20 obstacles, 360 beams, 18 clusters per scan:
+kernel 25 us per scan, numpy reference 1.8 ms; 4000 random beams, 208 clusters: kernel
+0.27 ms with ``max_exact=64`` (0.35 ms without), reference 0.19 s. With the caps a scan
+costs at most about ``max_iterations + 5`` passes over the points of the ``max_exact``
+largest clusters plus a few passes over the others. First call: 11 s compiling with an
+empty cache, 0.3 s loading from it.
 
 No convex hull is taken: ``M_j`` is a convex quadratic in the point, so its maximum over a
 cluster is always at a hull vertex and interior points never receive weight; one check

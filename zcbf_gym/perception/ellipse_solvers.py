@@ -24,9 +24,9 @@ plus ``max_j V_j`` per cluster, so the caller can build the enclosing ellipse.
   batched elimination per Newton step: the cost is the number of numpy calls, not the
   number of points. Sums run in a fixed order (no BLAS or LAPACK) so that the compiled
   kernel :mod:`zcbf_gym.perception.kernels.ellipse` gives the same bits; that made this
-  reference 1.5x slower than with ``np.matmul``/``np.linalg.solve`` (ellipse stage on the
-  20-obstacle scene of ``scripts/benchmark_ellipse_kernel.py``, the code of commit 58c12fb
-  loaded beside this one in one process, interleaved).
+  reference 1.4-1.5x slower than with ``np.matmul``/``np.linalg.solve`` (ellipse stage
+  on the 20-obstacle scene of ``scripts/benchmark_ellipse_kernel.py``, the code of commit
+  58c12fb loaded beside this one in one process, interleaved; 0.93 vs 1.31 ms per scan).
 - :func:`todd_yildirim`: Khachiyan's coordinate steps plus away steps (Todd & Yildirim
   2007) on all points, with rank-one updates (the previous default, kept for comparison).
 - :func:`textbook_khachiyan`: the original iteration, one cluster at a time, uniform start,
