@@ -96,29 +96,9 @@ def fit_ellipses(
     k = n_clusters
     rows = np.empty((k, 5))
     status = np.zeros(k, dtype=np.int64)
-    counts = np.zeros(k, dtype=np.int64)
-    for j in range(labels.shape[0]):
-        label = labels[j]
-        if not (math.isfinite(points[j, 0]) and math.isfinite(points[j, 1])):
-            return rows, status, INPUT_NOT_FINITE, j
-        if label < -1 or label >= k:
-            return rows, status, INPUT_LABEL_OUT_OF_RANGE, j
-        if label >= 0:
-            counts[label] += 1
-    starts = np.zeros(k + 1, dtype=np.int64)
-    for i in range(k):
-        if counts[i] == 0:
-            return rows, status, INPUT_EMPTY_CLUSTER, i
-        starts[i + 1] = starts[i] + counts[i]
-    order = np.empty(starts[k], dtype=np.int64)
-    fill = np.empty(k, dtype=np.int64)
-    for i in range(k):
-        fill[i] = starts[i]
-    for j in range(labels.shape[0]):
-        label = labels[j]
-        if label >= 0:
-            order[fill[label]] = j
-            fill[label] += 1
+    counts, starts, order, problem, where = _sorted_by_cluster(points, labels, k)
+    if problem != INPUT_OK:
+        return rows, status, problem, where
     exact = exact_clusters(counts, max_exact)
     width = counts.max() + 2 if k else 2
     raw_xy, xy, features = np.empty((width, 2)), np.empty((width, 2)), np.empty((width, 6))
@@ -155,6 +135,37 @@ def fit_ellipses(
             _finish(result, raw_xy, n, frame, min_semi_axis, rows[i])
             status[i] = STATUS_SOLVER_FAILURE
     return rows, status, INPUT_OK, 0
+
+
+@kernel
+def _sorted_by_cluster(points: np.ndarray, labels: np.ndarray, k: int) -> tuple:
+    """Point counts, start offsets and the point indices sorted by cluster (stable, as
+    the reference's ``argsort(kind="stable")``), checking the values on the way. Returns
+    (counts, starts, order, input code, offending point or cluster)."""
+    counts = np.zeros(k, dtype=np.int64)
+    starts = np.zeros(k + 1, dtype=np.int64)
+    for j in range(labels.shape[0]):
+        label = labels[j]
+        if not (math.isfinite(points[j, 0]) and math.isfinite(points[j, 1])):
+            return counts, starts, starts, INPUT_NOT_FINITE, j
+        if label < -1 or label >= k:
+            return counts, starts, starts, INPUT_LABEL_OUT_OF_RANGE, j
+        if label >= 0:
+            counts[label] += 1
+    for i in range(k):
+        if counts[i] == 0:
+            return counts, starts, starts, INPUT_EMPTY_CLUSTER, i
+        starts[i + 1] = starts[i] + counts[i]
+    order = np.empty(starts[k], dtype=np.int64)
+    fill = np.empty(k, dtype=np.int64)
+    for i in range(k):
+        fill[i] = starts[i]
+    for j in range(labels.shape[0]):
+        label = labels[j]
+        if label >= 0:
+            order[fill[label]] = j
+            fill[label] += 1
+    return counts, starts, order, INPUT_OK, 0
 
 
 @kernel
