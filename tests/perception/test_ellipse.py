@@ -181,10 +181,15 @@ def test_area_within_tolerance_of_reference_on_random_blobs(n, stretch, seed) ->
     rng = np.random.default_rng(seed)
     points = rng.normal(size=(n, 2)) * [1.0, stretch] @ np.array([[0.8, 0.6], [-0.6, 0.8]])
     reference = reference_area(points)
-    for method in ELLIPSE_METHODS:
+    for method, backend in [*((m, "numpy") for m in ELLIPSE_METHODS), ("fast", "numba")]:
         # The textbook iteration has no away steps and needs many iterations to 1e-3.
         row = minimum_bounding_ellipse(
-            points, tolerance=1e-3, min_semi_axis=1e-9, method=method, max_iterations=10**5
+            points,
+            tolerance=1e-3,
+            min_semi_axis=1e-9,
+            method=method,
+            max_iterations=10**5,
+            backend=backend,
         )
         assert 1.0 - 1e-6 <= area(row) / reference <= 1.0 + 1e-3 + 1e-8
 
@@ -220,13 +225,14 @@ def cluster_strategy() -> st.SearchStrategy[np.ndarray]:
 @settings(max_examples=200, deadline=None)
 def test_every_point_enclosed_and_rows_valid(clusters, min_axis, max_iterations) -> None:
     points, labels = stacked(clusters)
-    for method in ELLIPSE_METHODS:
+    for method, backend in [*((m, "numpy") for m in ELLIPSE_METHODS), ("fast", "numba")]:
         rows = minimum_bounding_ellipses(
             points,
             labels,
             len(clusters),
             min_semi_axis=min_axis,
             max_iterations=max_iterations,
+            backend=backend,
             method=method,
         )
         assert_valid(rows, clusters, min_axis)
