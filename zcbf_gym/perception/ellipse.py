@@ -30,6 +30,31 @@ except the baseline, all stopped by the certificate above):
 - ``"khachiyan"``: the textbook iteration (toward steps only, ``X`` rebuilt and inverted
   every step, uniform start), one cluster at a time -- the benchmark baseline.
 
+Backends (``backend`` argument, ``PerceptionConfig.backend``): ``"numba"`` (default) runs
+``"fast"`` for all clusters in one call of the compiled kernel
+:mod:`zcbf_gym.perception.kernels.ellipse`; ``"numpy"`` runs the batched reference. They
+agree bit for bit (the reference sums in a fixed order for that, see the kernel module).
+The reference methods and a warm start always run the numpy code.
+
+Caps bound the worst case of a scan; each capped row still encloses every point and is
+reported in the status that :func:`fit_ellipses` returns (:func:`fallback_counts` makes
+the pipeline's diagnostics of it):
+
+- ``max_exact``: only the clusters with the most points get the exact ellipse, the others
+  the covariance ellipse of their points rescaled to enclose them (a few more loops over
+  their points instead of rounds of Newton steps);
+- ``max_iterations``: a cluster that runs out keeps its last certificate ellipse rescaled
+  to enclose every point;
+- a non-finite solver result (a guard; never seen) is replaced by the covariance ellipse.
+
+Measured with ``python scripts/benchmark_ellipse_kernel.py`` (shared 2-core machine,
+``np.add`` on 8 floats at 0.55-0.97 us): 20 obstacles, 360 beams, 18 clusters per scan:
+kernel 25 us per scan, numpy reference 1.8 ms; 4000 random beams, 208 clusters: kernel
+0.27 ms with ``max_exact=64`` (0.35 ms without), reference 0.19 s. With the caps a scan
+costs at most about ``max_iterations + 5`` passes over the points of the ``max_exact``
+largest clusters plus a few passes over the others. First call: 11 s compiling with an
+empty cache, 0.3 s loading from it.
+
 No convex hull is taken: ``M_j`` is a convex quadratic in the point, so its maximum over a
 cluster is always at a hull vertex and interior points never receive weight; one check
 of all points costs one small matmul, less than a Qhull call per cluster.
@@ -45,26 +70,43 @@ cluster with a relative margin of ``1e-9`` on both semi-axes, so that
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from zcbf_gym.perception import ellipse_solvers as solvers
+from zcbf_gym.perception.ellipse_padding import NEWTON_WARM_BAND, WARM_BAND, PaddedClusters
+from zcbf_gym.perception.ellipse_solvers import COLLINEAR_THICKNESS, ENCLOSURE_MARGIN
+from zcbf_gym.perception.kernels import ellipse as ellipse_kernels
+
+__all__ = [
+    "BACKENDS",
+    "COLLINEAR_THICKNESS",
+    "ELLIPSE_METHODS",
+    "ENCLOSURE_MARGIN",
+    "NEWTON_WARM_BAND",
+    "STATUS_CERTIFIED",
+    "STATUS_EXACT_CAP",
+    "STATUS_ITERATION_CAP",
+    "STATUS_SOLVER_FAILURE",
+    "WARM_BAND",
+    "ellipse_shape_matrices",
+    "ellipse_values",
+    "fallback_counts",
+    "fit_ellipses",
+    "minimum_bounding_ellipse",
+    "minimum_bounding_ellipses",
+]
 
 ELLIPSE_METHODS = ("fast", "todd-yildirim", "khachiyan")
 DEFAULT_TOLERANCE = 5e-3
 DEFAULT_MIN_SEMI_AXIS = 0.02
 DEFAULT_MAX_ITERATIONS = 1000
-
-ENCLOSURE_MARGIN = 1e-9
-# A cluster thinner than this (relative to its half-size) is treated as collinear.
-COLLINEAR_THICKNESS = 1e-3
-# Todd-Yildirim warm start: points whose value under the previous ellipse is within this
-# fraction of the largest one start in the support.
-WARM_BAND = 0.05
-# The same for the Newton method's sector maxima. Wide, because with 1 cm range noise on
-# 5-30 cm clusters the old support points' values scatter by tens of percent (measured:
-# 0.05-0.3 leave most rows cold; 0.5 gives the fewest rounds; all sectors give more).
-NEWTON_WARM_BAND = 0.5
-_DIMENSION_PLUS_ONE = 3.0
+STATUS_CERTIFIED = ellipse_kernels.STATUS_CERTIFIED
+STATUS_ITERATION_CAP = ellipse_kernels.STATUS_ITERATION_CAP
+STATUS_EXACT_CAP = ellipse_kernels.STATUS_EXACT_CAP
+STATUS_SOLVER_FAILURE = ellipse_kernels.STATUS_SOLVER_FAILURE
+BACKENDS = ("numba", "numpy")
 
 
 def minimum_bounding_ellipses(
@@ -77,8 +119,40 @@ def minimum_bounding_ellipses(
     warm_start: np.ndarray | None = None,
     method: str = "fast",
     max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    max_exact: int | None = None,
+    backend: str = "numba",
 ) -> np.ndarray:
-    """Minimum-area enclosing ellipse of every cluster.
+    """Minimum-area enclosing ellipse of every cluster: the rows of :func:`fit_ellipses`."""
+    return fit_ellipses(
+        points,
+        labels,
+        n_clusters,
+        tolerance=tolerance,
+        min_semi_axis=min_semi_axis,
+        warm_start=warm_start,
+        method=method,
+        max_iterations=max_iterations,
+        max_exact=max_exact,
+        backend=backend,
+    )[0]
+
+
+def fit_ellipses(
+    points: np.ndarray,
+    labels: np.ndarray,
+    n_clusters: int,
+    *,
+    tolerance: float = DEFAULT_TOLERANCE,
+    min_semi_axis: float = DEFAULT_MIN_SEMI_AXIS,
+    warm_start: np.ndarray | None = None,
+    method: str = "fast",
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    max_exact: int | None = None,
+    backend: str = "numba",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-area enclosing ellipse of every cluster, and how each one was found.
+
+    Every returned ellipse encloses every point of its cluster, whatever cap applied.
 
     Args:
         points: ``(m, 2)`` points [m].
@@ -93,16 +167,31 @@ def minimum_bounding_ellipses(
             the clusters' tracks; rows with a NaN are ignored (no prior). Only the starting
             weights depend on it, the stopping test does not.
         method: one of :data:`ELLIPSE_METHODS`.
-        max_iterations: iteration cap per cluster (> 0); a cluster stopped by it is still
-            enclosed, only less tight.
+        max_iterations: iteration cap per cluster (> 0; rounds of ``"fast"``); a cluster
+            stopped by it keeps its last certificate ellipse, rescaled to enclose every
+            point, only less tight (status :data:`STATUS_ITERATION_CAP`).
+        max_exact: at most this many clusters (>= 0; ``None``: all) get the exact ellipse,
+            those with the most points (ties: lower label first), since few points mean a
+            small or far obstacle. The others get the covariance ellipse of their points
+            rescaled to enclose them (status :data:`STATUS_EXACT_CAP`), which bounds the
+            worst case of a scan with very many clusters.
+        backend: ``"numba"`` (one compiled kernel call for all clusters,
+            :mod:`zcbf_gym.perception.kernels.ellipse`) or ``"numpy"`` (the batched
+            reference). Both agree to 1e-9; the reference methods ``"todd-yildirim"`` and
+            ``"khachiyan"`` and a warm start always run the numpy code.
 
     Returns:
         ``(k, 5)`` rows ``[x_c, y_c, a, b, theta]`` with ``a >= b >= min_semi_axis`` [m]
-        and ``theta`` in ``(-pi/2, pi/2]`` [rad], the direction of the ``a`` axis.
+        and ``theta`` in ``(-pi/2, pi/2]`` [rad], the direction of the ``a`` axis; and the
+        ``(k,)`` status of each row (:data:`STATUS_CERTIFIED`, :data:`STATUS_ITERATION_CAP`,
+        :data:`STATUS_EXACT_CAP` or :data:`STATUS_SOLVER_FAILURE`, a guard that has not
+        been seen to trigger: the covariance ellipse replaced a non-finite result).
     """
-    points, labels = _validated(points, labels, n_clusters, tolerance, min_semi_axis, method)
-    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-        raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+    _validate_caps(max_iterations, max_exact, backend)
+    compiled = backend == "numba" and method == "fast" and warm_start is None
+    points, labels = _validated(
+        points, labels, n_clusters, tolerance, min_semi_axis, method, values=not compiled
+    )
     if warm_start is not None:
         warm_start = np.asarray(warm_start, dtype=np.float64)
         if warm_start.shape != (n_clusters, 5):
@@ -110,24 +199,71 @@ def minimum_bounding_ellipses(
                 f"warm_start must have shape (n_clusters, 5) = ({n_clusters}, 5), "
                 f"got {warm_start.shape}"
             )
+    if compiled:
+        return _fit_compiled(
+            points, labels, n_clusters, tolerance, min_semi_axis, max_iterations, max_exact
+        )
     if n_clusters == 0:
-        return np.empty((0, 5))
-    clusters = _PaddedClusters(points, labels, n_clusters)
+        return np.empty((0, 5)), np.empty(0, dtype=np.int64)
+    clusters = PaddedClusters(points, labels, n_clusters)
+    exact = solvers.exact_clusters(clusters.counts, max_exact)
+    status = np.where(exact, STATUS_CERTIFIED, STATUS_EXACT_CAP)
+    raw = solvers.raw_moments(clusters.covariance_weights(), clusters.features)
+    if exact.any():
+        rows = np.flatnonzero(exact)
+        raw[rows], certified = _exact_moments(
+            clusters, rows, warm_start, method, tolerance, max_iterations
+        )
+        status[rows[~certified]] = STATUS_ITERATION_CAP
+    ellipses = clusters.ellipses(raw, float(min_semi_axis))
+    failed = ~np.isfinite(ellipses).all(axis=1)
+    if failed.any():
+        fallback = solvers.raw_moments(clusters.covariance_weights(), clusters.features)
+        ellipses[failed] = clusters.ellipses(fallback, float(min_semi_axis))[failed]
+        status[failed] = STATUS_SOLVER_FAILURE
+    return ellipses, status
+
+
+def fallback_counts(status: np.ndarray) -> dict[str, int]:
+    """Diagnostics of :func:`fit_ellipses`' status: ``n_ellipse_fallback`` rows not
+    certified, of them ``n_ellipse_capped`` beyond ``max_exact``,
+    ``n_ellipse_unconverged`` out of iterations, ``n_ellipse_failed`` solver failures."""
+    counts = np.bincount(status, minlength=4)
+    return {
+        "n_ellipse_fallback": int(status.size - counts[STATUS_CERTIFIED]),
+        "n_ellipse_capped": int(counts[STATUS_EXACT_CAP]),
+        "n_ellipse_unconverged": int(counts[STATUS_ITERATION_CAP]),
+        "n_ellipse_failed": int(counts[STATUS_SOLVER_FAILURE]),
+    }
+
+
+def _exact_moments(
+    clusters: PaddedClusters,
+    rows: np.ndarray,
+    warm_start: np.ndarray | None,
+    method: str,
+    tolerance: float,
+    max_iterations: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Raw moments of the solver's weights for the clusters ``rows``, and whether each
+    one is certified (``max_j M_j <= 3 + 2 tolerance``)."""
+    features, lifted = clusters.features[rows], clusters.lifted[rows]
     if method == "fast":
         start, start_weights = clusters.newton_start(warm_start)
-        raw, _, _ = solvers.active_set_newton(
-            clusters.features, clusters.lifted, start, start_weights, tolerance, max_iterations
+        raw, largest, _ = solvers.active_set_newton(
+            features, lifted, start[rows], start_weights[rows], tolerance, max_iterations
         )
     else:
         if method == "khachiyan":
             weights = solvers.textbook_weights(
-                clusters.lifted, clusters.counts, tolerance, max_iterations
+                lifted, clusters.counts[rows], tolerance, max_iterations
             )
         else:
-            initial = clusters.warm_weights(warm_start)
-            weights, _ = solvers.todd_yildirim(clusters.lifted, initial, tolerance, max_iterations)
-        raw = solvers.raw_moments(weights, clusters.features)
-    return clusters.ellipses(raw, float(min_semi_axis))
+            initial = clusters.warm_weights(warm_start)[rows]
+            weights, _ = solvers.todd_yildirim(lifted, initial, tolerance, max_iterations)
+        raw = solvers.raw_moments(weights, features)
+        largest = solvers.values(features, solvers.inverse_moment(raw)).max(axis=1)
+    return raw, largest <= 3.0 + 2.0 * tolerance
 
 
 def minimum_bounding_ellipse(
@@ -138,6 +274,7 @@ def minimum_bounding_ellipse(
     warm_start: np.ndarray | None = None,
     method: str = "fast",
     max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    backend: str = "numba",
 ) -> np.ndarray:
     """Minimum-area enclosing ellipse ``[x_c, y_c, a, b, theta]`` of one cluster.
 
@@ -157,6 +294,7 @@ def minimum_bounding_ellipse(
         warm_start=warm,
         method=method,
         max_iterations=max_iterations,
+        backend=backend,
     )[0]
 
 
@@ -187,192 +325,45 @@ def ellipse_values(ellipses: np.ndarray, points: np.ndarray) -> np.ndarray:
     return (along / ellipses[:, 2:3]) ** 2 + (across / ellipses[:, 3:4]) ** 2
 
 
-class _PaddedClusters:
-    """Clusters padded to ``(k, w)`` coordinate arrays, ``w = p_max + 2``, normalised.
-
-    Each cluster is shifted to its bounding-box centre and divided by its half-size (the
-    problem is affine invariant, so this only helps conditioning). Padding repeats the
-    last real point, which changes neither the maximum of ``V`` nor the argmax (the first
-    occurrence wins). The last two columns hold the virtual points of collinear clusters
-    (else copies of the first point); a single point gets a dummy triangle there.
-    """
-
-    def __init__(self, points: np.ndarray, labels: np.ndarray, n_clusters: int) -> None:
-        member = np.flatnonzero(labels >= 0)
-        member_labels = labels[member]
-        counts = np.bincount(member_labels, minlength=n_clusters)
-        if not counts.all():
-            missing = int(np.flatnonzero(counts == 0)[0])
-            raise ValueError(f"labels: cluster {missing} of n_clusters={n_clusters} has no points")
-        order = member[np.argsort(member_labels, kind="stable")]
-        p_max = int(counts.max())
-        starts = np.cumsum(counts) - counts
-        index = starts[:, None] + np.minimum(np.arange(p_max + 2), counts[:, None] - 1)
-        index[:, p_max:] = starts[:, None]
-        # (k, w, 2) in one gather; x and y below are views of it and of ``lifted``, so
-        # that every array is built with a few whole-batch operations (numpy's per-call
-        # overhead, not arithmetic, is the cost at this size).
-        self.raw = points[order[index]]
-        self.raw_x, self.raw_y = self.raw[:, :, 0], self.raw[:, :, 1]
-        low, high = self.raw.min(axis=1), self.raw.max(axis=1)
-        self.origin = 0.5 * (low + high)
-        half_size = 0.5 * (high - low).max(axis=1)
-        # All points (numerically) identical: a circle; the solver runs on a dummy triangle.
-        self.is_point = half_size <= 1e-9 * np.maximum(1.0, np.abs(self.origin).max(axis=1))
-        self.scale = np.where(self.is_point, 1.0, half_size)
-        inverse_scale = (1.0 / self.scale)[:, None, None]
-        self.lifted = np.ones((*self.raw.shape[:2], 3))
-        self.lifted[:, :, :2] = (self.raw - self.origin[:, None]) * inverse_scale
-        self.x, self.y = self.lifted[:, :, 0], self.lifted[:, :, 1]
-        self.counts = counts
-        self.features = solvers.lifted_features(self.lifted)
-        self.start, self.start_weights = self._extreme_points(p_max)
-
-    def _extreme_points(self, p_max: int) -> tuple[np.ndarray, np.ndarray]:
-        """Start candidates: the extreme points along the principal axes of the real
-        points; for collinear clusters the two virtual points replace the minor-axis ones."""
-        x, y, k = self.x, self.y, self.x.shape[0]
-        real = (np.arange(p_max + 2) < self.counts[:, None]) / self.counts[:, None]
-        _, _, sxx, sxy, syy = solvers.scatter(solvers.raw_moments(real, self.features))
-        theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-        cos_t, sin_t = np.cos(theta)[:, None], np.sin(theta)[:, None]
-        along = x * cos_t + y * sin_t
-        across = y * cos_t - x * sin_t
-        start = np.empty((k, solvers.SUPPORT_SLOTS), dtype=np.int64)
-        start[:, 0], start[:, 1] = along.argmax(axis=1), along.argmin(axis=1)
-        start[:, 2], start[:, 3] = across.argmax(axis=1), across.argmin(axis=1)
-        start[:, 4:] = start[:, :1]
-        weights = np.zeros((k, solvers.SUPPORT_SLOTS))
-        weights[:, :4] = 0.25
-        high, low = across.max(axis=1), across.min(axis=1)
-        collinear = (high - low < COLLINEAR_THICKNESS) | self.is_point
-        if collinear.any():
-            self._add_virtual_points(collinear, along, high, low, cos_t[:, 0], sin_t[:, 0])
-            start[collinear, 2:4] = [p_max, p_max + 1]
-        return start, weights
-
-    def _add_virtual_points(
-        self,
-        collinear: np.ndarray,
-        along: np.ndarray,
-        high: np.ndarray,
-        low: np.ndarray,
-        cos_t: np.ndarray,
-        sin_t: np.ndarray,
-    ) -> None:
-        """Two points at the middle of each collinear segment, 2x the threshold off it (a
-        dummy triangle for single points), in the two extra columns."""
-        mid_along = 0.5 * (along.max(axis=1) + along.min(axis=1))
-        mid_across = 0.5 * (high + low)
-        for column, sign in ((-2, 1.0), (-1, -1.0)):
-            across = mid_across + sign * 2.0 * COLLINEAR_THICKNESS
-            self.x[collinear, column] = (mid_along * cos_t - across * sin_t)[collinear]
-            self.y[collinear, column] = (mid_along * sin_t + across * cos_t)[collinear]
-        if self.is_point.any():
-            self.x[self.is_point] = 1.0
-            self.y[self.is_point] = 0.0
-            self.x[self.is_point, -2:] = -1.0
-            self.y[self.is_point, -2:] = [0.5, -0.5]
-        self.features[collinear] = solvers.lifted_features(self.lifted[collinear])
-
-    def warm_weights(self, warm_start: np.ndarray | None) -> np.ndarray:
-        """Todd-Yildirim start: the extreme points, mixed 50/50 with the points near the
-        boundary of the track's previous ellipse (if any)."""
-        k, width = self.x.shape
-        weights = np.zeros((k, width))
-        np.add.at(weights, (np.arange(k)[:, None], self.start[:, :4]), 0.25)
-        if warm_start is None:
-            return weights
-        has_prior = ~np.isnan(warm_start).any(axis=1) & ~self.is_point
-        if not np.any(has_prior):
-            return weights
-        along, across = self._prior_frame(warm_start, has_prior)
-        values = along * along + across * across
-        relative = values / values.max(axis=1, keepdims=True)
-        near = np.maximum(relative - (1.0 - WARM_BAND), 0.0)
-        weights[has_prior] = 0.5 * weights[has_prior] + 0.5 * near / near.sum(axis=1)[:, None]
-        return weights
-
-    def newton_start(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Start slots and weights of :func:`solvers.active_set_newton`.
-
-        A warm row takes, in each of ``SUPPORT_SLOTS`` angular sectors of the track's
-        previous ellipse, the point with the largest value under that ellipse, and weights
-        equally those within ``NEWTON_WARM_BAND`` of the largest value overall: the points
-        near the old boundary, around which the new support lies. Rows with fewer than
-        three such points keep the cold start."""
-        if warm_start is None:
-            return self.start, self.start_weights
-        has_prior = ~np.isnan(warm_start).any(axis=1) & ~self.is_point
-        if not np.any(has_prior):
-            return self.start, self.start_weights
-        along, across = self._prior_frame(warm_start, has_prior)
-        values = along * along + across * across
-        sectors = solvers.SUPPORT_SLOTS
-        angle = np.arctan2(across, along)
-        sector = np.minimum(
-            ((angle + np.pi) * (sectors / (2.0 * np.pi))).astype(np.int64), sectors - 1
-        )
-        in_sector = sector[:, None, :] == np.arange(sectors)[:, None]
-        masked = np.where(in_sector, values[:, None, :], -1.0)
-        best = masked.argmax(axis=2)
-        best_values = np.take_along_axis(masked, best[:, :, None], axis=2)[:, :, 0]
-        near = best_values >= (1.0 - NEWTON_WARM_BAND) * best_values.max(axis=1, keepdims=True)
-        count = near.sum(axis=1)
-        usable = count >= 3
-        rows = np.flatnonzero(has_prior)[usable]
-        start, weights = self.start.copy(), self.start_weights.copy()
-        start[rows] = best[usable]
-        weights[rows] = near[usable] / count[usable, None]
-        return start, weights
-
-    def _prior_frame(
-        self, warm_start: np.ndarray, has_prior: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Offsets of the points of the rows ``has_prior`` in their previous ellipse's
-        frame, divided by its semi-axes (normalised coordinates)."""
-        prior = warm_start[has_prior]
-        scale = self.scale[has_prior, None]
-        dx = self.x[has_prior] - (prior[:, 0:1] - self.origin[has_prior, 0:1]) / scale
-        dy = self.y[has_prior] - (prior[:, 1:2] - self.origin[has_prior, 1:2]) / scale
-        cos_t, sin_t = np.cos(prior[:, 4:5]), np.sin(prior[:, 4:5])
-        semi = np.maximum(prior[:, 2:4] / scale, 1e-6)
-        return (dx * cos_t + dy * sin_t) / semi[:, 0:1], (dy * cos_t - dx * sin_t) / semi[:, 1:2]
-
-    def ellipses(self, raw: np.ndarray, min_semi_axis: float) -> np.ndarray:
-        """Ellipse rows in world coordinates from the raw moments, rescaled to enclose."""
-        cx, cy, sxx, sxy, syy = solvers.scatter(raw)
-        larger, smaller, theta = solvers.eigen_2x2(sxx, sxy, syy)
-        rows = np.empty((cx.shape[0], 5))
-        rows[:, 0], rows[:, 1], rows[:, 4] = cx, cy, theta
-        rows[:, 2] = np.sqrt(larger)
-        rows[:, 3] = np.maximum(np.sqrt(np.maximum(smaller, 0.0)), 1e-12 * rows[:, 2])
-        # The stretch is measured on the rows as returned (angle and semi-axes rounded),
-        # not on S, so that enclosure holds in the representation the caller uses.
-        largest = _row_values(rows, self.x, self.y).max(axis=1)
-        stretch = np.sqrt(largest) * (1.0 + ENCLOSURE_MARGIN)
-        rows[:, 2:4] *= (stretch * self.scale)[:, None]
-        rows[:, :2] = rows[:, :2] * self.scale[:, None] + self.origin
-        point = self.is_point
-        if point.any():
-            offset_x = self.raw_x[point] - self.origin[point, 0:1]
-            offset_y = self.raw_y[point] - self.origin[point, 1:2]
-            radius = np.sqrt((offset_x * offset_x + offset_y * offset_y).max(axis=1))
-            rows[point, :2] = self.origin[point]
-            rows[point, 2:4] = radius[:, None] * (1.0 + ENCLOSURE_MARGIN)
-            rows[point, 4] = 0.0
-        rows[:, 2:4] = np.maximum(rows[:, 2:4], min_semi_axis)
-        return rows
+def _validate_caps(max_iterations: int, max_exact: int | None, backend: str) -> None:
+    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
+        raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+    if max_exact is not None and (not isinstance(max_exact, (int, np.integer)) or max_exact < 0):
+        raise ValueError(f"max_exact must be None or an integer >= 0, got {max_exact!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
-def _row_values(rows: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """:func:`ellipse_values` on coordinate arrays ``x, y`` ``(k, w)``."""
-    dx = x - rows[:, 0:1]
-    dy = y - rows[:, 1:2]
-    cos_t, sin_t = np.cos(rows[:, 4:5]), np.sin(rows[:, 4:5])
-    along = (dx * cos_t + dy * sin_t) / rows[:, 2:3]
-    across = (dy * cos_t - dx * sin_t) / rows[:, 3:4]
-    return along * along + across * across
+def _fit_compiled(
+    points: np.ndarray,
+    labels: np.ndarray,
+    n_clusters: int,
+    tolerance: float,
+    min_semi_axis: float,
+    max_iterations: int,
+    max_exact: int | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel call; it checks the values (finite points, labels in range, no empty
+    cluster) in its first pass over the points, which costs less than numpy's checks."""
+    # Contiguous arrays only: another memory layout would compile another specialisation
+    # (seconds) in the middle of an episode.
+    rows, status, problem, where = ellipse_kernels.fit_ellipses(
+        np.ascontiguousarray(points),
+        np.ascontiguousarray(labels),
+        int(n_clusters),
+        float(tolerance),
+        float(min_semi_axis),
+        int(max_iterations),
+        -1 if max_exact is None else int(max_exact),
+        solvers.START_NEWTON_STEPS,
+    )
+    if problem == ellipse_kernels.INPUT_NOT_FINITE:
+        raise ValueError(f"points must be finite (point {where} is not)")
+    if problem == ellipse_kernels.INPUT_LABEL_OUT_OF_RANGE:
+        raise ValueError(f"labels must lie in -1 .. n_clusters-1 = {n_clusters - 1}")
+    if problem == ellipse_kernels.INPUT_EMPTY_CLUSTER:
+        raise ValueError(f"labels: cluster {where} of n_clusters={n_clusters} has no points")
+    return rows, status
 
 
 def _validated(
@@ -382,23 +373,26 @@ def _validated(
     tolerance: float,
     min_semi_axis: float,
     method: str,
+    values: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Shapes and parameters always; the values of points and labels only if ``values``
+    (the kernel checks them itself)."""
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 2:
         raise ValueError(f"points must have shape (m, 2), got {points.shape}")
-    if not np.all(np.isfinite(points)):
+    if values and not np.all(np.isfinite(points)):
         raise ValueError("points must be finite")
     labels = np.asarray(labels)
-    if labels.shape != (points.shape[0],) or not np.issubdtype(labels.dtype, np.integer):
+    if labels.shape != (points.shape[0],) or labels.dtype.kind not in "iu":
         raise ValueError(f"labels must be an integer array of shape ({points.shape[0]},)")
     labels = labels.astype(np.int64, copy=False)
     if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 0:
         raise ValueError(f"n_clusters must be an integer >= 0, got {n_clusters!r}")
-    if labels.size and (labels.max() >= n_clusters or labels.min() < -1):
+    if values and labels.size and (labels.max() >= n_clusters or labels.min() < -1):
         raise ValueError(f"labels must lie in -1 .. n_clusters-1 = {n_clusters - 1}")
     if not (0.0 < tolerance < 1.0):
         raise ValueError(f"tolerance must be in (0, 1), got {tolerance}")
-    if not (np.isfinite(min_semi_axis) and min_semi_axis > 0.0):
+    if not (math.isfinite(min_semi_axis) and min_semi_axis > 0.0):
         raise ValueError(f"min_semi_axis must be finite and > 0 [m], got {min_semi_axis}")
     if method not in ELLIPSE_METHODS:
         raise ValueError(f"method must be one of {ELLIPSE_METHODS}, got {method!r}")

@@ -21,8 +21,12 @@ plus ``max_j V_j`` per cluster, so the caller can build the enclosing ellipse.
   test keeps the weights non-negative and drops the point that reaches zero. Newton
   converges quadratically, so a round or two after a good start usually certifies.
   Everything is elementwise on ``(k, w)``, ``(k, C)`` and ``(k, C, C)`` arrays plus one
-  batched ``np.linalg.solve`` per Newton step: the cost is the number of numpy calls, not
-  the number of points.
+  batched elimination per Newton step: the cost is the number of numpy calls, not the
+  number of points. Sums run in a fixed order (no BLAS or LAPACK) so that the compiled
+  kernel :mod:`zcbf_gym.perception.kernels.ellipse` gives the same bits; that made this
+  reference 1.4-1.5x slower than with ``np.matmul``/``np.linalg.solve`` (ellipse stage
+  on the 20-obstacle scene of ``scripts/benchmark_ellipse_kernel.py``, the code of commit
+  58c12fb loaded beside this one in one process, interleaved; 0.93 vs 1.31 ms per scan).
 - :func:`todd_yildirim`: Khachiyan's coordinate steps plus away steps (Todd & Yildirim
   2007) on all points, with rank-one updates (the previous default, kept for comparison).
 - :func:`textbook_khachiyan`: the original iteration, one cluster at a time, uniform start,
@@ -53,6 +57,21 @@ START_NEWTON_STEPS = 1
 NEWTON_RIDGE = 1e-10
 # Weights below this after a ratio-test step are rounding residue of a dropped point.
 DROP_WEIGHT = 1e-12
+# Relative margin on both semi-axes of every returned ellipse, so that enclosure survives
+# rounding in any representation (see :mod:`.ellipse`).
+ENCLOSURE_MARGIN = 1e-9
+# A cluster thinner than this (relative to its half-size) is treated as collinear.
+COLLINEAR_THICKNESS = 1e-3
+
+
+def exact_clusters(counts: np.ndarray, max_exact: int | None) -> np.ndarray:
+    """Mask of the clusters that get the exact ellipse: all if ``max_exact`` is ``None``,
+    else the ``max_exact`` with the most points, ties to the lower label (a stable sort)."""
+    exact = np.ones(counts.shape[0], dtype=bool)
+    if max_exact is not None and counts.shape[0] > max_exact:
+        exact[:] = False
+        exact[np.argsort(-counts, kind="stable")[:max_exact]] = True
+    return exact
 
 
 def quadratic_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -65,7 +84,11 @@ def quadratic_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def lifted_features(lifted: np.ndarray) -> np.ndarray:
     """:func:`quadratic_features` from lifted points ``(k, w, 3)`` ``(x, y, 1)``: two
     gathers and two products instead of six arrays stacked (same values)."""
-    return lifted[:, :, _FEATURE_FIRST] * lifted[:, :, _FEATURE_SECOND] * _FEATURE_FACTOR
+    # C order: the gathers' layout (feature axis outermost) would make the sum over points
+    # in :func:`raw_moments` numpy's pairwise sum instead of the sequential one.
+    return np.multiply(
+        lifted[:, :, _FEATURE_FIRST] * lifted[:, :, _FEATURE_SECOND], _FEATURE_FACTOR, order="C"
+    )
 
 
 def scatter(raw: np.ndarray) -> Moments:
@@ -89,8 +112,16 @@ def inverse_moment(raw: np.ndarray) -> np.ndarray:
 
 
 def values(features: np.ndarray, inverse: np.ndarray) -> np.ndarray:
-    """``M_j = q_j^T X^{-1} q_j``, ``(k, w)``, from :func:`inverse_moment`."""
-    return np.matmul(features, inverse[:, :, None])[:, :, 0]
+    """``M_j = q_j^T X^{-1} q_j``, ``(k, w)``, from :func:`inverse_moment`.
+
+    Summed term by term in feature order rather than by ``np.matmul``: BLAS may round
+    rows differently (SIMD lanes, FMA, remainder loops), so identical points (the padding
+    copies) got different values and the argmax picked a copy instead of the point itself,
+    changing the trajectory; the compiled kernel sums in this same order, bit for bit."""
+    total = features[:, :, 0] * inverse[:, None, 0]
+    for f in range(1, 6):
+        total += features[:, :, f] * inverse[:, None, f]
+    return total
 
 
 def active_set_newton(
@@ -156,8 +187,12 @@ def _inverse(weights: np.ndarray, cand_features: np.ndarray) -> np.ndarray:
 
 
 def raw_moments(weights: np.ndarray, features: np.ndarray) -> np.ndarray:
-    """``u @ features`` per cluster: ``(k, 6)`` from weights ``(k, n)`` and ``(k, n, 6)``."""
-    return np.matmul(weights[:, None, :], features)[:, 0]
+    """``u @ features`` per cluster: ``(k, 6)`` from weights ``(k, n)`` and ``(k, n, 6)``.
+
+    A sum over axis 1 of a C-ordered product (numpy then adds the points one after the
+    other, checked bit for bit; along a contiguous axis it would sum pairwise) instead of
+    ``np.matmul`` (BLAS order), so that the compiled kernel adds them in the same order."""
+    return np.multiply(weights[:, :, None], features, order="C").sum(axis=1)
 
 
 def _enter(
@@ -193,11 +228,22 @@ def _newton_step(
     """One Newton step of ``log det X(u)`` on the face ``u > 0`` (rows in ``frozen`` are
     left alone), cut by the ratio test at the first weight that reaches zero."""
     symmetric = inverse[:, _UPPER_TO_SYMMETRIC].reshape(-1, 3, 3)
-    gram = cand_lifted @ symmetric @ cand_lifted.transpose(0, 2, 1)
+    # Both products summed term by term (not by matmul), in the kernel's order.
+    half = cand_lifted[:, :, 0, None] * symmetric[:, None, 0]
+    half += cand_lifted[:, :, 1, None] * symmetric[:, None, 1]
+    half += cand_lifted[:, :, 2, None] * symmetric[:, None, 2]
+    gram = half[:, :, None, 0] * cand_lifted[:, None, :, 0]
+    gram += half[:, :, None, 1] * cand_lifted[:, None, :, 1]
+    gram += half[:, :, None, 2] * cand_lifted[:, None, :, 2]
     active = weights > 0.0
     both = active[:, :, None] & active[:, None, :]
     hessian = np.where(both, gram * gram + _RIDGE_EYE, _EYE)
-    solution = np.linalg.solve(hessian, active[:, :, None].astype(np.float64))[:, :, 0]
+    # Slots empty in every row are identity rows: only the leading block needs solving.
+    used = int(np.flatnonzero(active.any(axis=0)).max(initial=0)) + 1
+    solution = np.zeros_like(weights)
+    solution[:, :used] = solve_symmetric_positive(
+        hessian[:, :used, :used], active[:, :used].astype(np.float64)
+    )
     direction = weights - solution / solution.sum(axis=1, keepdims=True)
     shrinking = direction < 0.0
     limit = np.where(shrinking, weights, np.inf) / np.where(shrinking, -direction, 1.0)
@@ -205,6 +251,32 @@ def _newton_step(
     step[frozen] = 0.0
     weights = weights + step[:, None] * direction
     return np.where(weights > DROP_WEIGHT, weights, 0.0)
+
+
+def solve_symmetric_positive(matrices: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``matrices @ y = rhs`` for symmetric positive definite ``(k, n, n)`` (the
+    Newton matrices: Schur products of Gram matrices plus a ridge, identity rows for the
+    empty slots) by Gaussian elimination without pivoting, in a fixed order.
+
+    Why not ``np.linalg.solve``: LAPACK's blocked LU rounds differently from any loop the
+    compiled kernel can run, and a point set with an exact symmetry (a regular polygon)
+    has exact ties between candidate points that the last bit then breaks one way in one
+    backend and the other way in the other, giving two different (mirrored) ellipses.
+    Without pivoting the elimination is stable for positive definite matrices; the
+    kernel (:func:`zcbf_gym.perception.kernels.ellipse`) runs the same operations, and
+    skipping the identity rows there changes no bit (they subtract exact zeros).
+    """
+    work = matrices.copy()
+    solution = rhs.copy()
+    n = work.shape[1]
+    for j in range(n - 1):
+        factor = work[:, j + 1 :, j] / work[:, j, j, None]
+        work[:, j + 1 :, j + 1 :] -= factor[:, :, None] * work[:, None, j, j + 1 :]
+        solution[:, j + 1 :] -= factor * solution[:, j, None]
+    for j in range(n - 1, -1, -1):
+        solution[:, j] /= work[:, j, j]
+        solution[:, :j] -= work[:, :j, j] * solution[:, j, None]
+    return solution
 
 
 # Feature (x^2, 2xy, y^2, 2x, 2y, 1) = factor * lifted[first] * lifted[second].
