@@ -196,11 +196,13 @@ def test_cap_drops_the_longest_missed_tracks_first_then_refuses_far_detections(
     assert _step_circles(table, [A, F, E], 3 * DT).tolist() == [0, 4, 5]
     assert table.ids.tolist() == [0, 4, 5]
     assert table.n_tracks_capped == 2
-    # E (missed) makes room for one; of G and D the nearer to the origin gets it.
+    # Four detections for three tracks: only the three nearest the sensor (G, F, D) take
+    # part, so A is refused (and its track misses); E and then A, both missed once, make
+    # room for G and D (the younger first).
     ids = _step_circles(table, [G, A, F, D], 4 * DT, origin=np.array([13.0, 0.0]))
-    assert ids.tolist() == [6, 0, 4, -1]
-    assert table.ids.tolist() == [0, 4, 6]
-    assert (table.n_tracks_capped, table.n_detections_capped) == (1, 1)
+    assert ids.tolist() == [6, -1, 4, 7]
+    assert table.ids.tolist() == [4, 6, 7]
+    assert (table.n_tracks_capped, table.n_detections_capped) == (2, 1)
 
 
 @pytest.mark.parametrize("backend", ["numba", "numpy"])

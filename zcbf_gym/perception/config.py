@@ -120,11 +120,16 @@ class PerceptionConfig:
         max_tracks: most tracks kept at once (>= 1), so that the work per scan that grows
             with the track count is bounded (association rows, registration, motion
             windows, Kalman filters, the safety filter's constraints); a scan of random
-            ranges makes up to a third of its beams clusters. When new detections would
-            exceed it, the tracks missed longest go first, then the new detections
-            farthest from the sensor start no track (:meth:`TrackTable._admit
-            <zcbf_gym.perception.tracking.TrackTable._admit>`; counted in the diagnostics
-            ``n_tracks_capped`` and ``n_detections_capped``). 128: almost four times the
+            ranges makes up to a third of its beams clusters (3,500 of 4,000). A scan with
+            more detections than this offers only the ``max_tracks`` nearest to the sensor
+            to the association (:meth:`TrackTable._candidates
+            <zcbf_gym.perception.tracking.TrackTable._candidates>`: no more could hold a
+            track, and the far ones matter least to the safety filter), so the assignment
+            stays at most ``max_tracks`` square. When new detections would exceed the cap,
+            the tracks missed longest go first, then the new detections farthest from the
+            sensor start no track (:meth:`TrackTable._admit
+            <zcbf_gym.perception.tracking.TrackTable._admit>`). Both are counted in the
+            diagnostics ``n_tracks_capped`` and ``n_detections_capped``. 128: almost four times the
             34 clusters of the densest benchmark scene (50 obstacles in view,
             ``scripts/benchmark_perception.py``) and over six times the 19 tracks the
             recorded bag ever holds at once. The association still grows with the

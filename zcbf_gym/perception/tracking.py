@@ -20,7 +20,8 @@ New tracks start static, as in the paper. Deviation from the paper: every detect
 reports its measured ellipse, which encloses all its points (the filtered centre lags);
 the filter supplies velocity, acceleration, coasting and the prediction.
 
-At most ``max_tracks`` tracks exist (a bounded worst case, :meth:`TrackTable._admit`).
+At most ``max_tracks`` tracks exist and at most ``max_tracks`` detections enter the
+association (a bounded worst case, :meth:`TrackTable._candidates`, :meth:`TrackTable._admit`).
 With ``backend="numba"`` the cost matrix, the bookkeeping of matched tracks, the motion
 vote and the Kalman predict/update are one kernel call each
 (:mod:`zcbf_gym.perception.kernels.tracking`, :mod:`zcbf_gym.perception.kernels.kalman`);
@@ -141,9 +142,11 @@ class TrackTable:
             else:
                 self.ellipses[dynamic_rows, :2] += self.filters.predict(dynamic_rows, dt)
         start = perf_counter()
+        candidates = self._candidates(detections, origin)
         rows, cols = associate(
-            self.ellipses[:, :2], detections[:, :2], c.association_gate, self._compiled
+            self.ellipses[:, :2], detections[candidates, :2], c.association_gate, self._compiled
         )
+        cols = candidates[cols]
         self.time_association = perf_counter() - start
         matched, jumped, young, dynamic = self._match(rows, cols, detections)
         any_jumped = bool(jumped.any())
@@ -189,9 +192,27 @@ class TrackTable:
         # reliable (measured on the recorded bag: reappearing wall chunks flipped dynamic).
         # So only the rows matched now (before new tracks are appended) are remembered.
         self.references.remember(rows, cols, surface)
-        detection_ids = self._lifecycle(rows, cols, detections, origin)
+        detection_ids = self._lifecycle(rows, cols, detections, origin, candidates)
         surface.track_ids = detection_ids
         return detection_ids
+
+    def _candidates(self, detections: np.ndarray, origin: np.ndarray | None) -> np.ndarray:
+        """Indices (ascending) of the detections that may continue or start a track.
+
+        All of them, unless there are more than ``max_tracks``: then only the
+        ``max_tracks`` nearest to ``origin`` (the sensor; without it, the first in beam
+        order), since no more can hold a track after this scan anyway. This bounds the
+        association, the registration and the bookkeeping on scans of clutter (thousands of
+        clusters of random returns); the far detections left out are counted in
+        ``n_detections_capped``.
+        """
+        m, cap = detections.shape[0], self.config.max_tracks
+        if m <= cap:
+            return np.arange(m)
+        if origin is None:
+            return np.arange(cap)
+        distance = np.hypot(detections[:, 0] - origin[0], detections[:, 1] - origin[1])
+        return np.sort(np.argsort(distance, kind="stable")[:cap])
 
     def _match(
         self, rows: np.ndarray, cols: np.ndarray, detections: np.ndarray
@@ -231,17 +252,20 @@ class TrackTable:
         cols: np.ndarray,
         detections: np.ndarray,
         origin: np.ndarray | None,
+        candidates: np.ndarray,
     ) -> np.ndarray:
-        """Drop the tracks missed too long, start tracks on the unmatched detections
-        (within the cap); return the detections' track ids."""
+        """Drop the tracks missed too long, start tracks on the unmatched candidate
+        detections (within the cap); return the detections' track ids."""
         m = detections.shape[0]
-        detection_ids = np.empty(m, dtype=np.int64)
+        detection_ids = np.full(m, -1, dtype=np.int64)
         detection_ids[cols] = self.ids[rows]
         drop = self.missed > self.config.max_missed
-        self.n_tracks_capped = self.n_detections_capped = 0
+        self.n_tracks_capped = 0
+        self.n_detections_capped = m - candidates.shape[0]
         new = None
-        if m > cols.shape[0]:
-            unmatched = np.ones(m, dtype=bool)
+        if candidates.shape[0] > cols.shape[0]:
+            unmatched = np.zeros(m, dtype=bool)
+            unmatched[candidates] = True
             unmatched[cols] = False
             new = np.flatnonzero(unmatched)
             excess = self.num_tracks - int(np.count_nonzero(drop)) + new.shape[0]
@@ -290,7 +314,7 @@ class TrackTable:
             else:
                 distance = np.hypot(detections[new, 0] - origin[0], detections[new, 1] - origin[1])
                 new = np.sort(new[np.argsort(distance, kind="stable")[:admitted]])
-            self.n_detections_capped = int(excess)
+            self.n_detections_capped += int(excess)
         return drop, new
 
     def _classify(
