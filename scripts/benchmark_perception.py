@@ -1,35 +1,59 @@
-"""Per-scan time of LocalPerception for 1-50 obstacles in view (360 beams), and its parts.
+"""Per-scan time of LocalPerception, numba and numpy backends side by side, and its parts.
 
-For each obstacle count the same scans run through the default pipeline ("fast"
-clustering and ellipses; stage medians, and the registration part of the tracking stage)
-and through the reference one (scikit-learn DBSCAN + textbook
-Khachiyan ellipses); the ratio is printed. A third of the obstacles move, so the Kalman
-path runs too. Also: the batched Kalman filter against one filterpy KalmanFilter per
-track (the gain that justifies ``zcbf_gym.perception.kalman``), a 30x30 Hungarian
-assignment, and the per-scan time on the recorded bag (512 beams) when it is available.
+Sections, all in one run so that the ratios compare like with like:
 
-Timings are medians of wall-clock time; the machine may be shared, so treat them as rough.
-``--no-reference`` skips the reference pipeline (minutes) to time the default one alone.
-Usage: ``python scripts/benchmark_perception.py [--scans N] [--no-reference]``.
+- compile: the first scan of a fresh process minus the median scan, and ``kernel_stats()``
+  totals, once with an empty numba cache (what a first install pays) and once with the
+  cache this run's kernels are stored in (what every later process pays). Each runs in a
+  subprocess, because a process compiles a kernel only once.
+- obstacles: 360 beams, 1/5/10/20/50 obstacles in view (a third moving, so the Kalman path
+  runs): per backend the median scan and the median of each stage, then numpy/numba per
+  stage, and ``t(50) / t(1)`` per backend. The backends see the same scans, interleaved
+  scan by scan (each has its own LocalPerception), so machine load hits both alike.
+- the recorded bag (1265 scans, 512 beams) when it is available: median and p95 per backend.
+- random-point scans: 360 and 4000 beams of uniformly random ranges, the worst case for the
+  clustering and the tracker: median / p99 / max per call, final and largest track count.
+  A row stops early after ``--random-budget`` seconds (it prints how many scans ran).
+- the batched Kalman filter against filterpy, and a 30x30 Hungarian assignment.
+
+Every section prints the yardstick (one ``np.add`` on 8 floats, same run). ``--reference``
+adds the sklearn DBSCAN + textbook Khachiyan pipeline (numpy backend) to the obstacle table
+(minutes).
+
+    python scripts/benchmark_perception.py [--scans 110] [--random-scans 300]
+        [--random-budget 60] [--bag PATH] [--reference] [--skip compile bag ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import timeit
 from pathlib import Path
+from time import perf_counter
 
 import numpy as np
+from bench_common import add8_yardstick, format_jit_totals, jit_totals, random_point_scan
 from filterpy.kalman import KalmanFilter
 from perception_report import Scene
 from scipy.optimize import linear_sum_assignment
 
 from zcbf_gym.perception import LocalPerception, PerceptionConfig, kalman, read_laser_scans
 
-BAG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
-BAG = BAG / "demo_stationary_simple_environment.bag"
-REFERENCE = PerceptionConfig(clustering_method="sklearn", ellipse_method="khachiyan")
-
+REPO = Path(__file__).resolve().parents[1]
+BAG = REPO / ".." / "shared" / "data" / "demo_stationary_simple_environment.bag"
+BACKENDS = ("numba", "numpy")
+REFERENCE = PerceptionConfig(
+    backend="numpy", clustering_method="sklearn", ellipse_method="khachiyan"
+)
+STAGES = ("time_total", "time_clustering", "time_segmentation", "time_ellipses",
+          "time_tracking", "time_registration")  # fmt: skip
+STAGE_HEADERS = ("total", "cluster", "segment", "ellipse", "track", "of it reg.")
+WARM_UP = 10  # scans that build the tracks (and compile) before timing starts
 
 #: Moving obstacles turn round every this many seconds, so that they stay in view however
 #: many scans run (at constant velocity the one obstacle of the 1-obstacle case left the
@@ -65,45 +89,151 @@ def scene_time(t: np.ndarray) -> np.ndarray:
     return np.where(phase < TURN_PERIOD, phase, 2 * TURN_PERIOD - phase)
 
 
-def time_pipeline(config: PerceptionConfig, scans: list, poses: np.ndarray) -> tuple[float, dict]:
-    """Median total and per-stage time [s] per scan (the first 10 scans are warm-up)."""
-    perception = LocalPerception(config)
-    records = []
+def scene_scans(n_obstacles: int, n_scans: int) -> tuple[list, np.ndarray]:
+    scene = scene_in_view(n_obstacles)
+    rng = np.random.default_rng(n_obstacles)
+    times = scene_time(np.arange(n_scans) * scene.scan_period)
+    scans = [scene.raycast(t, rng)[0] for t in times]
+    return scans, np.array([scene.robot_pose(t) for t in times])
+
+
+def interleaved(
+    configs: dict[str, PerceptionConfig], scans: list, poses: np.ndarray, budget: float = np.inf
+) -> dict:
+    """Per config: the diagnostics of every scan, the configs run alternately per scan.
+
+    Stops after the scan during which ``budget`` [s] of wall time ran out (the random-point
+    scans can take seconds each).
+    """
+    pipelines = {name: LocalPerception(config) for name, config in configs.items()}
+    records: dict[str, list[dict]] = {name: [] for name in configs}
+    start = perf_counter()
     for k, (scan, pose) in enumerate(zip(scans, poses, strict=True)):
-        result = perception.update(scan, pose, 0.1 * k)
-        if k >= 10:
-            records.append(result.diagnostics)
-    stages = {
-        key: float(np.median([r[key] for r in records])) for key in records[0] if "time" in key
-    }
-    stages["n_clusters"] = float(np.median([r["n_clusters"] for r in records]))
-    return stages["time_total"], stages
+        for name, perception in pipelines.items():
+            records[name].append(perception.update(scan, pose, 0.1 * k).diagnostics)
+        if perf_counter() - start > budget:
+            break
+    return records
 
 
-def bench_obstacles(n_scans: int, reference_too: bool = True) -> None:
-    print(f"pipeline per scan, 360 beams, {n_scans} scans; default vs sklearn + khachiyan")
-    print(
-        f"{'obstacles':>9} {'clusters':>8} {'default [ms]':>12} {'cluster':>8} {'segment':>8} "
-        f"{'ellipse':>8} {'track':>8} {'of it reg.':>10} {'reference [ms]':>14} {'ratio':>6}"
-    )
+def stage_medians(records: list[dict]) -> dict[str, float]:
+    timed = records[WARM_UP:]
+    medians = {key: float(np.median([r[key] for r in timed])) for key in STAGES}
+    medians["n_clusters"] = float(np.median([r["n_clusters"] for r in timed]))
+    return medians
+
+
+def bench_obstacles(n_scans: int, reference: bool) -> None:
+    print(f"\n## obstacles in view: 360 beams, {n_scans} scans, stage medians [ms]")
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
+    header = " ".join(f"{h:>10}" for h in STAGE_HEADERS)
+    print(f"{'obstacles':>9} {'clusters':>8} {'backend':>10} {header}")
+    configs = {name: PerceptionConfig(backend=name) for name in BACKENDS}
+    if reference:
+        configs["reference"] = REFERENCE
+    totals: dict[str, dict[int, float]] = {name: {} for name in configs}
     for n in (1, 5, 10, 20, 50):
-        scene = scene_in_view(n)
-        rng = np.random.default_rng(n)
-        times = scene_time(np.arange(n_scans) * scene.scan_period)
-        scans = [scene.raycast(t, rng)[0] for t in times]
-        poses = np.array([scene.robot_pose(t) for t in times])
-        fast, stages = time_pipeline(PerceptionConfig(), scans, poses)
-        reference = time_pipeline(REFERENCE, scans, poses)[0] if reference_too else np.nan
-        print(
-            f"{n:9d} {stages['n_clusters']:8.0f} {1e3 * fast:12.3f} "
-            f"{1e3 * stages['time_clustering']:8.3f} {1e3 * stages['time_segmentation']:8.3f} "
-            f"{1e3 * stages['time_ellipses']:8.3f} {1e3 * stages['time_tracking']:8.3f} "
-            f"{1e3 * stages['time_registration']:10.3f} {1e3 * reference:14.3f} "
-            f"{reference / fast:6.1f}"
+        records = interleaved(configs, *scene_scans(n, n_scans))
+        medians = {name: stage_medians(r) for name, r in records.items()}
+        for name, m in medians.items():
+            totals[name][n] = m["time_total"]
+            cells = " ".join(f"{1e3 * m[key]:10.3f}" for key in STAGES)
+            print(f"{n:9d} {m['n_clusters']:8.0f} {name:>10} {cells}")
+        ratios = " ".join(
+            f"{medians['numpy'][key] / medians['numba'][key]:10.2f}"
+            if medians["numba"][key] > 0
+            else f"{'-':>10}"
+            for key in STAGES
         )
+        print(f"{n:9d} {'':8} {'numpy/numba':>10} {ratios}")
+    growth = ", ".join(f"{name} {t[50] / t[1]:.2f}" for name, t in totals.items())
+    print(f"t(50) / t(1): {growth}")
+
+
+def bench_bag(bag: Path) -> None:
+    print("\n## recorded bag")
+    if not bag.is_file():
+        print(f"skipped ({bag} missing; see --bag)")
+        return
+    data = list(read_laser_scans(bag))
+    pipelines = {name: LocalPerception(PerceptionConfig(backend=name)) for name in BACKENDS}
+    totals: dict[str, list[float]] = {name: [] for name in BACKENDS}
+    for t, scan in data:
+        for name, perception in pipelines.items():
+            totals[name].append(perception.update(scan, np.zeros(3), t).diagnostics["time_total"])
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
+    for name, times in totals.items():
+        median, p95 = np.percentile(times[WARM_UP:], [50, 95])
+        print(f"{len(data)} scans, 512 beams, {name:>5}: median {1e3 * median:.3f} ms, "
+              f"p95 {1e3 * p95:.3f} ms")  # fmt: skip
+    ratio = np.median(totals["numpy"][WARM_UP:]) / np.median(totals["numba"][WARM_UP:])
+    print(f"numpy/numba (medians): {ratio:.2f}")
+
+
+def bench_random_points(n_scans: int, budget: float) -> None:
+    print(
+        f"\n## random-point scans: uniform ranges, up to {n_scans} scans or {budget:.0f} s "
+        "per row, per call [ms] (timed after the first 10 scans)"
+    )
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
+    print(f"{'beams':>6} {'backend':>7} {'scans':>6} {'median':>9} {'p99':>9} {'max':>9} "
+          f"{'tracks end':>10} {'tracks max':>10}")  # fmt: skip
+    for n_beams in (360, 4000):
+        rng = np.random.default_rng(n_beams)
+        scans = [random_point_scan(rng, n_beams) for _ in range(n_scans)]
+        records = interleaved(
+            {name: PerceptionConfig(backend=name) for name in BACKENDS},
+            scans,
+            np.zeros((n_scans, 3)),
+            budget,
+        )
+        for name, rows in records.items():
+            times = 1e3 * np.array([r["time_total"] for r in rows[WARM_UP:] or rows])
+            tracks = [r["n_tracks"] for r in rows]
+            print(f"{n_beams:6d} {name:>7} {len(rows):6d} {np.median(times):9.3f} "
+                  f"{np.percentile(times, 99):9.3f} {times.max():9.3f} "
+                  f"{tracks[-1]:10d} {max(tracks):10d}")  # fmt: skip
+
+
+def compile_probe() -> None:
+    """Child process: time the first scans of a fresh process, print JSON."""
+    scans, poses = scene_scans(20, 40)
+    perception = LocalPerception(PerceptionConfig(backend=os.environ["BENCH_BACKEND"]))
+    times = []
+    for k, (scan, pose) in enumerate(zip(scans, poses, strict=True)):
+        start = perf_counter()
+        perception.update(scan, pose, 0.1 * k)
+        times.append(perf_counter() - start)
+    first, median = times[0], float(np.median(times[WARM_UP:]))
+    print(json.dumps({"first": first, "median": median, **jit_totals()}))
+
+
+def run_probe(backend: str, cache_dir: str | None) -> dict:
+    env = {**os.environ, "BENCH_BACKEND": backend, "PYTHONPATH": str(REPO)}
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run(
+        [sys.executable, __file__, "--compile-probe"],
+        env=env, check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def bench_compile() -> None:
+    print("\n## compile: first scan of a fresh process (20 obstacles) minus the median scan")
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
+    with tempfile.TemporaryDirectory() as empty:
+        cases = [("numba", "empty cache", empty), ("numba", "default cache", None),
+                 ("numba", "default cache again", None), ("numpy", "-", None)]  # fmt: skip
+        for backend, label, cache in cases:
+            probe = run_probe(backend, cache)
+            print(f"{backend:>5}, {label:<19}: first {1e3 * probe['first']:9.1f} ms, "
+                  f"first - median {1e3 * (probe['first'] - probe['median']):9.1f} ms; "
+                  f"{format_jit_totals(probe)}")  # fmt: skip
 
 
 def bench_kalman(n_tracks: int = 20, repeats: int = 300) -> None:
+    print("\n## kalman and hungarian")
     rng = np.random.default_rng(0)
     F = kalman.transition_matrix(0.1)
     Q = kalman.process_noise(0.1, 0.05, 0.01, 0.5)
@@ -142,34 +272,36 @@ def bench_kalman(n_tracks: int = 20, repeats: int = 300) -> None:
     print(f"hungarian 30x30: {1e6 * t_hungarian:.1f} us")
 
 
-def bench_bag(reference_too: bool = True) -> None:
-    if not BAG.is_file():
-        print(f"recorded bag: skipped ({BAG} missing)")
-        return
-    data = list(read_laser_scans(BAG))
-    configs = [("default", PerceptionConfig()), ("reference", REFERENCE)]
-    for name, config in configs if reference_too else configs[:1]:
-        perception = LocalPerception(config)
-        totals = [
-            perception.update(scan, np.zeros(3), t).diagnostics["time_total"] for t, scan in data
-        ]
-        median, p95 = np.median(totals), np.percentile(totals, 95)
-        print(
-            f"recorded bag ({len(data)} scans, 512 beams), {name}: median "
-            f"{1e3 * median:.3f} ms, 95th percentile {1e3 * p95:.3f} ms"
-        )
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scans", type=int, default=110)
+    parser.add_argument("--scans", type=int, default=110, help="scans per obstacle count")
+    parser.add_argument("--random-scans", type=int, default=300, help="scans per beam count")
+    parser.add_argument("--random-budget", type=float, default=60.0,
+                        help="wall time [s] per random-point row (both backends)")  # fmt: skip
+    parser.add_argument("--bag", type=Path, default=BAG, help="the recorded ROS bag")
     parser.add_argument(
-        "--no-reference", action="store_true", help="skip the (slow) reference pipeline"
+        "--reference", action="store_true", help="add sklearn + khachiyan (minutes)"
     )
+    parser.add_argument("--skip", nargs="*", default=[],
+                        choices=["compile", "obstacles", "bag", "random", "kalman"])  # fmt: skip
+    parser.add_argument("--compile-probe", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    bench_obstacles(args.scans, not args.no_reference)
-    bench_kalman()
-    bench_bag(not args.no_reference)
+    if args.compile_probe:
+        compile_probe()
+        return
+    if args.scans <= WARM_UP or args.random_scans <= WARM_UP:
+        parser.error(f"--scans and --random-scans must exceed the {WARM_UP} warm-up scans")
+    sections = {
+        "compile": bench_compile,
+        "obstacles": lambda: bench_obstacles(args.scans, args.reference),
+        "bag": lambda: bench_bag(args.bag),
+        "random": lambda: bench_random_points(args.random_scans, args.random_budget),
+        "kalman": bench_kalman,
+    }
+    for name, section in sections.items():
+        if name not in args.skip:
+            section()
+    print(f"\nthis process: {format_jit_totals(jit_totals())}")
 
 
 if __name__ == "__main__":
