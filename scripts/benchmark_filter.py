@@ -12,9 +12,20 @@ own median (step minus perception) and the ratio of each method's whole step to
 ``cbf-zone``'s; then ``t(50) / t(1)`` for ``cbf-zone``; then the backup MPC's median solve
 time (horizon 20, 5 obstacles, in the filter's stuck situation) and the nominal MPC's.
 
-    python scripts/benchmark_filter.py [--steps 300] [--obstacles 1 5 10 20 50]
+A last section ("worst case") runs the real env instead: cluttered random worlds
+(12 x 12 m, 25 static + 4 moving obstacles, 1 cm range noise) with two nominal policies,
+the built-in :class:`~zcbf_gym.control.policies.MPCPolicy` and an adversarial one that
+drives at the nearest LiDAR return, through ``SafetyFilterWrapper(env, method=m)`` for every
+filter method. Per method it prints the median, p95, p99 and max of a wrapped step (filter +
+env step; the policy is not timed), the number and median time of the steps in backup mode,
+and the median step of the bare env replaying the same (filtered) actions from the same
+seeds right after, with the ratio wrapped/bare.
 
-The process pins itself to one core (Linux).
+    python scripts/benchmark_filter.py [--steps 300] [--obstacles 1 5 10 20 50]
+        [--worst-steps 150] [--worst-seeds 2] [--sections disc mpc worst] [--backend numba]
+
+Every section prints the yardstick (one ``np.add`` on 8 floats, same run). The process
+pins itself to one core (Linux).
 """
 
 from __future__ import annotations
@@ -23,11 +34,18 @@ import argparse
 import os
 import time
 
+import gymnasium as gym
 import numpy as np
+from bench_common import add8_yardstick, format_jit_totals, jit_totals, percentiles_ms
 
+import zcbf_gym  # noqa: F401  (registers the env)
 from zcbf_gym.common import ROBOT_PRESETS, LaserScan
 from zcbf_gym.control import FilterConfig, SafetyFilter
+from zcbf_gym.control.filter import FILTER_METHODS
 from zcbf_gym.control.mpc import MPCConfig, NominalMPC, SafeMPC
+from zcbf_gym.control.policies import MPCPolicy
+from zcbf_gym.perception import PerceptionConfig
+from zcbf_gym.wrappers import SafetyFilterWrapper
 
 ROBOT = ROBOT_PRESETS["turtlebot3_burger"]
 DT = 0.1
@@ -73,8 +91,10 @@ def scripted_pose(k: int) -> np.ndarray:
     return np.array([0.5 * np.sin(2 * np.pi * k * DT / 20.0), 0.0, 0.0])
 
 
-def run(method: str, discs: np.ndarray, steps: int) -> dict[str, float]:
-    config = FilterConfig(mpc_max_obstacles=max(8, len(discs) + 8))
+def run(method: str, discs: np.ndarray, steps: int, backend: str) -> dict[str, float]:
+    config = FilterConfig(
+        mpc_max_obstacles=max(8, len(discs) + 8), perception=PerceptionConfig(backend=backend)
+    )
     safety = SafetyFilter(ROBOT, config, method)
     goal = np.array([4.0, 0.0])
     step, perception, tracks = [], [], []
@@ -113,20 +133,116 @@ def mpc_solve_times(steps: int) -> tuple[float, float]:
     return 1e3 * np.median(times_backup[1:]), 1e3 * np.median(times_nominal[1:])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--obstacles", type=int, nargs="+", default=[1, 5, 10, 20, 50])
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+WORST_CASE_ENV = dict(
+    scenario="random", arena_size=(12.0, 12.0), n_static=25, n_dynamic=4,
+    lidar={"noise_std": 0.01},
+)  # fmt: skip
+
+
+class NearestReturnPolicy:
+    """Adversarial nominal policy: full speed, turning towards the nearest LiDAR return.
+
+    It reads the env's scan directly (like the filter does), so it aims at whatever is
+    closest, static or moving: the filter has to stop every approach.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        self.base = env.unwrapped
+
+    def predict(self, observation: np.ndarray) -> tuple[np.ndarray, None]:
+        scan, robot = self.base.scan, self.base.robot
+        valid = scan.valid_mask()
+        if not valid.any():
+            return robot.input_to_action(np.array([robot.v_max, 0.0])).astype(np.float32), None
+        ranges = np.where(valid, scan.ranges, np.inf)
+        bearing = float(scan.angles[int(np.argmin(ranges))])
+        bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+        u = np.array([robot.v_max, np.clip(4.0 * bearing, -robot.w_max, robot.w_max)])
+        return robot.input_to_action(u).astype(np.float32), None
+
+
+def make_policy(name: str, env: gym.Env) -> MPCPolicy | NearestReturnPolicy:
+    base = env.unwrapped
+    if name == "mpc":
+        return MPCPolicy(base.robot, base.observation_layout)
+    return NearestReturnPolicy(env)
+
+
+def wrapped_episodes(
+    method: str, policy_name: str, seed: int, steps: int, backend: str
+) -> tuple[list[float], list[str], list[np.ndarray], list[tuple[int, int]]]:
+    """``steps`` wrapped steps (new episode on termination): times [s], modes, the actions
+    the env executed, and ``(step index, seed)`` of every reset (for the replay)."""
+    config = FilterConfig(perception=PerceptionConfig(backend=backend))
+    env = SafetyFilterWrapper(gym.make("zcbf_gym/Navigation-v0", **WORST_CASE_ENV),
+                              config=config, method=method)  # fmt: skip
+    policy = make_policy(policy_name, env)
+    times, modes, actions, resets = [], [], [], [(0, seed)]
+    observation, _ = env.reset(seed=seed)
+    for k in range(steps):
+        action, _ = policy.predict(observation)
+        start = time.perf_counter()
+        observation, _, terminated, truncated, info = env.step(action)
+        times.append(time.perf_counter() - start)
+        modes.append(info["filter_mode"])
+        actions.append(np.asarray(info["filter_action_safe"], dtype=np.float32))
+        if terminated or truncated:
+            next_seed = seed + 1000 * len(resets)
+            resets.append((k + 1, next_seed))
+            observation, _ = env.reset(seed=next_seed)
+    env.close()
+    return times, modes, actions, resets
+
+
+def bare_replay(actions: list[np.ndarray], resets: list[tuple[int, int]]) -> list[float]:
+    """Per-step times [s] of the bare env stepping ``actions`` with the same resets."""
+    env = gym.make("zcbf_gym/Navigation-v0", **WORST_CASE_ENV)
+    reset_at = dict(resets)
+    times = []
+    for k, action in enumerate(actions):
+        if k in reset_at:
+            env.reset(seed=reset_at[k])
+        start = time.perf_counter()
+        env.step(action)
+        times.append(time.perf_counter() - start)
+    env.close()
+    return times
+
+
+def bench_worst_case(steps: int, seeds: int, backend: str) -> None:
+    print(f"\n## worst case: 12 x 12 m random worlds, 25 static + 4 moving, noise 1 cm; "
+          f"{steps} steps x {seeds} seeds x 2 policies per method, backend {backend}")  # fmt: skip
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
+    # Compilation (numba kernels, CasADi solvers) happens once per process: not in the table.
+    for method in ("cbf-zone", "mpc-all"):
+        wrapped_episodes(method, "nearest-return", 0, 5, backend)
+    print(f"{'method':9s} {'median':>8s} {'p95':>8s} {'p99':>8s} {'max':>8s} {'backup n':>8s} "
+          f"{'backup med':>10s} {'bare med':>8s} {'wrap/bare':>9s}  [ms]")  # fmt: skip
+    for method in FILTER_METHODS:
+        wrapped, bare, backup = [], [], []
+        for policy_name in ("mpc", "nearest-return"):
+            for seed in range(seeds):
+                times, modes, actions, resets = wrapped_episodes(
+                    method, policy_name, seed, steps, backend
+                )
+                wrapped += times
+                backup += [t for t, m in zip(times, modes, strict=True) if m == "backup"]
+                bare += bare_replay(actions, resets)
+        median, p95, p99, worst = percentiles_ms(wrapped)
+        backup_ms, bare_ms = percentiles_ms(backup)[0], percentiles_ms(bare)[0]
+        print(f"{method:9s} {median:8.3f} {p95:8.3f} {p99:8.3f} {worst:8.3f} {len(backup):8d} "
+              f"{backup_ms:10.3f} {bare_ms:8.3f} {median / bare_ms:9.2f}")  # fmt: skip
+
+
+def bench_discs(obstacles: list[int], steps: int, seed: int, backend: str) -> None:
+    print(f"## disc fields, scripted poses, {steps} steps, backend {backend}")
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
     print(f"{'method':9s} {'obs':>4s} {'tracks':>6s} {'step ms':>8s} {'percep ms':>9s} "
           f"{'filter ms':>9s} {'x cbf-zone':>10s}")  # fmt: skip
     zone_steps = {}
-    for n in args.obstacles:
-        discs = disc_field(n, args.seed + n)
-        results = {method: run(method, discs, args.steps) for method in METHODS}
+    for n in obstacles:
+        discs = disc_field(n, seed + n)
+        results = {method: run(method, discs, steps, backend) for method in METHODS}
         zone_steps[n] = results["cbf-zone"]["step"]
         for method, r in results.items():
             ratio = r["step"] / results["cbf-zone"]["step"]
@@ -134,9 +250,36 @@ def main() -> None:
                   f"{r['perception']:9.3f} {r['own']:9.3f} {ratio:10.2f}")  # fmt: skip
     if 1 in zone_steps and 50 in zone_steps:
         print(f"cbf-zone t(50) / t(1) = {zone_steps[50] / zone_steps[1]:.2f}")
-    backup_ms, nominal_ms = mpc_solve_times(args.steps // 2)
+
+
+def bench_mpc(steps: int) -> None:
+    print("\n## MPC solves")
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
+    backup_ms, nominal_ms = mpc_solve_times(steps)
     print(f"backup SafeMPC (horizon 20, 5 obstacles): median solve {backup_ms:.2f} ms")
     print(f"nominal MPC (horizon 20, no obstacles):    median solve {nominal_ms:.2f} ms")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--obstacles", type=int, nargs="+", default=[1, 5, 10, 20, 50])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--worst-steps", type=int, default=150, help="steps per episode run")
+    parser.add_argument("--worst-seeds", type=int, default=2, help="seeds per policy")
+    parser.add_argument("--backend", choices=("numba", "numpy"), default="numba")
+    parser.add_argument("--sections", nargs="+", choices=("disc", "mpc", "worst"),
+                        default=["disc", "mpc", "worst"])  # fmt: skip
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    if "disc" in args.sections:
+        bench_discs(args.obstacles, args.steps, args.seed, args.backend)
+    if "mpc" in args.sections:
+        bench_mpc(args.steps // 2)
+    if "worst" in args.sections:
+        bench_worst_case(args.worst_steps, args.worst_seeds, args.backend)
+    print(f"\nthis process: {format_jit_totals(jit_totals())}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,10 @@ rollouts of the rollout-collection throughput (env steps/s of policy inference +
 filter, what the filter slows down) and the overall training throughput (steps/s
 including PPO's gradient updates, as SB3's ``time/fps``), then both as ratios of the
 unfiltered baseline measured in the same run. With ``--repeats`` > 1 the figures are
-medians over the repeats.
+medians over the repeats, and the repeats are interleaved (none, cbf-zone, none, ...) so
+that a change of machine load hits every setting alike. The perception runs on its default
+backend (``PerceptionConfig.backend``, numba). The yardstick (one ``np.add`` on 8 floats)
+is printed beside the figures.
 
     python scripts/benchmark_training.py [--steps 2048] [--n-envs 2] [--filters none cbf-zone]
 """
@@ -17,6 +20,8 @@ import argparse
 import math
 import statistics
 import tempfile
+
+from bench_common import add8_yardstick
 
 from zcbf_gym.training import TrainConfig, train
 
@@ -50,15 +55,17 @@ def main() -> None:
     parser.add_argument("--filters", nargs="+", default=["none", "cbf-zone"])
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    figures: dict[str, tuple[float, float]] = {}
-    for method in args.filters:
-        runs = [measure(method, args.steps, args.n_envs, args.seed) for _ in range(args.repeats)]
-        figures[method] = (
-            statistics.median(run[0] for run in runs),
-            statistics.median(run[1] for run in runs),
-        )
+    runs: dict[str, list[tuple[float, float]]] = {method: [] for method in args.filters}
+    for _ in range(args.repeats):
+        for method in args.filters:
+            runs[method].append(measure(method, args.steps, args.n_envs, args.seed))
+    figures = {
+        method: (statistics.median(r[0] for r in rs), statistics.median(r[1] for r in rs))
+        for method, rs in runs.items()
+    }
     baseline = figures.get("none", figures[args.filters[0]])
-    print(f"{args.steps} steps, {args.n_envs} envs, {args.repeats} repeat(s)")
+    print(f"{args.steps} steps, {args.n_envs} envs, {args.repeats} repeat(s), interleaved")
+    print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
     print(
         f"{'filter':<10} {'collect/s':>10} {'train/s':>9} {'collect ratio':>14} {'train ratio':>12}"
     )
