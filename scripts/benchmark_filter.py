@@ -6,23 +6,26 @@ are occluded by others: the table shows how many tracks perception actually hold
 step makes an analytic 360-beam scan, runs the real perception and the filter on a nominal
 input that drives straight ahead, so the discs beside the path enter their buffer zones and
 the QP works. The poses are scripted, not the filter's output, so every method sees the
-same scans. For ``cbf-zone``, ``cbf-all`` and ``mpc-all`` (measured in the same run) it
-prints the median whole step (perception + filter), the median perception time, the filter's
-own median (step minus perception) and the ratio of each method's whole step to
-``cbf-zone``'s; then ``t(50) / t(1)`` for ``cbf-zone``; then the backup MPC's median solve
-time (horizon 20, 5 obstacles, in the filter's stuck situation) and the nominal MPC's.
+same scans. For ``cbf-zone``, ``cbf-all`` and ``mpc-all`` and each perception backend
+(numba and numpy, measured in the same run) it prints the median whole step (perception +
+filter), the median perception time, the filter's own median (step minus perception) and
+the ratio of each method's whole step to ``cbf-zone``'s, then numpy/numba per method; then
+``t(50) / t(1)`` for ``cbf-zone`` per backend; then the backup MPC's median solve time
+(horizon 20, 5 obstacles, in the filter's stuck situation) and the nominal MPC's.
 
 A last section ("worst case") runs the real env instead: cluttered random worlds
 (12 x 12 m, 25 static + 4 moving obstacles, 1 cm range noise) with two nominal policies,
 the built-in :class:`~zcbf_gym.control.policies.MPCPolicy` and an adversarial one that
 drives at the nearest LiDAR return, through ``SafetyFilterWrapper(env, method=m)`` for every
-filter method. Per method it prints the median, p95, p99 and max of a wrapped step (filter +
-env step; the policy is not timed), the number and median time of the steps in backup mode,
-and the median step of the bare env replaying the same (filtered) actions from the same
-seeds right after, with the ratio wrapped/bare.
+filter method and backend. Per row it prints the median, p95, p99 and max of a wrapped step
+(filter + env step; the policy is not timed), the number and median time of the steps in
+backup mode, and the median step of the bare env replaying the same (filtered) actions from
+the same seeds right after, with the ratio wrapped/bare. An episode that ends early is
+followed by a new one (new seed) until the step count is reached.
 
     python scripts/benchmark_filter.py [--steps 300] [--obstacles 1 5 10 20 50]
-        [--worst-steps 150] [--worst-seeds 2] [--sections disc mpc worst] [--backend numba]
+        [--worst-steps 100] [--worst-seeds 1] [--sections disc mpc worst]
+        [--backends numba numpy]
 
 Every section prints the yardstick (one ``np.add`` on 8 floats, same run). The process
 pins itself to one core (Linux).
@@ -91,25 +94,42 @@ def scripted_pose(k: int) -> np.ndarray:
     return np.array([0.5 * np.sin(2 * np.pi * k * DT / 20.0), 0.0, 0.0])
 
 
-def run(method: str, discs: np.ndarray, steps: int, backend: str) -> dict[str, float]:
-    config = FilterConfig(
-        mpc_max_obstacles=max(8, len(discs) + 8), perception=PerceptionConfig(backend=backend)
-    )
-    safety = SafetyFilter(ROBOT, config, method)
+def run(
+    method: str, discs: np.ndarray, steps: int, backends: list[str]
+) -> dict[str, dict[str, float]]:
+    """Per backend: median step, perception and filter-own time [ms], median track count.
+
+    One filter per backend, stepped alternately on the same scans, so that a change of
+    machine load hits every backend alike.
+    """
+    filters = {
+        backend: SafetyFilter(
+            ROBOT,
+            FilterConfig(
+                mpc_max_obstacles=max(8, len(discs) + 8),
+                perception=PerceptionConfig(backend=backend),
+            ),
+            method,
+        )
+        for backend in backends
+    }
     goal = np.array([4.0, 0.0])
-    step, perception, tracks = [], [], []
+    records: dict[str, list[tuple[float, float, int]]] = {backend: [] for backend in backends}
     for k in range(steps):
         pose = scripted_pose(k)
-        _, diag = safety.filter(U_NOMINAL, scan_of(discs, pose), pose, k * DT, goal=goal)
-        step.append(diag.total_time)
-        perception.append(diag.perception.diagnostics["time_total"])
-        tracks.append(diag.n_tracks)
-    warm = slice(10, None)  # the first scans build the tracks
-    step_ms = 1e3 * np.median(step[warm])
-    perception_ms = 1e3 * np.median(perception[warm])
-    own_ms = 1e3 * np.median(np.subtract(step, perception)[warm])
-    return {"step": step_ms, "perception": perception_ms, "own": own_ms,
-            "tracks": float(np.median(tracks[warm]))}  # fmt: skip
+        scan = scan_of(discs, pose)
+        for backend, safety in filters.items():
+            _, diag = safety.filter(U_NOMINAL, scan, pose, k * DT, goal=goal)
+            perception = diag.perception.diagnostics["time_total"]
+            records[backend].append((diag.total_time, perception, diag.n_tracks))
+    results = {}
+    for backend, rows in records.items():
+        step, perception, tracks = np.array(rows[10:]).T  # the first scans build the tracks
+        results[backend] = {"step": 1e3 * np.median(step),
+                            "perception": 1e3 * np.median(perception),
+                            "own": 1e3 * np.median(step - perception),
+                            "tracks": float(np.median(tracks))}  # fmt: skip
+    return results
 
 
 def mpc_solve_times(steps: int) -> tuple[float, float]:
@@ -209,47 +229,67 @@ def bare_replay(actions: list[np.ndarray], resets: list[tuple[int, int]]) -> lis
     return times
 
 
-def bench_worst_case(steps: int, seeds: int, backend: str) -> None:
+def bench_worst_case(steps: int, seeds: int, backends: list[str]) -> None:
     print(f"\n## worst case: 12 x 12 m random worlds, 25 static + 4 moving, noise 1 cm; "
-          f"{steps} steps x {seeds} seeds x 2 policies per method, backend {backend}")  # fmt: skip
+          f"{steps} steps x {seeds} seed(s) x 2 policies per method and backend")  # fmt: skip
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
     # Compilation (numba kernels, CasADi solvers) happens once per process: not in the table.
     for method in ("cbf-zone", "mpc-all"):
-        wrapped_episodes(method, "nearest-return", 0, 5, backend)
-    print(f"{'method':9s} {'median':>8s} {'p95':>8s} {'p99':>8s} {'max':>8s} {'backup n':>8s} "
-          f"{'backup med':>10s} {'bare med':>8s} {'wrap/bare':>9s}  [ms]")  # fmt: skip
+        wrapped_episodes(method, "nearest-return", 0, 5, backends[0])
+    print(f"{'method':9s} {'backend':>7s} {'median':>8s} {'p95':>8s} {'p99':>8s} {'max':>8s} "
+          f"{'backup n':>8s} {'backup med':>10s} {'bare med':>8s} {'wrap/bare':>9s}"
+          "  [ms]")  # fmt: skip
     for method in FILTER_METHODS:
-        wrapped, bare, backup = [], [], []
-        for policy_name in ("mpc", "nearest-return"):
-            for seed in range(seeds):
-                times, modes, actions, resets = wrapped_episodes(
-                    method, policy_name, seed, steps, backend
-                )
-                wrapped += times
-                backup += [t for t, m in zip(times, modes, strict=True) if m == "backup"]
-                bare += bare_replay(actions, resets)
-        median, p95, p99, worst = percentiles_ms(wrapped)
-        backup_ms, bare_ms = percentiles_ms(backup)[0], percentiles_ms(bare)[0]
-        print(f"{method:9s} {median:8.3f} {p95:8.3f} {p99:8.3f} {worst:8.3f} {len(backup):8d} "
-              f"{backup_ms:10.3f} {bare_ms:8.3f} {median / bare_ms:9.2f}")  # fmt: skip
+        medians = {}
+        for backend in backends:
+            wrapped, bare, backup = [], [], []
+            for policy_name in ("mpc", "nearest-return"):
+                for seed in range(seeds):
+                    times, modes, actions, resets = wrapped_episodes(
+                        method, policy_name, seed, steps, backend
+                    )
+                    wrapped += times
+                    backup += [t for t, m in zip(times, modes, strict=True) if m == "backup"]
+                    bare += bare_replay(actions, resets)
+            median, p95, p99, worst = percentiles_ms(wrapped)
+            backup_ms, bare_ms = percentiles_ms(backup)[0], percentiles_ms(bare)[0]
+            medians[backend] = median
+            print(f"{method:9s} {backend:>7s} {median:8.3f} {p95:8.3f} {p99:8.3f} {worst:8.3f} "
+                  f"{len(backup):8d} {backup_ms:10.3f} {bare_ms:8.3f} "
+                  f"{median / bare_ms:9.2f}")  # fmt: skip
+        if {"numba", "numpy"} <= medians.keys():
+            print(f"{method:9s} numpy/numba median step {medians['numpy'] / medians['numba']:.2f}")
 
 
-def bench_discs(obstacles: list[int], steps: int, seed: int, backend: str) -> None:
-    print(f"## disc fields, scripted poses, {steps} steps, backend {backend}")
+def bench_discs(obstacles: list[int], steps: int, seed: int, backends: list[str]) -> None:
+    print(f"## disc fields, scripted poses, {steps} steps, backends {' and '.join(backends)} "
+          "(stepped alternately)")  # fmt: skip
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
-    print(f"{'method':9s} {'obs':>4s} {'tracks':>6s} {'step ms':>8s} {'percep ms':>9s} "
-          f"{'filter ms':>9s} {'x cbf-zone':>10s}")  # fmt: skip
-    zone_steps = {}
+    print(f"{'method':9s} {'backend':>7s} {'obs':>4s} {'tracks':>6s} {'step ms':>8s} "
+          f"{'percep ms':>9s} {'filter ms':>9s} {'x cbf-zone':>10s}")  # fmt: skip
+    zone_steps: dict[str, dict[int, float]] = {backend: {} for backend in backends}
     for n in obstacles:
         discs = disc_field(n, seed + n)
-        results = {method: run(method, discs, steps, backend) for method in METHODS}
-        zone_steps[n] = results["cbf-zone"]["step"]
-        for method, r in results.items():
-            ratio = r["step"] / results["cbf-zone"]["step"]
-            print(f"{method:9s} {n:4d} {r['tracks']:6.0f} {r['step']:8.3f} "
+        results = {
+            (method, backend): figures
+            for method in METHODS
+            for backend, figures in run(method, discs, steps, backends).items()
+        }
+        for backend in backends:
+            zone_steps[backend][n] = results["cbf-zone", backend]["step"]
+        for (method, backend), r in results.items():
+            ratio = r["step"] / results["cbf-zone", backend]["step"]
+            print(f"{method:9s} {backend:>7s} {n:4d} {r['tracks']:6.0f} {r['step']:8.3f} "
                   f"{r['perception']:9.3f} {r['own']:9.3f} {ratio:10.2f}")  # fmt: skip
-    if 1 in zone_steps and 50 in zone_steps:
-        print(f"cbf-zone t(50) / t(1) = {zone_steps[50] / zone_steps[1]:.2f}")
+        if {"numba", "numpy"} <= set(backends):
+            ratios = ", ".join(
+                f"{m} {results[m, 'numpy']['step'] / results[m, 'numba']['step']:.2f}"
+                for m in METHODS
+            )
+            print(f"{'':9s} numpy/numba step, {n} obstacles: {ratios}")
+    for backend, steps_by_n in zone_steps.items():
+        if 1 in steps_by_n and 50 in steps_by_n:
+            print(f"cbf-zone t(50) / t(1), {backend}: {steps_by_n[50] / steps_by_n[1]:.2f}")
 
 
 def bench_mpc(steps: int) -> None:
@@ -265,20 +305,21 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--obstacles", type=int, nargs="+", default=[1, 5, 10, 20, 50])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--worst-steps", type=int, default=150, help="steps per episode run")
-    parser.add_argument("--worst-seeds", type=int, default=2, help="seeds per policy")
-    parser.add_argument("--backend", choices=("numba", "numpy"), default="numba")
+    parser.add_argument("--worst-steps", type=int, default=100, help="steps per episode run")
+    parser.add_argument("--worst-seeds", type=int, default=1, help="seeds per policy")
+    parser.add_argument("--backends", nargs="+", choices=("numba", "numpy"),
+                        default=["numba", "numpy"], help="perception backends")  # fmt: skip
     parser.add_argument("--sections", nargs="+", choices=("disc", "mpc", "worst"),
                         default=["disc", "mpc", "worst"])  # fmt: skip
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     if "disc" in args.sections:
-        bench_discs(args.obstacles, args.steps, args.seed, args.backend)
+        bench_discs(args.obstacles, args.steps, args.seed, args.backends)
     if "mpc" in args.sections:
         bench_mpc(args.steps // 2)
     if "worst" in args.sections:
-        bench_worst_case(args.worst_steps, args.worst_seeds, args.backend)
+        bench_worst_case(args.worst_steps, args.worst_seeds, args.backends)
     print(f"\nthis process: {format_jit_totals(jit_totals())}")
 
 
