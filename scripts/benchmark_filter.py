@@ -8,20 +8,23 @@ input that drives straight ahead, so the discs beside the path enter their buffe
 the QP works. The poses are scripted, not the filter's output, so every method sees the
 same scans. For ``cbf-zone``, ``cbf-all`` and ``mpc-all`` and each perception backend
 (numba and numpy, measured in the same run) it prints the median whole step (perception +
-filter), the median perception time, the filter's own median (step minus perception) and
-the ratio of each method's whole step to ``cbf-zone``'s, then numpy/numba per method; then
-``t(50) / t(1)`` for ``cbf-zone`` per backend; then the backup MPC's median solve time
-(horizon 20, 5 obstacles, in the filter's stuck situation) and the nominal MPC's.
+filter), the median perception time, the filter's own median (step minus perception), the
+median process CPU time of a step (it leaves out the time spent waiting for a core on a
+loaded machine) and the ratio of each method's whole step to ``cbf-zone``'s, then
+numpy/numba per method; then ``t(50) / t(1)`` for ``cbf-zone`` per backend; then the backup
+MPC's median solve time (horizon 20, 5 obstacles, in the filter's stuck situation) and the
+nominal MPC's.
 
 A last section ("worst case") runs the real env instead: cluttered random worlds
 (12 x 12 m, 25 static + 4 moving obstacles, 1 cm range noise) with two nominal policies,
 the built-in :class:`~zcbf_gym.control.policies.MPCPolicy` and an adversarial one that
 drives at the nearest LiDAR return, through ``SafetyFilterWrapper(env, method=m)`` for every
 filter method and backend. Per row it prints the median, p95, p99 and max of a wrapped step
-(filter + env step; the policy is not timed), the number and median time of the steps in
-backup mode, and the median step of the bare env replaying the same (filtered) actions from
-the same seeds right after, with the ratio wrapped/bare. An episode that ends early is
-followed by a new one (new seed) until the step count is reached.
+(filter + env step; the policy is not timed), the median CPU time of one, the number and
+median time of the steps in backup mode, and the median step of the bare env replaying the
+same (filtered) actions from the same seeds right after, with the ratio wrapped/bare (of
+the wall-clock and of the CPU medians). An episode that ends early is followed by a new one
+(new seed) until the step count is reached.
 
     python scripts/benchmark_filter.py [--steps 300] [--obstacles 1 5 10 20 50]
         [--worst-steps 100] [--worst-seeds 1] [--sections disc mpc worst]
@@ -97,7 +100,7 @@ def scripted_pose(k: int) -> np.ndarray:
 def run(
     method: str, discs: np.ndarray, steps: int, backends: list[str]
 ) -> dict[str, dict[str, float]]:
-    """Per backend: median step, perception and filter-own time [ms], median track count.
+    """Per backend: median step, perception, filter-own and step CPU time [ms], track count.
 
     One filter per backend, stepped alternately on the same scans, so that a change of
     machine load hits every backend alike.
@@ -114,20 +117,23 @@ def run(
         for backend in backends
     }
     goal = np.array([4.0, 0.0])
-    records: dict[str, list[tuple[float, float, int]]] = {backend: [] for backend in backends}
+    records: dict[str, list[tuple[float, ...]]] = {backend: [] for backend in backends}
     for k in range(steps):
         pose = scripted_pose(k)
         scan = scan_of(discs, pose)
         for backend, safety in filters.items():
+            cpu = time.process_time()
             _, diag = safety.filter(U_NOMINAL, scan, pose, k * DT, goal=goal)
+            cpu = time.process_time() - cpu
             perception = diag.perception.diagnostics["time_total"]
-            records[backend].append((diag.total_time, perception, diag.n_tracks))
+            records[backend].append((diag.total_time, perception, diag.n_tracks, cpu))
     results = {}
     for backend, rows in records.items():
-        step, perception, tracks = np.array(rows[10:]).T  # the first scans build the tracks
+        step, perception, tracks, cpu = np.array(rows[10:]).T  # the first scans: tracks
         results[backend] = {"step": 1e3 * np.median(step),
                             "perception": 1e3 * np.median(perception),
                             "own": 1e3 * np.median(step - perception),
+                            "cpu": 1e3 * np.median(cpu),
                             "tracks": float(np.median(tracks))}  # fmt: skip
     return results
 
@@ -190,20 +196,21 @@ def make_policy(name: str, env: gym.Env) -> MPCPolicy | NearestReturnPolicy:
 
 def wrapped_episodes(
     method: str, policy_name: str, seed: int, steps: int, backend: str
-) -> tuple[list[float], list[str], list[np.ndarray], list[tuple[int, int]]]:
-    """``steps`` wrapped steps (new episode on termination): times [s], modes, the actions
-    the env executed, and ``(step index, seed)`` of every reset (for the replay)."""
+) -> tuple[list[float], list[float], list[str], list[np.ndarray], list[tuple[int, int]]]:
+    """``steps`` wrapped steps (new episode on termination): wall and CPU times [s], modes,
+    the actions the env executed, and ``(step index, seed)`` of every reset (the replay)."""
     config = FilterConfig(perception=PerceptionConfig(backend=backend))
     env = SafetyFilterWrapper(gym.make("zcbf_gym/Navigation-v0", **WORST_CASE_ENV),
                               config=config, method=method)  # fmt: skip
     policy = make_policy(policy_name, env)
-    times, modes, actions, resets = [], [], [], [(0, seed)]
+    times, cpu, modes, actions, resets = [], [], [], [], [(0, seed)]
     observation, _ = env.reset(seed=seed)
     for k in range(steps):
         action, _ = policy.predict(observation)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         observation, _, terminated, truncated, info = env.step(action)
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - cpu_start)
         modes.append(info["filter_mode"])
         actions.append(np.asarray(info["filter_action_safe"], dtype=np.float32))
         if terminated or truncated:
@@ -211,22 +218,25 @@ def wrapped_episodes(
             resets.append((k + 1, next_seed))
             observation, _ = env.reset(seed=next_seed)
     env.close()
-    return times, modes, actions, resets
+    return times, cpu, modes, actions, resets
 
 
-def bare_replay(actions: list[np.ndarray], resets: list[tuple[int, int]]) -> list[float]:
-    """Per-step times [s] of the bare env stepping ``actions`` with the same resets."""
+def bare_replay(
+    actions: list[np.ndarray], resets: list[tuple[int, int]]
+) -> tuple[list[float], list[float]]:
+    """Per-step wall and CPU times [s] of the bare env stepping ``actions``, same resets."""
     env = gym.make("zcbf_gym/Navigation-v0", **WORST_CASE_ENV)
     reset_at = dict(resets)
-    times = []
+    times, cpu = [], []
     for k, action in enumerate(actions):
         if k in reset_at:
             env.reset(seed=reset_at[k])
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         env.step(action)
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - cpu_start)
     env.close()
-    return times
+    return times, cpu
 
 
 def bench_worst_case(steps: int, seeds: int, backends: list[str]) -> None:
@@ -237,28 +247,35 @@ def bench_worst_case(steps: int, seeds: int, backends: list[str]) -> None:
     for method in ("cbf-zone", "mpc-all"):
         wrapped_episodes(method, "nearest-return", 0, 5, backends[0])
     print(f"{'method':9s} {'backend':>7s} {'median':>8s} {'p95':>8s} {'p99':>8s} {'max':>8s} "
-          f"{'backup n':>8s} {'backup med':>10s} {'bare med':>8s} {'wrap/bare':>9s}"
-          "  [ms]")  # fmt: skip
+          f"{'cpu med':>8s} {'backup n':>8s} {'backup med':>10s} {'bare med':>8s} "
+          f"{'bare cpu':>8s} {'wrap/bare':>9s} {'(cpu)':>6s}  [ms]")  # fmt: skip
     for method in FILTER_METHODS:
         medians = {}
         for backend in backends:
-            wrapped, bare, backup = [], [], []
+            wrapped, wrapped_cpu, bare, bare_cpu, backup = [], [], [], [], []
             for policy_name in ("mpc", "nearest-return"):
                 for seed in range(seeds):
-                    times, modes, actions, resets = wrapped_episodes(
+                    times, cpu, modes, actions, resets = wrapped_episodes(
                         method, policy_name, seed, steps, backend
                     )
                     wrapped += times
+                    wrapped_cpu += cpu
                     backup += [t for t, m in zip(times, modes, strict=True) if m == "backup"]
-                    bare += bare_replay(actions, resets)
+                    replay = bare_replay(actions, resets)
+                    bare += replay[0]
+                    bare_cpu += replay[1]
             median, p95, p99, worst = percentiles_ms(wrapped)
             backup_ms, bare_ms = percentiles_ms(backup)[0], percentiles_ms(bare)[0]
-            medians[backend] = median
+            cpu_ms, bare_cpu_ms = percentiles_ms(wrapped_cpu)[0], percentiles_ms(bare_cpu)[0]
+            medians[backend] = median, cpu_ms
             print(f"{method:9s} {backend:>7s} {median:8.3f} {p95:8.3f} {p99:8.3f} {worst:8.3f} "
-                  f"{len(backup):8d} {backup_ms:10.3f} {bare_ms:8.3f} "
-                  f"{median / bare_ms:9.2f}")  # fmt: skip
+                  f"{cpu_ms:8.3f} {len(backup):8d} {backup_ms:10.3f} {bare_ms:8.3f} "
+                  f"{bare_cpu_ms:8.3f} {median / bare_ms:9.2f} "
+                  f"{cpu_ms / bare_cpu_ms:6.1f}")  # fmt: skip
         if {"numba", "numpy"} <= medians.keys():
-            print(f"{method:9s} numpy/numba median step {medians['numpy'] / medians['numba']:.2f}")
+            (wall_numba, cpu_numba), (wall_numpy, cpu_numpy) = medians["numba"], medians["numpy"]
+            print(f"{method:9s} numpy/numba median step {wall_numpy / wall_numba:.2f} "
+                  f"(cpu {cpu_numpy / cpu_numba:.2f})")  # fmt: skip
 
 
 def bench_discs(obstacles: list[int], steps: int, seed: int, backends: list[str]) -> None:
@@ -266,7 +283,7 @@ def bench_discs(obstacles: list[int], steps: int, seed: int, backends: list[str]
           "(stepped alternately)")  # fmt: skip
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
     print(f"{'method':9s} {'backend':>7s} {'obs':>4s} {'tracks':>6s} {'step ms':>8s} "
-          f"{'percep ms':>9s} {'filter ms':>9s} {'x cbf-zone':>10s}")  # fmt: skip
+          f"{'percep ms':>9s} {'filter ms':>9s} {'cpu ms':>8s} {'x cbf-zone':>10s}")  # fmt: skip
     zone_steps: dict[str, dict[int, float]] = {backend: {} for backend in backends}
     for n in obstacles:
         discs = disc_field(n, seed + n)
@@ -280,10 +297,12 @@ def bench_discs(obstacles: list[int], steps: int, seed: int, backends: list[str]
         for (method, backend), r in results.items():
             ratio = r["step"] / results["cbf-zone", backend]["step"]
             print(f"{method:9s} {backend:>7s} {n:4d} {r['tracks']:6.0f} {r['step']:8.3f} "
-                  f"{r['perception']:9.3f} {r['own']:9.3f} {ratio:10.2f}")  # fmt: skip
+                  f"{r['perception']:9.3f} {r['own']:9.3f} {r['cpu']:8.3f} "
+                  f"{ratio:10.2f}")  # fmt: skip
         if {"numba", "numpy"} <= set(backends):
             ratios = ", ".join(
-                f"{m} {results[m, 'numpy']['step'] / results[m, 'numba']['step']:.2f}"
+                f"{m} {results[m, 'numpy']['step'] / results[m, 'numba']['step']:.2f} "
+                f"(cpu {results[m, 'numpy']['cpu'] / results[m, 'numba']['cpu']:.2f})"
                 for m in METHODS
             )
             print(f"{'':9s} numpy/numba step, {n} obstacles: {ratios}")

@@ -16,7 +16,11 @@ Sections, all in one run so that the ratios compare like with like:
   A row stops early after ``--random-budget`` seconds (it prints how many scans ran).
 - the batched Kalman filter against filterpy, and a 30x30 Hungarian assignment.
 
-Every section prints the yardstick (one ``np.add`` on 8 floats, same run). ``--reference``
+Beside the wall-clock medians the tables give the median process CPU time of a call ("cpu"):
+on a loaded shared machine a process waits for a core in the middle of many millisecond
+calls, which inflates wall-clock medians (the stage medians then no longer add up to the
+total) but not CPU time. Every section prints the yardstick (one ``np.add`` on 8 floats,
+same run). ``--reference``
 adds the sklearn DBSCAN + textbook Khachiyan pipeline (numpy backend) to the obstacle table
 (minutes).
 
@@ -34,7 +38,7 @@ import sys
 import tempfile
 import timeit
 from pathlib import Path
-from time import perf_counter
+from time import perf_counter, process_time
 
 import numpy as np
 from bench_common import add8_yardstick, format_jit_totals, jit_totals, random_point_scan
@@ -42,6 +46,7 @@ from filterpy.kalman import KalmanFilter
 from perception_report import Scene
 from scipy.optimize import linear_sum_assignment
 
+import zcbf_gym
 from zcbf_gym.perception import LocalPerception, PerceptionConfig, kalman, read_laser_scans
 
 REPO = Path(__file__).resolve().parents[1]
@@ -50,9 +55,9 @@ BACKENDS = ("numba", "numpy")
 REFERENCE = PerceptionConfig(
     backend="numpy", clustering_method="sklearn", ellipse_method="khachiyan"
 )
-STAGES = ("time_total", "time_clustering", "time_segmentation", "time_ellipses",
+STAGES = ("time_total", "cpu_total", "time_clustering", "time_segmentation", "time_ellipses",
           "time_tracking", "time_registration")  # fmt: skip
-STAGE_HEADERS = ("total", "cluster", "segment", "ellipse", "track", "of it reg.")
+STAGE_HEADERS = ("total", "cpu total", "cluster", "segment", "ellipse", "track", "of it reg.")
 WARM_UP = 10  # scans that build the tracks (and compile) before timing starts
 
 #: Moving obstacles turn round every this many seconds, so that they stay in view however
@@ -98,19 +103,29 @@ def scene_scans(n_obstacles: int, n_scans: int) -> tuple[list, np.ndarray]:
 
 
 def interleaved(
-    configs: dict[str, PerceptionConfig], scans: list, poses: np.ndarray, budget: float = np.inf
+    configs: dict[str, PerceptionConfig],
+    scans: list,
+    poses: np.ndarray,
+    budget: float = np.inf,
+    times: np.ndarray | None = None,
 ) -> dict:
     """Per config: the diagnostics of every scan, the configs run alternately per scan.
 
-    Stops after the scan during which ``budget`` [s] of wall time ran out (the random-point
-    scans can take seconds each).
+    Each record gains ``cpu_total``, the process CPU time of the call [s]: unlike the wall
+    times of the diagnostics it leaves out the time the process waited for a core, which
+    on a loaded shared machine can dominate a millisecond call. Stops after the scan during
+    which ``budget`` [s] of wall time ran out (the random-point scans can take seconds each).
+    ``times`` are the scan times [s] (default 0.1 s apart).
     """
     pipelines = {name: LocalPerception(config) for name, config in configs.items()}
     records: dict[str, list[dict]] = {name: [] for name in configs}
+    times = 0.1 * np.arange(len(scans)) if times is None else times
     start = perf_counter()
-    for k, (scan, pose) in enumerate(zip(scans, poses, strict=True)):
+    for scan, pose, t in zip(scans, poses, times, strict=True):
         for name, perception in pipelines.items():
-            records[name].append(perception.update(scan, pose, 0.1 * k).diagnostics)
+            cpu = process_time()
+            diagnostics = perception.update(scan, pose, t).diagnostics
+            records[name].append({**diagnostics, "cpu_total": process_time() - cpu})
         if perf_counter() - start > budget:
             break
     return records
@@ -131,12 +146,12 @@ def bench_obstacles(n_scans: int, reference: bool) -> None:
     configs = {name: PerceptionConfig(backend=name) for name in BACKENDS}
     if reference:
         configs["reference"] = REFERENCE
-    totals: dict[str, dict[int, float]] = {name: {} for name in configs}
+    totals: dict[str, dict[int, tuple[float, float]]] = {name: {} for name in configs}
     for n in (1, 5, 10, 20, 50):
         records = interleaved(configs, *scene_scans(n, n_scans))
         medians = {name: stage_medians(r) for name, r in records.items()}
         for name, m in medians.items():
-            totals[name][n] = m["time_total"]
+            totals[name][n] = m["time_total"], m["cpu_total"]
             cells = " ".join(f"{1e3 * m[key]:10.3f}" for key in STAGES)
             print(f"{n:9d} {m['n_clusters']:8.0f} {name:>10} {cells}")
         ratios = " ".join(
@@ -146,7 +161,10 @@ def bench_obstacles(n_scans: int, reference: bool) -> None:
             for key in STAGES
         )
         print(f"{n:9d} {'':8} {'numpy/numba':>10} {ratios}")
-    growth = ", ".join(f"{name} {t[50] / t[1]:.2f}" for name, t in totals.items())
+    growth = ", ".join(
+        f"{name} {t[50][0] / t[1][0]:.2f} (cpu {t[50][1] / t[1][1]:.2f})"
+        for name, t in totals.items()
+    )
     print(f"t(50) / t(1): {growth}")
 
 
@@ -155,19 +173,20 @@ def bench_bag(bag: Path) -> None:
     if not bag.is_file():
         print(f"skipped ({bag} missing; see --bag)")
         return
-    data = list(read_laser_scans(bag))
-    pipelines = {name: LocalPerception(PerceptionConfig(backend=name)) for name in BACKENDS}
-    totals: dict[str, list[float]] = {name: [] for name in BACKENDS}
-    for t, scan in data:
-        for name, perception in pipelines.items():
-            totals[name].append(perception.update(scan, np.zeros(3), t).diagnostics["time_total"])
+    stamps, scans = zip(*read_laser_scans(bag), strict=True)
+    configs = {name: PerceptionConfig(backend=name) for name in BACKENDS}
+    records = interleaved(configs, list(scans), np.zeros((len(scans), 3)), times=stamps)
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
-    for name, times in totals.items():
-        median, p95 = np.percentile(times[WARM_UP:], [50, 95])
-        print(f"{len(data)} scans, 512 beams, {name:>5}: median {1e3 * median:.3f} ms, "
-              f"p95 {1e3 * p95:.3f} ms")  # fmt: skip
-    ratio = np.median(totals["numpy"][WARM_UP:]) / np.median(totals["numba"][WARM_UP:])
-    print(f"numpy/numba (medians): {ratio:.2f}")
+    medians = {}
+    for name, rows in records.items():
+        wall = [r["time_total"] for r in rows[WARM_UP:]]
+        cpu = [r["cpu_total"] for r in rows[WARM_UP:]]
+        median, p95 = np.percentile(wall, [50, 95])
+        medians[name] = median, np.median(cpu)
+        print(f"{len(scans)} scans, 512 beams, {name:>5}: median {1e3 * median:.3f} ms, "
+              f"p95 {1e3 * p95:.3f} ms, cpu median {1e3 * medians[name][1]:.3f} ms")  # fmt: skip
+    print(f"numpy/numba (medians): {medians['numpy'][0] / medians['numba'][0]:.2f} "
+          f"(cpu {medians['numpy'][1] / medians['numba'][1]:.2f})")  # fmt: skip
 
 
 def bench_random_points(n_scans: int, budget: float) -> None:
@@ -177,7 +196,7 @@ def bench_random_points(n_scans: int, budget: float) -> None:
     )
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
     print(f"{'beams':>6} {'backend':>7} {'scans':>6} {'median':>9} {'p99':>9} {'max':>9} "
-          f"{'tracks end':>10} {'tracks max':>10}")  # fmt: skip
+          f"{'cpu median':>10} {'tracks end':>10} {'tracks max':>10}")  # fmt: skip
     for n_beams in (360, 4000):
         rng = np.random.default_rng(n_beams)
         scans = [random_point_scan(rng, n_beams) for _ in range(n_scans)]
@@ -189,9 +208,10 @@ def bench_random_points(n_scans: int, budget: float) -> None:
         )
         for name, rows in records.items():
             times = 1e3 * np.array([r["time_total"] for r in rows[WARM_UP:] or rows])
+            cpu = 1e3 * np.median([r["cpu_total"] for r in rows[WARM_UP:] or rows])
             tracks = [r["n_tracks"] for r in rows]
             print(f"{n_beams:6d} {name:>7} {len(rows):6d} {np.median(times):9.3f} "
-                  f"{np.percentile(times, 99):9.3f} {times.max():9.3f} "
+                  f"{np.percentile(times, 99):9.3f} {times.max():9.3f} {cpu:10.3f} "
                   f"{tracks[-1]:10d} {max(tracks):10d}")  # fmt: skip
 
 
@@ -209,7 +229,9 @@ def compile_probe() -> None:
 
 
 def run_probe(backend: str, cache_dir: str | None) -> dict:
-    env = {**os.environ, "BENCH_BACKEND": backend, "PYTHONPATH": str(REPO)}
+    # The child imports the same copy of the package as this process.
+    package_root = Path(zcbf_gym.__file__).resolve().parents[1]
+    env = {**os.environ, "BENCH_BACKEND": backend, "PYTHONPATH": str(package_root)}
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
     out = subprocess.run(

@@ -23,15 +23,19 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-PROBE = REPO / "tests" / "support" / "jit_probe.py"
+import zcbf_gym
+
+PROBE = Path(__file__).resolve().parents[1] / "support" / "jit_probe.py"
+# The children import the same copy of the package as this process (a worktree or the
+# editable install), whatever directory they start in.
+PACKAGE_ROOT = Path(zcbf_gym.__file__).resolve().parents[1]
 
 Stats = dict[str, dict[str, int]]
 
 
 def probe(mode: str, cache_dir: Path) -> object:
     """Run ``jit_probe.py MODE`` in a fresh interpreter; its JSON output."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir), "PYTHONPATH": str(REPO)}
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir), "PYTHONPATH": str(PACKAGE_ROOT)}
     done = subprocess.run(
         [sys.executable, str(PROBE), mode],
         env=env, capture_output=True, text=True, timeout=300, check=False,
@@ -56,9 +60,18 @@ def warm_cache(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Stats]:
 
 
 def assert_served_by_cache(first: Stats, later: Stats) -> None:
+    """``later`` compiled nothing and loaded from the cache whatever it called.
+
+    The two sets of kernels used need not be equal: a kernel called only from another
+    kernel is compiled with its caller in the first process, but a later process loads
+    the caller whole and never compiles (nor loads) the callee on its own.
+    """
     assert total(later, "cache_misses") == 0, {k: s for k, s in later.items() if s["cache_misses"]}
-    assert used(later) == used(first)
-    assert total(later, "cache_hits") == total(first, "signatures")
+    for name, stats in later.items():
+        assert stats["cache_hits"] == stats["signatures"], (name, stats)
+    assert used(later) <= used(first)
+    if total(first, "signatures"):
+        assert total(later, "cache_hits") > 0
 
 
 def test_first_process_compiles_every_kernel_it_uses(warm_cache: tuple[Path, Stats]) -> None:
