@@ -11,6 +11,8 @@ from zcbf_gym.common import ROBOT_PRESETS, LaserScan, unicycle_step
 from zcbf_gym.control.barriers import barrier, cbf_rows
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, SafetyFilter
+from zcbf_gym.control.filter_diagnostics import FILTER_CAPS, FILTER_STATUSES
+from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.perception.types import PerceptionResult
 
 ROBOT = ROBOT_PRESETS["turtlebot3_burger"]
@@ -436,3 +438,43 @@ def test_backup_escapes_two_adjacent_zones_where_the_one_step_qp_stalls() -> Non
     assert np.count_nonzero(np.diff(np.sign(heading_rate)) != 0) > 20  # chattering turns
     reached, modes, _ = _trap_run(CONFIG, 400)
     assert reached and "backup" in modes
+
+
+def test_backup_and_qp_failing_together_name_both() -> None:
+    # Overlapping obstacles straight ahead and behind: moving away from one means moving
+    # into the other, so the CBF-QP is infeasible.
+    squeeze = make_tracks([[0.3, 0.0, 0.2, 0.2, 0.0], [-0.3, 0.0, 0.2, 0.2, 0.0]])
+    _, classic = make_filter("cbf-all").filter_tracks(np.array([0.1, 0.0]), squeeze,
+                                                      np.zeros(3), 0.0)  # fmt: skip
+    assert classic.status in ("qp-infeasible-fallback", "qp-failed-fallback")
+    filt = make_filter("mpc-all", FakeBackup(success=False))
+    u, diag = filt.filter_tracks(np.array([0.1, 0.0]), squeeze, np.zeros(3), 0.0)
+    assert diag.status == f"backup-failed+{classic.status}"
+    assert diag.status in FILTER_STATUSES and np.all(A_U @ u <= B_U + 1e-12)
+    ok_qp = make_filter("mpc-all", FakeBackup(success=False))
+    _, diag = ok_qp.filter_tracks(np.array([0.1, 0.0]), make_tracks(STATIC_SCENE), np.zeros(3), 0)
+    assert diag.status == "backup-failed-fallback"
+
+
+def test_caps_that_acted_are_named() -> None:
+    tracks = make_tracks(STATIC_SCENE)
+    config = FilterConfig(mpc_max_obstacles=2, max_active=1)
+    _, diag = make_filter("mpc-all", FakeBackup(), config).filter_tracks(
+        np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0
+    )
+    assert diag.caps == ("mpc-max-obstacles",)
+    _, diag = make_filter("cbf-all", config=config).filter_tracks(
+        np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0
+    )
+    assert diag.caps == ("qp-max-active",) and diag.n_dropped == 2
+    _, diag = make_filter("cbf-all").filter_tracks(np.array([0.2, 0.0]), tracks, np.zeros(3), 0)
+    assert diag.caps == ()
+    assert set(FILTER_CAPS) >= {"mpc-max-obstacles", "qp-max-active", "mpc-max-iter"}
+
+
+def test_a_backup_solver_stopped_at_its_iteration_cap_is_named() -> None:
+    config = FilterConfig(mpc=MPCConfig(max_iterations=1, lookahead=CONFIG.lookahead))
+    filt = SafetyFilter(ROBOT, config, "mpc-all", perception=NoPerception())
+    tracks = make_tracks([[0.8, 0.0, 0.3, 0.3, 0.0]])
+    _, diag = filt.filter_tracks(np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0, np.array([3, 0]))
+    assert "mpc-max-iter" in diag.caps and diag.status.startswith("backup-failed")

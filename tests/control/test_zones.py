@@ -139,3 +139,20 @@ def test_time_going_backwards_clears_the_log() -> None:
     assert detector.num_logged == 5
     assert not detector.update(np.zeros(2), 0.0, ON_BOUNDARY, True)
     assert detector.num_logged == 1
+
+
+def _engagements(times: np.ndarray) -> list[bool]:
+    detector = StuckDetector(0.1, 0.02, skip_time=1.0, hold_time=2.0)
+    return [detector.update(np.zeros(2), float(t), np.array([0.0]), True) for t in times]
+
+
+def test_spans_of_exactly_a_threshold_count_alike_in_simulation_and_ros_time() -> None:
+    # Simulated stamps sum the 0.1 s period (1.1 - 1.0 < 0.1 in floats); ROS stamps near
+    # 1.7e9 s, made relative as the filter does, are off by up to 2.4e-7 s. Without the
+    # allowance the backup engaged at step 11 in simulation but at step 10 in ROS time.
+    simulated = np.cumsum(np.full(80, 0.1)) - 0.1
+    reference = _engagements(np.arange(80) / 10.0)
+    assert reference.index(True) == 10  # stuck for exactly skip_time
+    for origin in (0.0, 1.7e9, 1.7e9 + 0.05):
+        relative = (simulated + origin) - (simulated[0] + origin)
+        assert _engagements(relative) == reference

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import zcbf_gym
+from zcbf_gym.control.filter_diagnostics import FILTER_STATUSES
 from zcbf_gym.control.policies import MPCPolicy
 from zcbf_gym.envs.layouts import LAYOUT_NAMES
 from zcbf_gym.envs.scenario import Arena, Box, Obstacle, Scenario
@@ -22,10 +23,7 @@ from zcbf_gym.wrappers import SafetyFilterWrapper
 gym.register_envs(zcbf_gym)
 
 N_SCENARIOS = 50
-KNOWN_STATUSES = {
-    "ok", "qp-infeasible-fallback", "qp-failed-fallback", "qp-fallback-brake",
-    "backup-failed-fallback",
-}  # fmt: skip
+KNOWN_STATUSES = set(FILTER_STATUSES)
 
 
 def make_random(seed: int, n_static: int, n_dynamic: int, steps: int) -> SafetyFilterWrapper:

@@ -19,7 +19,20 @@ Failure handling inside an episode (never raises, the status says what happened)
 
 - QP infeasible or inaccurate: the max-min-margin LP of :mod:`safety_qp`, else braking.
 - Backup MPC failed (or raised): the CBF-QP answer for the same constraints
-  (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it.
+  (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it and the status
+  then names both (``"backup-failed+qp-infeasible-fallback"``).
+- Bounded work: at most ``max_active`` QP rows and ``mpc_max_obstacles`` backup slots (the
+  most critical tracks), OSQP's ``qp_max_iter`` and the backup solver's ``max_iterations``;
+  ``FilterDiagnostics.caps`` names the limits that acted.
+
+Time: the filter and its perception work in time since the first call after ``reset()``
+(float64 stamps near 1.7e9 s, as ROS gives them, keep only ~2e-7 s of resolution, which
+moved the stuck detector's decisions); ``diagnostics.perception.time`` is that relative
+time.
+
+``reset()`` restores a new filter's state exactly (perception, OSQP's warm start and step
+size, the backup MPC's warm start, stuck log, detour side, time origin): an episode runs
+bit-identically whatever ran before it.
 - Non-finite barrier data (a broken track): braking, ``u = 0`` (``"invalid-track-data-brake"``).
 - Anything else unexpected: braking (``"internal-error-brake"``), logged with the traceback.
 
@@ -42,17 +55,21 @@ from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.detour import DetourPlanner
 from zcbf_gym.control.filter_diagnostics import (
-    STATUS_BACKUP_FAILED,
+    CAP_BACKUP_ITERATIONS,
+    CAP_BACKUP_OBSTACLES,
+    CAP_MAX_ACTIVE,
+    CAP_QP_ITERATIONS,
     STATUS_INTERNAL_ERROR,
     STATUS_INVALID_TRACKS,
     STATUS_PERCEPTION_FAILED,
     FilterDiagnostics,
+    backup_failed_status,
     constant_velocity_predictor,
     step_diagnostics,
 )
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 from zcbf_gym.control.validation import as_vector
-from zcbf_gym.control.zones import StuckDetector, activate_zones
+from zcbf_gym.control.zones import TIME_SLACK, StuckDetector, activate_zones
 from zcbf_gym.perception.types import PerceptionResult
 
 logger = logging.getLogger(__name__)
@@ -106,11 +123,8 @@ class SafetyFilter:
         if method not in FILTER_METHODS:
             raise ValueError(f"method must be one of {FILTER_METHODS}, got {method!r}")
         self.robot, self.config, self.method = robot, config, method
-        if perception is None:
-            from zcbf_gym.perception.pipeline import LocalPerception
-
-            perception = LocalPerception(config.perception)
-        self._perception = perception
+        self._owns_perception = perception is None
+        self._perception = self._new_perception() if perception is None else perception
         if backup is None and method in _USES_BACKUP:
             from zcbf_gym.control.mpc import SafeMPC
 
@@ -137,8 +151,14 @@ class SafetyFilter:
         self._clearance = robot.radius + config.safe_distance + config.lookahead
         self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
         self._last_time: float | None = None
+        self._time_origin: float | None = None
         self._last_u = np.zeros(2)
         self._backup_in_use = False
+
+    def _new_perception(self) -> object:
+        from zcbf_gym.perception.pipeline import LocalPerception
+
+        return LocalPerception(self.config.perception)
 
     @property
     def perception(self) -> Any:
@@ -147,12 +167,17 @@ class SafetyFilter:
 
     def reset(self) -> None:
         """Forget tracks, stuck log and warm starts (call at the start of an episode)."""
-        self._perception.reset()
+        if self._owns_perception:
+            self._perception = self._new_perception()
+        else:
+            self._perception.reset()
         if self._backup is not None:
             self._backup.reset()
+        self._qp.reset()
         self._stuck.reset()
         self._detour.reset()
         self._last_time = None
+        self._time_origin = None
         self._last_u = np.zeros(2)
         self._backup_in_use = False
 
@@ -171,6 +196,9 @@ class SafetyFilter:
             scan: this step's LiDAR sweep (sensor frame = robot frame).
             pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
             time: time [s], finite, not earlier than the previous call's (else ``reset()``).
+                Any origin (simulation 0 s, ROS stamps ~1.7e9 s): the filter and its
+                perception work in time since the first call after ``reset()``, so that
+                stamp differences keep full precision and a robot behaves as in simulation.
             goal: world-frame goal ``(x, y)`` [m] for the goal-seeking backup MPC, or None
                 to make the backup track ``u_nom`` (a predictive safety filter).
 
@@ -227,8 +255,10 @@ class SafetyFilter:
                 f"time must not go backwards ({time} < {self._last_time}); call reset() first"
             )
         self._last_time = float(time)
+        if self._time_origin is None:
+            self._time_origin = float(time)
         goal = None if goal is None else as_vector(goal, 2, "goal")
-        return u_nom, pose, float(time), goal
+        return u_nom, pose, float(time) - self._time_origin, goal
 
     def _control(self, step: _Step) -> tuple[np.ndarray, FilterDiagnostics]:
         try:
@@ -263,14 +293,22 @@ class SafetyFilter:
         lg, rhs = rows.lg[order], -(rows.eps[order] + cfg.gamma * h_q[order])
         mode = "exploration" if order.size else "goal-seeking"
         status, u_s, solve_time, n_dropped = STATUS_OK, u_nom, 0.0, 0
+        caps: set[str] = set()
+        answers: list[np.ndarray] = []  # the QP's answer once it ran: rows do not change
 
         def qp() -> np.ndarray:
             nonlocal status, solve_time, n_dropped
+            if answers:
+                return answers[0]
             result = self._qp.solve(u_nom, lg, rhs)
             solve_time += result.solve_time
             n_dropped = result.n_dropped
-            if result.status != STATUS_OK:
-                status = result.status
+            if n_dropped:
+                caps.add(CAP_MAX_ACTIVE)
+            if "maximum iterations" in result.osqp_status:
+                caps.add(CAP_QP_ITERATIONS)
+            status = result.status
+            answers.append(result.u)
             return result.u
 
         use_backup = False
@@ -302,19 +340,19 @@ class SafetyFilter:
         if use_backup:
             margin = cfg.buffer_margin if method != "mpc-all" else 0.0
             u_b, ok, backup_time = self._solve_backup(pose, target, u_nom, tracks, rows.value,
-                                                      margin, predict)  # fmt: skip
+                                                      margin, predict, caps)  # fmt: skip
             solve_time += backup_time
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
                 u_s, mode, status = u_b, "backup", STATUS_OK
             else:
-                u_s = qp()
-                status = STATUS_BACKUP_FAILED if status == STATUS_OK else status
+                u_s = qp()  # its status (set by this or the stuck test's call) stays named
+                status = backup_failed_status(status)
         if method == "mpc-all":
             rho_bar = 0.0
         u_star = project_to_input_set((1.0 - rho_bar) * u_s + rho_bar * u_nom, self._A, self._b)
         return self._finish(u_star, step_diagnostics(
             self.method, mode, status, tracks, order.size, n_dropped, u_given, u_star,
-            rows.value, rho_bar, solve_time, start, active,
+            rows.value, rho_bar, solve_time, start, active, tuple(sorted(caps)),
         ))  # fmt: skip
 
     def _detour_target(
@@ -332,7 +370,7 @@ class SafetyFilter:
                                    self.config.buffer_margin)  # fmt: skip
         engaged_since = self._stuck.engaged_since
         held = time - (time if engaged_since is None else engaged_since)
-        if choice.direct and held >= self.config.backup_min_time - 1e-9:
+        if choice.direct and held >= self.config.backup_min_time - TIME_SLACK:
             self._stuck.release()
             self._detour.reset()
             return None
@@ -347,13 +385,20 @@ class SafetyFilter:
         h: np.ndarray,
         margin: float,
         predict: Callable[[int, float], np.ndarray],
+        caps: set[str],
     ) -> tuple[np.ndarray, bool, float]:
-        """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time)``."""
+        """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time)``.
+
+        The tracks with the smallest barrier values fill the ``mpc_max_obstacles`` slots
+        (``caps`` gains the names of the limits that acted).
+        """
         start = _time.perf_counter()
         try:
             mpc_cfg = self.config.mpc
             horizon = mpc_cfg.horizon
             nearest = np.argsort(h, kind="stable")[: self.config.mpc_max_obstacles]
+            if nearest.size < h.size:
+                caps.add(CAP_BACKUP_OBSTACLES)
             obstacles = np.empty((nearest.size, horizon + 1, 5))
             obstacles[:, 0] = tracks.ellipses[nearest]
             if nearest.size:
@@ -363,6 +408,8 @@ class SafetyFilter:
                 obstacles[:, 1:] = predicted[nearest]
             clearance = self.robot.radius + self.config.safe_distance + margin
             solution = self._backup.solve(pose, goal, u_nom, obstacles, clearance, self._last_u)
+            if getattr(solution, "capped", False):
+                caps.add(CAP_BACKUP_ITERATIONS)
             u = np.asarray(solution.u, dtype=np.float64)
             ok = bool(solution.success) and u.shape == (2,) and bool(np.all(np.isfinite(u)))
         except Exception:

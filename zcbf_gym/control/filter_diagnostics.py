@@ -1,10 +1,8 @@
 """What the safety filter reports per step: :class:`FilterDiagnostics`, status names, helpers.
 
-The statuses name the fallback that acted (see :mod:`zcbf_gym.control.filter`): ``"ok"``, the
-QP's own statuses (:mod:`safety_qp`), and the filter's :data:`STATUS_PERCEPTION_FAILED`,
-:data:`STATUS_INVALID_TRACKS`, :data:`STATUS_INTERNAL_ERROR` (all three brake, ``u = 0``) and
-:data:`STATUS_BACKUP_FAILED` (the CBF-QP answer replaced the failed backup MPC).
-:func:`constant_velocity_predictor` is the default track prediction of
+The statuses (:data:`FILTER_STATUSES`, documented at :class:`FilterDiagnostics`) name the
+fallback that acted; the caps (:data:`FILTER_CAPS`) name the limits that bounded a step's
+work. :func:`constant_velocity_predictor` is the default track prediction of
 :meth:`SafetyFilter.filter_tracks`.
 """
 
@@ -16,13 +14,40 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zcbf_gym.control.safety_qp import QP_STATUSES, STATUS_OK
 from zcbf_gym.perception.types import PerceptionResult
 
 STATUS_PERCEPTION_FAILED = "perception-failed-brake"
 STATUS_INVALID_TRACKS = "invalid-track-data-brake"
 STATUS_INTERNAL_ERROR = "internal-error-brake"
 STATUS_BACKUP_FAILED = "backup-failed-fallback"
+_QP_FALLBACKS = tuple(status for status in QP_STATUSES if status != STATUS_OK)
+#: Every status a step can report (see :class:`FilterDiagnostics`).
+FILTER_STATUSES = (
+    STATUS_OK,
+    *_QP_FALLBACKS,
+    STATUS_BACKUP_FAILED,
+    *(f"backup-failed+{status}" for status in _QP_FALLBACKS),
+    STATUS_PERCEPTION_FAILED,
+    STATUS_INVALID_TRACKS,
+    STATUS_INTERNAL_ERROR,
+)
+CAP_MAX_ACTIVE = "qp-max-active"
+CAP_QP_ITERATIONS = "qp-max-iter"
+CAP_BACKUP_OBSTACLES = "mpc-max-obstacles"
+CAP_BACKUP_ITERATIONS = "mpc-max-iter"
+#: The limits that can bound a step's work (see ``FilterDiagnostics.caps``).
+FILTER_CAPS = (CAP_MAX_ACTIVE, CAP_QP_ITERATIONS, CAP_BACKUP_OBSTACLES, CAP_BACKUP_ITERATIONS)
 _INTERVENTION_THRESHOLD = 1e-9
+
+
+def backup_failed_status(qp_status: str) -> str:
+    """The status of a step whose backup MPC failed and whose CBF-QP answered with ``qp_status``.
+
+    Both failures are named: ``"backup-failed+qp-infeasible-fallback"`` tells that the
+    max-margin LP, not the QP, gave the input after the backup failed.
+    """
+    return STATUS_BACKUP_FAILED if qp_status == STATUS_OK else f"backup-failed+{qp_status}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,7 +58,26 @@ class FilterDiagnostics:
         mode: ``"goal-seeking"`` (no zone holds the robot: ``u* = u_nom``),
             ``"exploration"`` (the CBF-QP is in charge) or ``"backup"`` (the MPC is).
         method: the filter variant.
-        status: ``"ok"`` or what went wrong and which fallback acted (module docstring).
+        status: what went wrong and which fallback gave ``u*`` (:data:`FILTER_STATUSES`):
+
+            - ``"ok"``: the controller in charge (QP, backup MPC or pass-through) answered.
+            - ``"qp-infeasible-fallback"``: the CBF-QP is infeasible; the max-min-margin LP
+              of :mod:`safety_qp` gave the input (violating the worst condition least).
+            - ``"qp-failed-fallback"``: OSQP did not solve (e.g. its iteration limit) and
+              no exact optimum could be certified; the LP gave the input.
+            - ``"qp-fallback-brake"``: the LP failed too (or the rows were not finite):
+              ``u = 0``.
+            - ``"backup-failed-fallback"``: the backup MPC failed (or raised); the CBF-QP
+              answer for the same constraints replaced it.
+            - ``"backup-failed+<qp status>"``: the backup failed and the QP that replaced
+              it fell back as well, e.g. ``"backup-failed+qp-infeasible-fallback"``.
+            - ``"perception-failed-brake"``, ``"invalid-track-data-brake"`` (a non-finite
+              barrier row), ``"internal-error-brake"``: braking, ``u = 0``.
+        caps: the work limits that acted at this step (:data:`FILTER_CAPS`):
+            ``"qp-max-active"`` (active rows beyond ``max_active`` left out),
+            ``"qp-max-iter"`` (OSQP stopped at ``qp_max_iter``), ``"mpc-max-obstacles"``
+            (tracks beyond ``mpc_max_obstacles`` left out of the backup MPC),
+            ``"mpc-max-iter"`` (the backup solver stopped at its ``max_iterations``).
         n_tracks: tracked obstacles.
         n_active: obstacles whose constraint was enforced.
         n_dropped: active obstacles left out beyond ``max_active`` / MPC slots.
@@ -65,6 +109,7 @@ class FilterDiagnostics:
     h: np.ndarray
     active: np.ndarray
     perception: PerceptionResult | None
+    caps: tuple[str, ...] = ()
 
 
 def step_diagnostics(
@@ -81,6 +126,7 @@ def step_diagnostics(
     solve_time: float,
     start: float,
     active: np.ndarray,
+    caps: tuple[str, ...] = (),
 ) -> FilterDiagnostics:
     """The diagnostics of one step (arrays copied; ``total_time`` measured from ``start``)."""
     finite = h[np.isfinite(h)]
@@ -101,6 +147,7 @@ def step_diagnostics(
         h=h.copy(),
         active=active.copy(),
         perception=tracks,
+        caps=caps,
     )
 
 

@@ -117,6 +117,7 @@ class MPCSolution:
         iterations: solver iterations (0 when the solver raised).
         fallback: ``"none"``, ``"shifted_plan"`` (the last successful plan, advanced one step
             per failed call) or ``"brake"`` (zero input).
+        capped: the solver stopped at ``MPCConfig.max_iterations`` without converging.
     """
 
     u: np.ndarray
@@ -127,3 +128,4 @@ class MPCSolution:
     inputs: np.ndarray
     iterations: int = 0
     fallback: str = "none"
+    capped: bool = False

@@ -31,7 +31,18 @@ def rollout(pose: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
 def pursuit_inputs(
     robot: RobotSpec, config: MPCConfig, pose: np.ndarray, goal: np.ndarray
 ) -> np.ndarray:
-    """Inputs ``(N, 2)`` of a pursuit law (turn toward the goal and drive) along its rollout.
+    """Inputs ``(N, 2)`` of the pursuit law (:func:`pursuit_plan` without the poses)."""
+    return pursuit_plan(robot, config, pose, goal)[0]
+
+
+def pursuit_plan(
+    robot: RobotSpec, config: MPCConfig, pose: np.ndarray, goal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs ``(N, 2)`` of a pursuit law (turn toward the goal and drive) and their rollout.
+
+    The poses ``(N+1, 3)`` are those of :func:`rollout` (the same steps): the law
+    integrates them anyway, and the caller needs them for the cost, the collision check and
+    the start guess (one rollout instead of three).
 
     At rest with u = 0 the position cost has a zero gradient for a goal straight to the
     side or behind (moving or turning alone does not change the distance to first order),
@@ -44,7 +55,7 @@ def pursuit_inputs(
     x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
     v_low, v_high, w_max = float(robot.u_low[0]), robot.v_max, robot.w_max
     turn_only = config.reverse_weight > 0.0
-    inputs = []
+    inputs, poses = [], [(x, y, theta)]
     for _ in range(config.horizon):
         dx, dy = gx - x, gy - y
         c, s = math.cos(theta), math.sin(theta)
@@ -57,18 +68,21 @@ def pursuit_inputs(
         v, w = min(max(v, v_low), v_high), min(max(w, -w_max), w_max)
         inputs.append((v, w))
         x, y, theta = unicycle_arc(x, y, theta, v, w, config.dt)
+        poses.append((x, y, theta))
     inputs = np.array(inputs)
     if robot.extra_matrix:
         inputs = np.array([robot.scale_into_input_set(u) for u in inputs])
-    return inputs
+        return inputs, rollout(pose, inputs, config.dt)
+    return inputs, np.array(poses)
 
 
 def goal_cost(
-    config: MPCConfig, v_max: float, pose: np.ndarray, goal: np.ndarray, inputs: np.ndarray
+    config: MPCConfig, v_max: float, states: np.ndarray, goal: np.ndarray, inputs: np.ndarray
 ) -> float:
-    """The goal-mode position, terminal and reverse costs of ``inputs`` from ``pose``."""
+    """The goal-mode position, terminal and reverse costs of ``inputs`` and their rollout
+    ``states`` ``(N+1, 3)`` (:func:`rollout`)."""
     cfg = config
-    positions = rollout(pose, inputs, cfg.dt)[:, :2]
+    positions = states[:, :2]
     squared = np.sum((positions - goal) ** 2, axis=1)
     reverse = np.minimum(inputs[:, 0] / v_max, 0.0)
     return float(cfg.position_weight * squared[1:-1].sum() + cfg.terminal_weight * squared[-1]

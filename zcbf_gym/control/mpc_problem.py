@@ -23,7 +23,7 @@ from zcbf_gym.control.mpc_config import (
     MPCConfig,
     MPCSolution,
 )
-from zcbf_gym.control.mpc_guess import clear_of_obstacles, goal_cost, pursuit_inputs, rollout
+from zcbf_gym.control.mpc_guess import clear_of_obstacles, goal_cost, pursuit_plan, rollout
 from zcbf_gym.control.mpc_model import build_nlp, solver_options
 from zcbf_gym.control.validation import as_vector
 
@@ -114,14 +114,13 @@ class _RecedingHorizonProblem:
         """Poses ``(N+1, 3)`` under ``inputs`` (:func:`mpc_guess.rollout`)."""
         return rollout(pose, inputs, self.config.dt)
 
-    def _clear_of_obstacles(self, pose: np.ndarray, inputs: np.ndarray) -> bool:
-        """Whether the rollout keeps ``h >= 0`` against every set ellipse at every stage."""
+    def _clear_of_obstacles(self, states: np.ndarray) -> bool:
+        """Whether the rollout ``states`` keep ``h >= 0`` against every set ellipse."""
         count = self._n_obstacles
         if count == 0:
             return True
-        states = self._rollout(pose, inputs)[1:]
         return clear_of_obstacles(
-            states, self._ellipses[:count, 1:], float(self._params[5]), self.config.lookahead
+            states[1:], self._ellipses[:count, 1:], float(self._params[5]), self.config.lookahead
         )
 
     def _initial_guess(
@@ -145,24 +144,25 @@ class _RecedingHorizonProblem:
             if goal is None:
                 u_cold = np.clip(u_reference, self.robot.u_low, self.robot.u_high)
                 inputs = np.tile(u_cold, (n, 1))
+                states = self._rollout(pose, inputs)
             else:
-                inputs = pursuit_inputs(self.robot, self.config, pose, goal)
+                inputs, states = pursuit_plan(self.robot, self.config, pose, goal)
         else:
             inputs = np.vstack((self._last_inputs[1:], self._last_inputs[-1:]))
+            states = self._rollout(pose, inputs)
             if goal is not None:
-                pursuit = pursuit_inputs(self.robot, self.config, pose, goal)
+                pursuit, pursued = pursuit_plan(self.robot, self.config, pose, goal)
                 v_max = self.robot.v_max
-                if goal_cost(self.config, v_max, pose, goal, pursuit) < goal_cost(
-                    self.config, v_max, pose, goal, inputs
-                ) and self._clear_of_obstacles(pose, pursuit):
-                    inputs, fresh = pursuit, True
+                if goal_cost(self.config, v_max, pursued, goal, pursuit) < goal_cost(
+                    self.config, v_max, states, goal, inputs
+                ) and self._clear_of_obstacles(pursued):
+                    inputs, states, fresh = pursuit, pursued, True
         if self._warm is None or fresh:
             lam_x, lam_g = np.zeros_like(w0), np.zeros(sr * n)
         else:
             lam_x_old, lam_g_old = self._warm
             lam_x = np.concatenate((lam_x_old[sv:], lam_x_old[-sv:]))
             lam_g = np.concatenate((lam_g_old[sr:], lam_g_old[-sr:]))
-        states = self._rollout(pose, inputs)
         view = w0[: sv * n].reshape(n, sv)
         view[:, :3], view[:, 3:5], view[:, 5:] = (
             states[:-1],
@@ -225,6 +225,7 @@ class _RecedingHorizonProblem:
             u=inputs[0].copy(), success=success, status=status,
             solve_time=time.perf_counter() - start, states=states, inputs=inputs,
             iterations=iterations, fallback=fallback,
+            capped=not success and iterations >= self.config.max_iterations,
         )  # fmt: skip
 
     def _set_obstacles(self, pose: np.ndarray, obstacles: np.ndarray, clearance: float) -> int:

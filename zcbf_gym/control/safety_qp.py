@@ -34,6 +34,7 @@ STATUS_OK = "ok"
 STATUS_INFEASIBLE = "qp-infeasible-fallback"
 STATUS_FAILED = "qp-failed-fallback"
 STATUS_BRAKE = "qp-fallback-brake"
+QP_STATUSES = (STATUS_OK, STATUS_INFEASIBLE, STATUS_FAILED, STATUS_BRAKE)
 # Rows (smallest slack first) whose active subsets are tried when certifying an ADMM iterate.
 _CERTIFY_ROWS = 4
 
@@ -111,6 +112,23 @@ class SafetyQP:
         self._upper = np.full(m, np.inf)
         self._upper[: self._n_input] = self._b_input
         self._q = np.zeros(2)
+        self._settings = dict(eps_abs=eps_abs, eps_rel=eps_rel, max_iter=max_iter,
+                              polishing=polish)  # fmt: skip
+        self.reset()
+
+    def reset(self) -> None:
+        """Set OSQP up afresh (call at episode start).
+
+        OSQP carries its warm start (primal and dual iterates) and its adapted step size
+        ``rho`` from one solve to the next, so the same rows gave different answers after
+        another episode (measured: episodes diverged within 30 steps of exploration).
+        ``update``/``warm_start`` cannot restore ``rho``; a new setup of this 2-variable
+        problem is cheap and gives a solver identical to a new instance's.
+        """
+        m = self._n_input + self.max_constraints
+        self._A[self._n_input :] = 0.0  # the data of a new instance's setup
+        self._lower.fill(-np.inf)
+        self._q.fill(0.0)
         # Dense CSC with explicit zeros: the pattern stays fixed whatever the values.
         indptr = np.array([0, m, 2 * m])
         indices = np.tile(np.arange(m), 2)
@@ -118,18 +136,9 @@ class SafetyQP:
         P = sp.csc_matrix(np.diag(2.0 * self._weights))
         self._solver = osqp.OSQP()
         self._solver.setup(
-            P,
-            self._q,
-            A_csc,
-            self._lower,
-            self._upper,
-            verbose=False,
-            eps_abs=eps_abs,
-            eps_rel=eps_rel,
-            max_iter=max_iter,
-            polishing=polish,
-            warm_starting=True,
-        )
+            P, self._q, A_csc, self._lower, self._upper, verbose=False, warm_starting=True,
+            **self._settings,
+        )  # fmt: skip
 
     def solve(self, u_nominal: np.ndarray, lg: np.ndarray, rhs: np.ndarray) -> QPResult:
         """Solve for ``u_s`` given CBF rows ``lg @ u >= rhs`` (most critical rows first).

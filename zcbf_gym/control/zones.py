@@ -17,6 +17,14 @@ from typing import NamedTuple
 import numpy as np
 
 BLEND_PROFILES = ("linear", "smoothstep")
+TIME_SLACK = 1e-6
+"""Round-off allowance [s] of a time span compared with a threshold (skip, hold, minimum).
+
+Spans of exactly a threshold are common (stamps every 0.1 s, a 1 s skip time), and float
+stamps make them a few ulp longer or shorter: sums of 0.1 s periods by ~1e-16 s, stamps
+near 1.7e9 s (ROS time) by up to ~2.4e-7 s. Without the allowance such a span counted as
+shorter in one case and as longer in the other, and the backup engaged a step earlier on
+a robot than in simulation. 1e-6 s is far below any control period."""
 
 
 def blend_weight(h_hat: np.ndarray, width: float, profile: str = "smoothstep") -> np.ndarray:
@@ -99,7 +107,8 @@ class StuckDetector:
     when the straight way to the goal is free again), whichever comes first. On release the
     log is cleared, so the old entries cannot re-trigger at once.
 
-    A time that goes backwards (a new episode without :meth:`reset`) clears the state.
+    A time that goes backwards (a new episode without :meth:`reset`) clears the state. Spans
+    are compared with :data:`TIME_SLACK` of allowance for stamp round-off.
 
     Args:
         stuck_distance: ``d_bf`` [m], > 0.
@@ -177,14 +186,14 @@ class StuckDetector:
         self._last_time = time
         in_zone = h_hat_active.size > 0
         if self._engaged_since is not None:
-            # The 1e-9 s slack keeps float sums of the control period from adding a step.
-            if in_zone and time - self._engaged_since < self.hold_time - 1e-9:
+            if in_zone and time - self._engaged_since < self.hold_time - TIME_SLACK:
                 return True
             self.release()
         on_boundary = in_zone and bool(np.any(np.abs(h_hat_active) < self.tolerance))
         if not (on_boundary and overriding):
             return False
-        old = self._times <= time - self.skip_time  # NaN entries compare False
+        # NaN entries compare False.
+        old = time - self._times >= self.skip_time - TIME_SLACK
         if np.any(old):
             gaps = np.hypot(*(self._positions[old] - position).T)
             if np.any(gaps < self.stuck_distance):

@@ -39,7 +39,9 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ``"exploration"`` or ``"backup"``), ``filter_n_active``, ``filter_n_tracks``,
     ``filter_intervened``, ``filter_action_nominal`` and ``filter_action_safe`` (normalized
     actions, float32 ``(2,)``), ``filter_h_min`` [m] (``nan`` without tracks),
-    ``filter_status`` (``"ok"`` or the fallback that acted) and ``filter_solve_time`` [s].
+    ``filter_status`` (``"ok"`` or the fallback that acted, one of
+    :data:`~zcbf_gym.control.filter_diagnostics.FILTER_STATUSES`) and ``filter_solve_time``
+    [s].
     The last :class:`~zcbf_gym.control.filter.FilterDiagnostics` is kept in
     :attr:`last_diagnostics`. With a render mode set, the tracked ellipses (static green,
     dynamic red), their predictions, the buffer zones and the mode are drawn on the frames.
