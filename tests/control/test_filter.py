@@ -478,3 +478,36 @@ def test_a_backup_solver_stopped_at_its_iteration_cap_is_named() -> None:
     tracks = make_tracks([[0.8, 0.0, 0.3, 0.3, 0.0]])
     _, diag = filt.filter_tracks(np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0, np.array([3, 0]))
     assert "mpc-max-iter" in diag.caps and diag.status.startswith("backup-failed")
+
+
+def test_backend_follows_the_perception_unless_given_and_then_replaces_it() -> None:
+    from zcbf_gym.perception.config import PerceptionConfig
+
+    assert FilterConfig().backend == "numba" == FilterConfig().perception.backend
+    reference = PerceptionConfig(backend="numpy")
+    assert FilterConfig(perception=reference).backend == "numpy"
+    config = FilterConfig(backend="numpy")
+    assert config.perception.backend == "numpy"
+    assert SafetyFilter(ROBOT, config, "cbf-all").perception.config.backend == "numpy"
+    assert FilterConfig(perception=reference, backend="numba").perception.backend == "numba"
+    with pytest.raises(ValueError, match=r"FilterConfig\.backend"):
+        FilterConfig(backend="cuda")
+
+
+@pytest.mark.parametrize("method", ["cbf-zone", "cbf-all"])
+def test_numba_and_numpy_backends_filter_alike(method: str) -> None:
+    filters = [
+        make_filter(method, FakeBackup(u=(0.0, 0.0)), FilterConfig(backend=backend))
+        for backend in ("numba", "numpy")
+    ]
+    pose, goal = np.array([0.0, 0.0, 0.0]), np.array([3.5, 0.1])
+    tracks, intervened = make_tracks(STATIC_SCENE), 0
+    for k in range(150):
+        (u, d), (u_ref, d_ref) = (f.filter_tracks(go_to(pose, goal), tracks, pose, k * DT)
+                                  for f in filters)  # fmt: skip
+        assert (d.mode, d.status) == (d_ref.mode, d_ref.status)
+        np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(d.h, d_ref.h, rtol=0, atol=1e-9)
+        intervened += d.intervened
+        pose = unicycle_step(pose, u_ref[0], u_ref[1], DT)
+    assert intervened > 10

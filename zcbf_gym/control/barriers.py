@@ -288,10 +288,12 @@ def cbf_rows(
     clearance: float,
     lookahead: float,
     model: str = "radial",
+    backend: str = "numpy",
 ) -> CBFRows:
     """Barrier values, ``Lg h`` and the D-CBF ``eps`` term on the look-ahead point.
 
-    The unicycle is driftless, so ``Lf h = 0`` and ``dh/dt = Lg h u + eps``.
+    The unicycle is driftless, so ``Lf h = 0`` and ``dh/dt = Lg h u + eps``. Broken rows
+    (NaN, zero semi-axes) give non-finite entries, never warnings or errors.
 
     Args:
         pose: robot pose ``(x [m], y [m], theta [rad])``.
@@ -302,9 +304,22 @@ def cbf_rows(
             the body.
         lookahead: look-ahead distance ``L`` [m], >= 0.
         model: ``"radial"`` or ``"exact"``.
+        backend: ``"numba"`` runs the radial model in one compiled loop
+            (:func:`zcbf_gym.control.kernels.radial_cbf_rows`); ``"numpy"`` (this code, the
+            reference) otherwise and always for the exact model.
     """
-    z, jacobian = lookahead_point(pose, lookahead)
-    values = barrier(z, ellipses, clearance, model)
-    lg = values.grad_point @ jacobian
-    eps = np.einsum("ij,ij->i", values.grad_obstacle, np.asarray(obstacle_rates).reshape(-1, 5))
+    if backend == "numba" and model == "radial":
+        from zcbf_gym.control.kernels import radial_cbf_rows  # numba is imported on demand
+
+        ellipses = np.asarray(ellipses, dtype=np.float64).reshape(-1, 5)
+        rates = np.asarray(obstacle_rates, dtype=np.float64).reshape(-1, 5)
+        pose = np.asarray(pose, dtype=np.float64)
+        return CBFRows(*radial_cbf_rows(pose, ellipses, rates, float(clearance),
+                                        float(lookahead)))  # fmt: skip
+    with np.errstate(all="ignore"):
+        z, jacobian = lookahead_point(pose, lookahead)
+        values = barrier(z, ellipses, clearance, model)
+        lg = values.grad_point @ jacobian
+        rates = np.asarray(obstacle_rates).reshape(-1, 5)
+        eps = np.einsum("ij,ij->i", values.grad_obstacle, rates)
     return CBFRows(values.value, lg, eps)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -9,7 +10,7 @@ from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
-from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.config import BACKENDS, PerceptionConfig
 
 BACKUP_MPC_TOLERANCE = 1e-4
 """Default solver tolerance of the backup MPC (see ``FilterConfig.mpc``)."""
@@ -23,6 +24,12 @@ class FilterConfig:
 
     Args:
         perception: parameters of the local perception.
+        backend: ``"numba"`` (compiled kernels) or ``"numpy"`` (the reference code) for the
+            filter's and the perception's per-step work, or None (the default) to take
+            ``perception.backend`` (itself ``"numba"`` by default). Given, it replaces
+            ``perception.backend``: one switch for the whole pipeline, so a test or a
+            comparison cannot run half of it on each. After construction ``backend`` always
+            holds the effective value, equal to ``perception.backend``.
         buffer_margin: ``c_k`` [m] (>= 0): the QP keeps ``h_hat = h - c_k >= 0``, so ``c_k``
             is the slack left for discrete-time and perception errors. The paper's 0.1 m.
         buffer_width: ``d_k`` [m] (> 0): zones reach ``c_k + d_k`` beyond the clearance;
@@ -80,6 +87,7 @@ class FilterConfig:
     """
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    backend: str | None = None
     buffer_margin: float = 0.1
     buffer_width: float = 0.2
     blend_profile: str = "smoothstep"
@@ -108,6 +116,15 @@ class FilterConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.perception, PerceptionConfig):
             raise TypeError("FilterConfig.perception must be a PerceptionConfig")
+        if self.backend is None:
+            object.__setattr__(self, "backend", self.perception.backend)
+        elif self.backend not in BACKENDS:
+            raise ValueError(
+                f"FilterConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
+            )
+        elif self.backend != self.perception.backend:
+            perception = dataclasses.replace(self.perception, backend=self.backend)
+            object.__setattr__(self, "perception", perception)
         if self.mpc is None:
             backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE,
                                max_iterations=BACKUP_MPC_MAX_ITERATIONS)  # fmt: skip

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from zcbf_gym.control.barriers import radial_barrier_values
+from zcbf_gym.control.zones import TIME_SLACK, StuckDetector
 
 
 class DetourChoice(NamedTuple):
@@ -125,3 +126,31 @@ class DetourPlanner:
         index = int(np.argmin(cost))
         self._previous = ends[index].copy()
         return DetourChoice(ends[index].copy(), bool(free[0]))
+
+
+def detour_target(
+    planner: DetourPlanner,
+    stuck: StuckDetector,
+    pose: np.ndarray,
+    goal: np.ndarray,
+    ellipses: np.ndarray,
+    clearance: float,
+    margin: float,
+    time: float,
+    min_time: float,
+) -> np.ndarray | None:
+    """Where the stuck robot's backup MPC heads: a free waypoint of ``planner``.
+
+    Returns None, releasing ``stuck`` (the backup), once the straight way to the goal is
+    free again and the backup has acted for ``min_time`` [s]: the robot has got past what
+    blocked it and the QP can take over (the tangent-bug leave rule). Every ray blocked:
+    the goal itself (the MPC's own cost then decides). ``time`` [s] is the filter's.
+    """
+    choice = planner.plan(pose, goal, ellipses, clearance, margin)
+    engaged_since = stuck.engaged_since
+    held = time - (time if engaged_since is None else engaged_since)
+    if choice.direct and held >= min_time - TIME_SLACK:
+        stuck.release()
+        planner.reset()
+        return None
+    return goal if choice.waypoint is None else choice.waypoint

@@ -21,20 +21,14 @@ Failure handling inside an episode (never raises, the status says what happened)
 - Backup MPC failed (or raised): the CBF-QP answer for the same constraints
   (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it and the status
   then names both (``"backup-failed+qp-infeasible-fallback"``).
-- Bounded work: at most ``max_active`` QP rows and ``mpc_max_obstacles`` backup slots (the
-  most critical tracks), OSQP's ``qp_max_iter`` and the backup solver's ``max_iterations``;
-  ``FilterDiagnostics.caps`` names the limits that acted.
-
-Time: the filter and its perception work in time since the first call after ``reset()``
-(float64 stamps near 1.7e9 s, as ROS gives them, keep only ~2e-7 s of resolution, which
-moved the stuck detector's decisions); ``diagnostics.perception.time`` is that relative
-time.
-
-``reset()`` restores a new filter's state exactly (perception, OSQP's warm start and step
-size, the backup MPC's warm start, stuck log, detour side, time origin): an episode runs
-bit-identically whatever ran before it.
 - Non-finite barrier data (a broken track): braking, ``u = 0`` (``"invalid-track-data-brake"``).
 - Anything else unexpected: braking (``"internal-error-brake"``), logged with the traceback.
+
+Bounded work: at most ``max_active`` QP rows and ``mpc_max_obstacles`` backup slots (the
+most critical tracks), OSQP's ``qp_max_iter``, the backup solver's ``max_iterations``;
+``FilterDiagnostics.caps`` names the limits that acted. Time is counted from the first call
+after ``reset()`` (also for the perception), so ROS stamps (~1.7e9 s) act as simulated
+ones. ``reset()`` restores a new filter's state exactly.
 
 The per-step :class:`FilterDiagnostics`, the status names and the default track predictor
 live in :mod:`filter_diagnostics` (``FilterDiagnostics`` is re-exported here).
@@ -51,9 +45,10 @@ import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.control.backup_inputs import backup_obstacles
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
-from zcbf_gym.control.detour import DetourPlanner
+from zcbf_gym.control.detour import DetourPlanner, detour_target
 from zcbf_gym.control.filter_diagnostics import (
     CAP_BACKUP_ITERATIONS,
     CAP_BACKUP_OBSTACLES,
@@ -69,7 +64,7 @@ from zcbf_gym.control.filter_diagnostics import (
 )
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 from zcbf_gym.control.validation import as_vector
-from zcbf_gym.control.zones import TIME_SLACK, StuckDetector, activate_zones
+from zcbf_gym.control.zones import StuckDetector, activate_zones
 from zcbf_gym.perception.types import PerceptionResult
 
 logger = logging.getLogger(__name__)
@@ -275,12 +270,10 @@ class SafetyFilter:
         n = tracks.num_tracks
         rates = np.zeros((n, 5))
         rates[:, :2] = np.where(tracks.is_dynamic[:, None], tracks.velocities, 0.0)
-        with np.errstate(all="ignore"):  # broken tracks give NaN: handled just below
-            rows = cbf_rows(
-                pose, tracks.ellipses, rates, self._clearance, cfg.lookahead, cfg.distance_model
-            )
-        if not (np.all(np.isfinite(rows.value)) and np.all(np.isfinite(rows.lg))
-                and np.all(np.isfinite(rows.eps))):  # fmt: skip
+        rows = cbf_rows(pose, tracks.ellipses, rates, self._clearance, cfg.lookahead,
+                        cfg.distance_model, cfg.backend)  # fmt: skip
+        # One test for all: a NaN or inf anywhere (a broken track) makes the sum non-finite.
+        if not np.isfinite(rows.value.sum() + rows.lg.sum() + rows.eps.sum()):
             return self._brake(u_given, tracks, STATUS_INVALID_TRACKS, start)
         if method in ("cbf-all", "mpc-all"):
             h_q, active, rho_bar = rows.value, np.ones(n, dtype=bool), 0.0
@@ -329,7 +322,9 @@ class SafetyFilter:
             self._stuck.update(pose[:2], time, h_q[order], False)
         target = goal
         if use_backup and method == "cbf-zone" and goal is not None:
-            target = self._detour_target(pose, goal, tracks, time)
+            target = detour_target(self._detour, self._stuck, pose, goal, tracks.ellipses,
+                                   self.robot.radius + cfg.safe_distance, cfg.buffer_margin,
+                                   time, cfg.backup_min_time)  # fmt: skip
             use_backup = target is not None
             target = goal if target is None else target
         else:
@@ -355,27 +350,6 @@ class SafetyFilter:
             rows.value, rho_bar, solve_time, start, active, tuple(sorted(caps)),
         ))  # fmt: skip
 
-    def _detour_target(
-        self, pose: np.ndarray, goal: np.ndarray, tracks: PerceptionResult, time: float
-    ) -> np.ndarray | None:
-        """Where the stuck robot's backup MPC heads (a free waypoint, see detour.py).
-
-        Returns None, releasing the backup, once the straight way to the goal is free again
-        and the backup has acted for ``backup_min_time``: the robot has got past what
-        blocked it and the QP can take over (the tangent-bug leave rule). Every ray blocked:
-        the goal itself (the MPC's own cost then decides).
-        """
-        clearance = self.robot.radius + self.config.safe_distance
-        choice = self._detour.plan(pose, goal, tracks.ellipses, clearance,
-                                   self.config.buffer_margin)  # fmt: skip
-        engaged_since = self._stuck.engaged_since
-        held = time - (time if engaged_since is None else engaged_since)
-        if choice.direct and held >= self.config.backup_min_time - TIME_SLACK:
-            self._stuck.release()
-            self._detour.reset()
-            return None
-        return goal if choice.waypoint is None else choice.waypoint
-
     def _solve_backup(
         self,
         pose: np.ndarray,
@@ -394,18 +368,11 @@ class SafetyFilter:
         """
         start = _time.perf_counter()
         try:
-            mpc_cfg = self.config.mpc
-            horizon = mpc_cfg.horizon
-            nearest = np.argsort(h, kind="stable")[: self.config.mpc_max_obstacles]
-            if nearest.size < h.size:
+            cfg = self.config
+            obstacles, capped = backup_obstacles(tracks, h, predict, cfg.mpc.horizon,
+                                                 cfg.mpc.dt, cfg.mpc_max_obstacles)  # fmt: skip
+            if capped:
                 caps.add(CAP_BACKUP_OBSTACLES)
-            obstacles = np.empty((nearest.size, horizon + 1, 5))
-            obstacles[:, 0] = tracks.ellipses[nearest]
-            if nearest.size:
-                predicted = np.asarray(predict(horizon, mpc_cfg.dt), dtype=np.float64)
-                if predicted.shape != (tracks.num_tracks, horizon, 5):
-                    raise ValueError(f"predictions have shape {predicted.shape}")
-                obstacles[:, 1:] = predicted[nearest]
             clearance = self.robot.radius + self.config.safe_distance + margin
             solution = self._backup.solve(pose, goal, u_nom, obstacles, clearance, self._last_u)
             if getattr(solution, "capped", False):

@@ -65,6 +65,8 @@ def project_to_input_set(u: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndar
     ``u*``, a convex combination of two points of U, inside U exactly.
     """
     load = A @ u
+    if not (load > b).any():  # the usual case, without the scaling's array operations
+        return u * 1.0
     with np.errstate(divide="ignore", invalid="ignore"):
         ratios = np.where(load > b, b / load, 1.0)
     scale = float(np.clip(ratios.min(), 0.0, 1.0))
