@@ -49,3 +49,28 @@ def test_degenerate_and_broken_tracks_agree_with_the_reference():
     np.testing.assert_allclose(lg, reference.lg, rtol=0, atol=1e-9)
     np.testing.assert_allclose(eps, reference.eps, rtol=0, atol=1e-9)
     assert value[0] == pytest.approx(-0.2 - 0.2)  # -b - clearance at the centre
+
+
+def test_rollouts_match_the_python_reference_within_1e_9():
+    from dataclasses import replace
+
+    from zcbf_gym.common import ROBOT_PRESETS
+    from zcbf_gym.control.mpc_config import MPCConfig
+    from zcbf_gym.control.mpc_guess import pursuit_plan, rollout
+
+    robot = ROBOT_PRESETS["turtlebot3_burger"]
+    rng = np.random.default_rng(3)
+    for reverse_weight in (0.0, 10.0):
+        numba_config = MPCConfig(reverse_weight=reverse_weight, backend="numba")
+        numpy_config = replace(numba_config, backend="numpy")
+        for _ in range(30):
+            pose = np.array([*rng.uniform(-2, 2, 2), rng.uniform(-np.pi, np.pi)])
+            goal = rng.uniform(-4, 4, 2)
+            inputs = np.column_stack((rng.uniform(-0.1, 0.22, 20), rng.uniform(-2.8, 2.8, 20)))
+            inputs[::5, 1] = 0.0  # the straight-line branch
+            np.testing.assert_allclose(rollout(pose, inputs, 0.1, "numba"),
+                                       rollout(pose, inputs, 0.1), rtol=0, atol=1e-9)  # fmt: skip
+            compiled = pursuit_plan(robot, numba_config, pose, goal)
+            reference = pursuit_plan(robot, numpy_config, pose, goal)
+            for got, want in zip(compiled, reference, strict=True):
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)

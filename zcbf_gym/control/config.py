@@ -28,8 +28,10 @@ class FilterConfig:
             filter's and the perception's per-step work, or None (the default) to take
             ``perception.backend`` (itself ``"numba"`` by default). Given, it replaces
             ``perception.backend``: one switch for the whole pipeline, so a test or a
-            comparison cannot run half of it on each. After construction ``backend`` always
-            holds the effective value, equal to ``perception.backend``.
+            comparison cannot run half of it on each. Either way it also sets
+            ``mpc.backend`` (the backup MPC's start-guess rollouts). After construction
+            ``backend`` holds the effective value, equal to ``perception.backend`` and
+            ``mpc.backend``.
         buffer_margin: ``c_k`` [m] (>= 0): the QP keeps ``h_hat = h - c_k >= 0``, so ``c_k``
             is the slack left for discrete-time and perception errors. The paper's 0.1 m.
         buffer_width: ``d_k`` [m] (> 0): zones reach ``c_k + d_k`` beyond the clearance;
@@ -131,6 +133,8 @@ class FilterConfig:
             object.__setattr__(self, "mpc", backup)
         if not isinstance(self.mpc, MPCConfig):
             raise TypeError("FilterConfig.mpc must be an MPCConfig or None")
+        if self.mpc.backend != self.backend:
+            object.__setattr__(self, "mpc", dataclasses.replace(self.mpc, backend=self.backend))
         rules = {
             "buffer_margin": (0.0, True),
             "buffer_width": (0.0, False),

@@ -1,4 +1,4 @@
-"""Compiled kernel of the filter's per-step work: the radial CBF rows of every track at once.
+"""Compiled kernels of the filter's per-step work: CBF rows, and the backup MPC's rollouts.
 
 :func:`radial_cbf_rows` is :func:`zcbf_gym.control.barriers.cbf_rows` with
 ``model="radial"`` fused into one loop over the tracks: numpy's version makes ~60 array
@@ -6,6 +6,10 @@ operations on ``(n,)`` vectors per step, each a few microseconds of call overhea
 handful of tracks a robot sees (profiled at 20 obstacles: ``cbf_rows`` was the largest item
 of the filter's own work). ``barriers.py`` stays the reference, selected by
 ``FilterConfig.backend == "numpy"``; tests/control/test_kernels.py compares the two.
+
+:func:`unicycle_rollout` and :func:`pursuit_rollout` are the backup MPC's start-guess
+rollouts (:mod:`mpc_guess`, selected by ``MPCConfig.backend``): in ``math`` on Python
+floats they took ~0.4 ms of each solve's ~0.7 ms outside the solver (40 arc steps).
 """
 
 from __future__ import annotations
@@ -72,3 +76,65 @@ def radial_cbf_rows(
         eps[i] = (-gx * rates[i, 0] - gy * rates[i, 1] - dl_da * rates[i, 2]
                   - dl_db * rates[i, 3] + dl_dangle * rates[i, 4])  # fmt: skip
     return value, lg, eps
+
+
+@kernel
+def _arc(
+    x: float, y: float, theta: float, v: float, w: float, dt: float
+) -> tuple[float, float, float]:
+    """:func:`zcbf_gym.common.robot_spec.unicycle_arc`, the same operations compiled."""
+    dtheta = w * dt
+    if abs(dtheta) < 1e-9:
+        forward = v * dt * (1.0 - dtheta * dtheta / 6.0)
+        lateral = v * dt * (dtheta / 2.0)
+    else:
+        forward = v / w * math.sin(dtheta)
+        lateral = v / w * 2.0 * math.sin(0.5 * dtheta) ** 2
+    c, s = math.cos(theta), math.sin(theta)
+    return x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta
+
+
+@kernel
+def unicycle_rollout(pose: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
+    """Poses ``(N+1, 3)`` from ``pose`` under ``inputs`` ``(N, 2)`` (:func:`mpc_guess.rollout`)."""
+    n = inputs.shape[0]
+    out = np.empty((n + 1, 3))
+    x, y, theta = pose[0], pose[1], pose[2]
+    out[0, 0], out[0, 1], out[0, 2] = x, y, theta
+    for k in range(n):
+        x, y, theta = _arc(x, y, theta, inputs[k, 0], inputs[k, 1], dt)
+        out[k + 1, 0], out[k + 1, 1], out[k + 1, 2] = x, y, theta
+    return out
+
+
+@kernel
+def pursuit_rollout(
+    pose: np.ndarray,
+    goal: np.ndarray,
+    horizon: int,
+    dt: float,
+    v_low: float,
+    v_high: float,
+    w_max: float,
+    turn_only: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs ``(N, 2)`` and poses ``(N+1, 3)`` of :func:`mpc_guess.pursuit_plan`'s law
+    (before the extra input-set rows, which the Python layer applies)."""
+    inputs, poses = np.empty((horizon, 2)), np.empty((horizon + 1, 3))
+    gx, gy = goal[0], goal[1]
+    x, y, theta = pose[0], pose[1], pose[2]
+    poses[0, 0], poses[0, 1], poses[0, 2] = x, y, theta
+    for k in range(horizon):
+        dx, dy = gx - x, gy - y
+        c, s = math.cos(theta), math.sin(theta)
+        forward, lateral = c * dx + s * dy, c * dy - s * dx
+        bearing = math.atan2(lateral, forward)
+        if abs(bearing) <= 0.5 * math.pi or not turn_only:
+            v, w = 0.5 * forward, 0.5 * w_max * math.sin(bearing)
+        else:
+            v, w = 0.0, 0.5 * w_max * (1.0 if bearing >= 0 else -1.0)
+        v, w = min(max(v, v_low), v_high), min(max(w, -w_max), w_max)
+        inputs[k, 0], inputs[k, 1] = v, w
+        x, y, theta = _arc(x, y, theta, v, w, dt)
+        poses[k + 1, 0], poses[k + 1, 1], poses[k + 1, 2] = x, y, theta
+    return inputs, poses

@@ -52,6 +52,8 @@ class MPCConfig:
         qp_solver: QP solver of ``sqpmethod`` (a CasADi conic plugin).
         jit: compile the NLP functions with the system C compiler (about 2x faster solves,
             tens of seconds to build; needs a compiler at run time).
+        backend: ``"numba"`` (compiled start-guess rollouts, :mod:`kernels`) or ``"numpy"``
+            (the Python reference); ``FilterConfig.backend`` sets it for the backup MPC.
     """
 
     horizon: int = 20
@@ -70,6 +72,7 @@ class MPCConfig:
     tolerance: float = 1e-6
     qp_solver: str = "qpoases"
     jit: bool = False
+    backend: str = "numba"
 
     def __post_init__(self) -> None:
         for name in ("horizon", "max_iterations"):
@@ -94,6 +97,8 @@ class MPCConfig:
                 raise ValueError(f"MPCConfig.{name} must be finite and >= 0, got {value}")
         if not (0.0 < self.dcbf_decay <= 1.0):
             raise ValueError(f"MPCConfig.dcbf_decay must be in (0, 1], got {self.dcbf_decay}")
+        if self.backend not in ("numba", "numpy"):
+            raise ValueError(f"MPCConfig.backend must be 'numba' or 'numpy', got {self.backend!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"MPCConfig.solver must be one of {SOLVERS}, got {self.solver!r}")
         if self.solver == "fatrop" and not ca.has_nlpsol("fatrop"):

@@ -18,8 +18,16 @@ from zcbf_gym.control.barriers import polar_radius
 from zcbf_gym.control.mpc_config import MPCConfig
 
 
-def rollout(pose: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
-    """Poses ``(N+1, 3)`` from ``pose`` under ``inputs`` ``(N, 2)``, steps of ``dt`` [s]."""
+def rollout(pose: np.ndarray, inputs: np.ndarray, dt: float, backend: str = "numpy") -> np.ndarray:
+    """Poses ``(N+1, 3)`` from ``pose`` under ``inputs`` ``(N, 2)``, steps of ``dt`` [s].
+
+    ``backend="numba"``: the compiled :func:`zcbf_gym.control.kernels.unicycle_rollout`.
+    """
+    if backend == "numba":
+        from zcbf_gym.control.kernels import unicycle_rollout
+
+        return unicycle_rollout(np.asarray(pose, dtype=np.float64),
+                                np.asarray(inputs, dtype=np.float64), float(dt))  # fmt: skip
     out = [(float(pose[0]), float(pose[1]), float(pose[2]))]
     x, y, theta = out[0]
     for v, w in inputs.tolist():
@@ -50,7 +58,21 @@ def pursuit_plan(
     With a goal behind and reversing costly (``reverse_weight > 0``) the law turns on the
     spot: ``sin(bearing)`` would vanish for a goal straight behind, the same trap.
     The input box is applied per step, the extra input-set rows at the end.
+    ``config.backend == "numba"`` runs the law compiled
+    (:func:`zcbf_gym.control.kernels.pursuit_rollout`).
     """
+    if config.backend == "numba":
+        from zcbf_gym.control.kernels import pursuit_rollout
+
+        inputs, poses = pursuit_rollout(
+            np.asarray(pose, dtype=np.float64), np.asarray(goal, dtype=np.float64),
+            config.horizon, config.dt, float(robot.u_low[0]), float(robot.v_max),
+            float(robot.w_max), config.reverse_weight > 0.0,
+        )  # fmt: skip
+        if robot.extra_matrix:
+            inputs = np.array([robot.scale_into_input_set(u) for u in inputs])
+            return inputs, rollout(pose, inputs, config.dt, config.backend)
+        return inputs, poses
     gx, gy = float(goal[0]), float(goal[1])
     x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
     v_low, v_high, w_max = float(robot.u_low[0]), robot.v_max, robot.w_max

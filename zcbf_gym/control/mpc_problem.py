@@ -112,7 +112,7 @@ class _RecedingHorizonProblem:
     # ---- per-step -----------------------------------------------------------------------
     def _rollout(self, pose: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """Poses ``(N+1, 3)`` under ``inputs`` (:func:`mpc_guess.rollout`)."""
-        return rollout(pose, inputs, self.config.dt)
+        return rollout(pose, inputs, self.config.dt, self.config.backend)
 
     def _clear_of_obstacles(self, states: np.ndarray) -> bool:
         """Whether the rollout ``states`` keep ``h >= 0`` against every set ellipse."""
