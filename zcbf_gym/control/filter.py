@@ -151,6 +151,8 @@ class SafetyFilter:
         self._backup_in_use = False
 
     def _new_perception(self) -> object:
+        # Imported here: the perception pulls in scipy and numba, which an injected one
+        # (e.g. the ground-truth baseline's) does not need.
         from zcbf_gym.perception.pipeline import LocalPerception
 
         return LocalPerception(self.config.perception)
@@ -161,7 +163,12 @@ class SafetyFilter:
         return self._perception
 
     def reset(self) -> None:
-        """Forget tracks, stuck log and warm starts (call at the start of an episode)."""
+        """Return to a new filter's state, bit for bit (call at the start of an episode).
+
+        Its own perception is rebuilt (its reset kept cached Kalman matrices whose round-off
+        changed later episodes; an injected one is reset), OSQP set up again (warm start,
+        adapted step size); warm starts, stuck log, detour side and time origin cleared.
+        """
         if self._owns_perception:
             self._perception = self._new_perception()
         else:
@@ -191,9 +198,8 @@ class SafetyFilter:
             scan: this step's LiDAR sweep (sensor frame = robot frame).
             pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
             time: time [s], finite, not earlier than the previous call's (else ``reset()``).
-                Any origin (simulation 0 s, ROS stamps ~1.7e9 s): the filter and its
-                perception work in time since the first call after ``reset()``, so that
-                stamp differences keep full precision and a robot behaves as in simulation.
+                Any origin (ROS stamps ~1.7e9 s too): the filter and its perception count
+                time from the first call after ``reset()``.
             goal: world-frame goal ``(x, y)`` [m] for the goal-seeking backup MPC, or None
                 to make the backup track ``u_nom`` (a predictive safety filter).
 
