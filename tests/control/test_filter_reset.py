@@ -41,7 +41,12 @@ def first_difference(a: list[tuple], b: list[tuple]) -> int | None:
     return next((i for i, (x, y) in enumerate(zip(a, b, strict=True)) if x != y), None)
 
 
-@pytest.mark.parametrize("method", FILTER_METHODS)
+# The MPC methods' replays cost seconds; the wrapper test covers them in every run too.
+SLOW_MPC = [m if not m.startswith("mpc") else pytest.param(m, marks=pytest.mark.slow)
+            for m in FILTER_METHODS]  # fmt: skip
+
+
+@pytest.mark.parametrize("method", SLOW_MPC)
 def test_a_reset_filter_answers_as_a_new_one(episodes, method):
     episode_a, episode_b = episodes
     used = SafetyFilter(ROBOT, method=method)
@@ -54,7 +59,7 @@ def test_a_reset_filter_answers_as_a_new_one(episodes, method):
         assert any(mode == "backup" for _, mode, _, _ in new)
 
 
-@pytest.mark.parametrize("method", ["cbf-zone", "mpc-zone"])
+@pytest.mark.parametrize("method", ["cbf-zone", pytest.param("mpc-zone", marks=pytest.mark.slow)])
 def test_ros_stamps_of_a_simulated_episode_change_the_answers_by_round_off_only(episodes, method):
     inputs = episodes[1]  # stamps 0.1 k: at 1.7e9 s their differences are off by ~1e-7 s
     assert any(step.time > 3.0 for step in inputs)  # past the backup's engagement
