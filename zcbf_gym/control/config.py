@@ -14,8 +14,6 @@ from zcbf_gym.perception.config import BACKENDS, PerceptionConfig
 
 BACKUP_MPC_TOLERANCE = 1e-4
 """Default solver tolerance of the backup MPC (see ``FilterConfig.mpc``)."""
-BACKUP_MPC_MAX_ITERATIONS = 40
-"""Default iteration cap of the backup MPC's solver (see ``FilterConfig.mpc``)."""
 
 
 @dataclass(frozen=True)
@@ -65,18 +63,18 @@ class FilterConfig:
         override_tolerance: ``||u_s - u_nom||`` above this means the safety controller
             overrides the nominal input (for stuck logging) (> 0).
         mpc: parameters of the backup MPC; defaults to ``MPCConfig(lookahead=lookahead,
-            tolerance=1e-4, max_iterations=40)``. The backup's D-CBF rows need far less
-            accuracy than the ``buffer_margin`` they sit inside, and 1e-4 instead of 1e-6
-            took 6 instead of 8 FATROP iterations (4.9 vs 5.6 ms median at horizon 20 with
-            5 obstacles, ``scripts/benchmark_filter.py``). The iteration cap bounds a
-            solve's worst case (FATROP has no time limit): with the default 100, failing
-            solves took 0.3-2.8 s in fuzzing and ended in the QP fallback anyway. Of 1910
-            converged backup solves in 18 wrapped episodes (cbf-zone, mpc-zone, mpc-all on
-            ``scenario="random"``, 6 m arena, 8 static and 3 dynamic obstacles, seeds 0-5, a
-            noisy goal-seeking policy) 99% took <= 11 iterations and the most 34; the 5
-            failing ones ran 7-101. ``FilterDiagnostics.caps`` says ``"mpc-max-iter"`` when
-            the cap acts. ``MPCConfig(jit=True)`` compiles the problem (1.7 ms per solve
-            measured, after an ~18 s build).
+            tolerance=1e-4)``. The backup's D-CBF rows need far less accuracy than the
+            ``buffer_margin`` they sit inside, and 1e-4 instead of 1e-6 took 6 instead of 8
+            FATROP iterations (4.9 vs 5.6 ms median at horizon 20 with 5 obstacles,
+            ``scripts/benchmark_filter.py``). Its ``max_iterations`` (100) bounds a solve;
+            ``FilterDiagnostics.caps`` says ``"mpc-max-iter"`` when it acts. It is not
+            lower because cold solves need many: warm solves took at most 34 iterations in
+            18 wrapped random episodes (cbf-zone, mpc-zone, mpc-all; 6 m arena, 8 static
+            and 3 dynamic obstacles, seeds 0-5), but the first, cold backup solve of
+            paper-static-5 (``MPCPolicy`` nominal) took 90, and with a cap of 40 every solve
+            failed (a failure drops the warm start, so each next solve was cold again) and
+            the robot never reached the goal. ``MPCConfig(jit=True)`` compiles the problem
+            (1.7 ms per solve measured, after an ~18 s build).
         mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the tracks with the
             smallest barrier values go in (``"mpc-max-obstacles"`` in the caps when some are
             left out). Unused slots still cost: with 5 obstacles a solver with 8 slots took
@@ -128,8 +126,7 @@ class FilterConfig:
             perception = dataclasses.replace(self.perception, backend=self.backend)
             object.__setattr__(self, "perception", perception)
         if self.mpc is None:
-            backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE,
-                               max_iterations=BACKUP_MPC_MAX_ITERATIONS)  # fmt: skip
+            backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE)
             object.__setattr__(self, "mpc", backup)
         if not isinstance(self.mpc, MPCConfig):
             raise TypeError("FilterConfig.mpc must be an MPCConfig or None")
