@@ -11,6 +11,8 @@ from zcbf_gym.common import ROBOT_PRESETS, LaserScan, unicycle_step
 from zcbf_gym.control.barriers import barrier, cbf_rows
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, SafetyFilter
+from zcbf_gym.control.filter_diagnostics import FILTER_CAPS, FILTER_STATUSES
+from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.perception.types import PerceptionResult
 
 ROBOT = ROBOT_PRESETS["turtlebot3_burger"]
@@ -436,3 +438,76 @@ def test_backup_escapes_two_adjacent_zones_where_the_one_step_qp_stalls() -> Non
     assert np.count_nonzero(np.diff(np.sign(heading_rate)) != 0) > 20  # chattering turns
     reached, modes, _ = _trap_run(CONFIG, 400)
     assert reached and "backup" in modes
+
+
+def test_backup_and_qp_failing_together_name_both() -> None:
+    # Overlapping obstacles straight ahead and behind: moving away from one means moving
+    # into the other, so the CBF-QP is infeasible.
+    squeeze = make_tracks([[0.3, 0.0, 0.2, 0.2, 0.0], [-0.3, 0.0, 0.2, 0.2, 0.0]])
+    _, classic = make_filter("cbf-all").filter_tracks(np.array([0.1, 0.0]), squeeze,
+                                                      np.zeros(3), 0.0)  # fmt: skip
+    assert classic.status in ("qp-infeasible-fallback", "qp-failed-fallback")
+    filt = make_filter("mpc-all", FakeBackup(success=False))
+    u, diag = filt.filter_tracks(np.array([0.1, 0.0]), squeeze, np.zeros(3), 0.0)
+    assert diag.status == f"backup-failed+{classic.status}"
+    assert diag.status in FILTER_STATUSES and np.all(A_U @ u <= B_U + 1e-12)
+    ok_qp = make_filter("mpc-all", FakeBackup(success=False))
+    _, diag = ok_qp.filter_tracks(np.array([0.1, 0.0]), make_tracks(STATIC_SCENE), np.zeros(3), 0)
+    assert diag.status == "backup-failed-fallback"
+
+
+def test_caps_that_acted_are_named() -> None:
+    tracks = make_tracks(STATIC_SCENE)
+    config = FilterConfig(mpc_max_obstacles=2, max_active=1)
+    _, diag = make_filter("mpc-all", FakeBackup(), config).filter_tracks(
+        np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0
+    )
+    assert diag.caps == ("mpc-max-obstacles",)
+    _, diag = make_filter("cbf-all", config=config).filter_tracks(
+        np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0
+    )
+    assert diag.caps == ("qp-max-active",) and diag.n_dropped == 2
+    _, diag = make_filter("cbf-all").filter_tracks(np.array([0.2, 0.0]), tracks, np.zeros(3), 0)
+    assert diag.caps == ()
+    assert set(FILTER_CAPS) >= {"mpc-max-obstacles", "qp-max-active", "mpc-max-iter"}
+
+
+def test_a_backup_solver_stopped_at_its_iteration_cap_is_named() -> None:
+    config = FilterConfig(mpc=MPCConfig(max_iterations=1, lookahead=CONFIG.lookahead))
+    filt = SafetyFilter(ROBOT, config, "mpc-all", perception=NoPerception())
+    tracks = make_tracks([[0.8, 0.0, 0.3, 0.3, 0.0]])
+    _, diag = filt.filter_tracks(np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0, np.array([3, 0]))
+    assert "mpc-max-iter" in diag.caps and diag.status.startswith("backup-failed")
+
+
+def test_backend_follows_the_perception_unless_given_and_then_replaces_it() -> None:
+    from zcbf_gym.perception.config import PerceptionConfig
+
+    assert FilterConfig().backend == "numba" == FilterConfig().perception.backend
+    reference = PerceptionConfig(backend="numpy")
+    assert FilterConfig(perception=reference).backend == "numpy"
+    config = FilterConfig(backend="numpy")
+    assert config.perception.backend == "numpy"
+    assert SafetyFilter(ROBOT, config, "cbf-all").perception.config.backend == "numpy"
+    assert FilterConfig(perception=reference, backend="numba").perception.backend == "numba"
+    with pytest.raises(ValueError, match=r"FilterConfig\.backend"):
+        FilterConfig(backend="cuda")
+
+
+@pytest.mark.parametrize("method", ["cbf-zone", "cbf-all"])
+def test_numba_and_numpy_backends_filter_alike(method: str) -> None:
+    filters = [
+        make_filter(method, FakeBackup(u=(0.0, 0.0)), FilterConfig(backend=backend))
+        for backend in ("numba", "numpy")
+    ]
+    pose, goal = np.array([0.0, 0.0, 0.0]), np.array([3.5, 0.1])
+    tracks, intervened = make_tracks(STATIC_SCENE), 0
+    for k in range(150):
+        (u, d), (u_ref, d_ref) = (f.filter_tracks(go_to(pose, goal), tracks, pose, k * DT)
+                                  for f in filters)  # fmt: skip
+        assert (d.mode, d.status) == (d_ref.mode, d_ref.status)
+        np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(d.h, d_ref.h, rtol=0, atol=1e-9)
+        intervened += d.intervened
+        pose = unicycle_step(pose, u_ref[0], u_ref[1], DT)
+    assert intervened > 10

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -9,7 +10,7 @@ from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
-from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.config import BACKENDS, PerceptionConfig
 
 BACKUP_MPC_TOLERANCE = 1e-4
 """Default solver tolerance of the backup MPC (see ``FilterConfig.mpc``)."""
@@ -21,6 +22,14 @@ class FilterConfig:
 
     Args:
         perception: parameters of the local perception.
+        backend: ``"numba"`` (compiled kernels) or ``"numpy"`` (the reference code) for the
+            filter's and the perception's per-step work, or None (the default) to take
+            ``perception.backend`` (itself ``"numba"`` by default). Given, it replaces
+            ``perception.backend``: one switch for the whole pipeline, so a test or a
+            comparison cannot run half of it on each. Either way it also sets
+            ``mpc.backend`` (the backup MPC's start-guess rollouts). After construction
+            ``backend`` holds the effective value, equal to ``perception.backend`` and
+            ``mpc.backend``.
         buffer_margin: ``c_k`` [m] (>= 0): the QP keeps ``h_hat = h - c_k >= 0``, so ``c_k``
             is the slack left for discrete-time and perception errors. The paper's 0.1 m.
         buffer_width: ``d_k`` [m] (> 0): zones reach ``c_k + d_k`` beyond the clearance;
@@ -54,18 +63,31 @@ class FilterConfig:
         override_tolerance: ``||u_s - u_nom||`` above this means the safety controller
             overrides the nominal input (for stuck logging) (> 0).
         mpc: parameters of the backup MPC; defaults to ``MPCConfig(lookahead=lookahead,
-            tolerance=1e-4)``: the backup's D-CBF rows need far less accuracy than the
+            tolerance=1e-4)``. The backup's D-CBF rows need far less accuracy than the
             ``buffer_margin`` they sit inside, and 1e-4 instead of 1e-6 took 6 instead of 8
             FATROP iterations (4.9 vs 5.6 ms median at horizon 20 with 5 obstacles,
-            ``scripts/benchmark_filter.py``). ``MPCConfig(jit=True)`` compiles the problem
+            ``scripts/benchmark_filter.py``). Its ``max_iterations`` (100) bounds a solve;
+            ``FilterDiagnostics.caps`` says ``"mpc-max-iter"`` when it acts. It is not
+            lower because cold solves need many: warm solves took at most 34 iterations in
+            18 wrapped random episodes (cbf-zone, mpc-zone, mpc-all; 6 m arena, 8 static
+            and 3 dynamic obstacles, seeds 0-5), but the first, cold backup solve of
+            paper-static-5 (``MPCPolicy`` nominal) took 90, and with a cap of 40 every solve
+            failed (a failure drops the warm start, so each next solve was cold again) and
+            the robot never reached the goal. ``MPCConfig(jit=True)`` compiles the problem
             (1.7 ms per solve measured, after an ~18 s build).
-        mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the nearest tracks go in.
+        mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the tracks with the
+            smallest barrier values go in (``"mpc-max-obstacles"`` in the caps when some are
+            left out). Unused slots still cost: with 5 obstacles a solver with 8 slots took
+            1.33x and one with 12 slots 1.70x the time of one with 5 (``SafeMPC``, horizon
+            20, interleaved in one run). 8 covers the obstacles a 2 s horizon can reach in
+            the paper's scenes.
         detour_reach: distance [m] (> 0) of the free waypoint the stuck robot's backup MPC
             heads for instead of the goal (``cbf-zone`` with a goal; see :mod:`detour`).
         detour_directions: rays the detour planner tries (>= 4).
     """
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    backend: str | None = None
     buffer_margin: float = 0.1
     buffer_width: float = 0.2
     blend_profile: str = "smoothstep"
@@ -94,11 +116,22 @@ class FilterConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.perception, PerceptionConfig):
             raise TypeError("FilterConfig.perception must be a PerceptionConfig")
+        if self.backend is None:
+            object.__setattr__(self, "backend", self.perception.backend)
+        elif self.backend not in BACKENDS:
+            raise ValueError(
+                f"FilterConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
+            )
+        elif self.backend != self.perception.backend:
+            perception = dataclasses.replace(self.perception, backend=self.backend)
+            object.__setattr__(self, "perception", perception)
         if self.mpc is None:
             backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE)
             object.__setattr__(self, "mpc", backup)
         if not isinstance(self.mpc, MPCConfig):
             raise TypeError("FilterConfig.mpc must be an MPCConfig or None")
+        if self.mpc.backend != self.backend:
+            object.__setattr__(self, "mpc", dataclasses.replace(self.mpc, backend=self.backend))
         rules = {
             "buffer_margin": (0.0, True),
             "buffer_width": (0.0, False),

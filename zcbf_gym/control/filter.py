@@ -19,9 +19,16 @@ Failure handling inside an episode (never raises, the status says what happened)
 
 - QP infeasible or inaccurate: the max-min-margin LP of :mod:`safety_qp`, else braking.
 - Backup MPC failed (or raised): the CBF-QP answer for the same constraints
-  (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it.
+  (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it and the status
+  then names both (``"backup-failed+qp-infeasible-fallback"``).
 - Non-finite barrier data (a broken track): braking, ``u = 0`` (``"invalid-track-data-brake"``).
 - Anything else unexpected: braking (``"internal-error-brake"``), logged with the traceback.
+
+Bounded work: at most ``max_active`` QP rows and ``mpc_max_obstacles`` backup slots (the
+most critical tracks), OSQP's ``qp_max_iter``, the backup solver's ``max_iterations``;
+``FilterDiagnostics.caps`` names the limits that acted. Time is counted from the first call
+after ``reset()`` (also for the perception), so ROS stamps (~1.7e9 s) act as simulated
+ones. ``reset()`` restores a new filter's state exactly.
 
 The per-step :class:`FilterDiagnostics`, the status names and the default track predictor
 live in :mod:`filter_diagnostics` (``FilterDiagnostics`` is re-exported here).
@@ -38,15 +45,20 @@ import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.control.backup_inputs import backup_obstacles
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
-from zcbf_gym.control.detour import DetourPlanner
+from zcbf_gym.control.detour import DetourPlanner, detour_target
 from zcbf_gym.control.filter_diagnostics import (
-    STATUS_BACKUP_FAILED,
+    CAP_BACKUP_ITERATIONS,
+    CAP_BACKUP_OBSTACLES,
+    CAP_MAX_ACTIVE,
+    CAP_QP_ITERATIONS,
     STATUS_INTERNAL_ERROR,
     STATUS_INVALID_TRACKS,
     STATUS_PERCEPTION_FAILED,
     FilterDiagnostics,
+    backup_failed_status,
     constant_velocity_predictor,
     step_diagnostics,
 )
@@ -106,11 +118,8 @@ class SafetyFilter:
         if method not in FILTER_METHODS:
             raise ValueError(f"method must be one of {FILTER_METHODS}, got {method!r}")
         self.robot, self.config, self.method = robot, config, method
-        if perception is None:
-            from zcbf_gym.perception.pipeline import LocalPerception
-
-            perception = LocalPerception(config.perception)
-        self._perception = perception
+        self._owns_perception = perception is None
+        self._perception = self._new_perception() if perception is None else perception
         if backup is None and method in _USES_BACKUP:
             from zcbf_gym.control.mpc import SafeMPC
 
@@ -137,8 +146,16 @@ class SafetyFilter:
         self._clearance = robot.radius + config.safe_distance + config.lookahead
         self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
         self._last_time: float | None = None
+        self._time_origin: float | None = None
         self._last_u = np.zeros(2)
         self._backup_in_use = False
+
+    def _new_perception(self) -> object:
+        # Imported here: the perception pulls in scipy and numba, which an injected one
+        # (e.g. the ground-truth baseline's) does not need.
+        from zcbf_gym.perception.pipeline import LocalPerception
+
+        return LocalPerception(self.config.perception)
 
     @property
     def perception(self) -> Any:
@@ -146,13 +163,23 @@ class SafetyFilter:
         return self._perception
 
     def reset(self) -> None:
-        """Forget tracks, stuck log and warm starts (call at the start of an episode)."""
-        self._perception.reset()
+        """Return to a new filter's state, bit for bit (call at the start of an episode).
+
+        Its own perception is rebuilt (its reset kept cached Kalman matrices whose round-off
+        changed later episodes; an injected one is reset), OSQP set up again (warm start,
+        adapted step size); warm starts, stuck log, detour side and time origin cleared.
+        """
+        if self._owns_perception:
+            self._perception = self._new_perception()
+        else:
+            self._perception.reset()
         if self._backup is not None:
             self._backup.reset()
+        self._qp.reset()
         self._stuck.reset()
         self._detour.reset()
         self._last_time = None
+        self._time_origin = None
         self._last_u = np.zeros(2)
         self._backup_in_use = False
 
@@ -171,6 +198,8 @@ class SafetyFilter:
             scan: this step's LiDAR sweep (sensor frame = robot frame).
             pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
             time: time [s], finite, not earlier than the previous call's (else ``reset()``).
+                Any origin (ROS stamps ~1.7e9 s too): the filter and its perception count
+                time from the first call after ``reset()``.
             goal: world-frame goal ``(x, y)`` [m] for the goal-seeking backup MPC, or None
                 to make the backup track ``u_nom`` (a predictive safety filter).
 
@@ -227,8 +256,10 @@ class SafetyFilter:
                 f"time must not go backwards ({time} < {self._last_time}); call reset() first"
             )
         self._last_time = float(time)
+        if self._time_origin is None:
+            self._time_origin = float(time)
         goal = None if goal is None else as_vector(goal, 2, "goal")
-        return u_nom, pose, float(time), goal
+        return u_nom, pose, float(time) - self._time_origin, goal
 
     def _control(self, step: _Step) -> tuple[np.ndarray, FilterDiagnostics]:
         try:
@@ -245,12 +276,10 @@ class SafetyFilter:
         n = tracks.num_tracks
         rates = np.zeros((n, 5))
         rates[:, :2] = np.where(tracks.is_dynamic[:, None], tracks.velocities, 0.0)
-        with np.errstate(all="ignore"):  # broken tracks give NaN: handled just below
-            rows = cbf_rows(
-                pose, tracks.ellipses, rates, self._clearance, cfg.lookahead, cfg.distance_model
-            )
-        if not (np.all(np.isfinite(rows.value)) and np.all(np.isfinite(rows.lg))
-                and np.all(np.isfinite(rows.eps))):  # fmt: skip
+        rows = cbf_rows(pose, tracks.ellipses, rates, self._clearance, cfg.lookahead,
+                        cfg.distance_model, cfg.backend)  # fmt: skip
+        # One test for all: a NaN or inf anywhere (a broken track) makes the sum non-finite.
+        if not np.isfinite(rows.value.sum() + rows.lg.sum() + rows.eps.sum()):
             return self._brake(u_given, tracks, STATUS_INVALID_TRACKS, start)
         if method in ("cbf-all", "mpc-all"):
             h_q, active, rho_bar = rows.value, np.ones(n, dtype=bool), 0.0
@@ -263,14 +292,22 @@ class SafetyFilter:
         lg, rhs = rows.lg[order], -(rows.eps[order] + cfg.gamma * h_q[order])
         mode = "exploration" if order.size else "goal-seeking"
         status, u_s, solve_time, n_dropped = STATUS_OK, u_nom, 0.0, 0
+        caps: set[str] = set()
+        answers: list[np.ndarray] = []  # the QP's answer once it ran: rows do not change
 
         def qp() -> np.ndarray:
             nonlocal status, solve_time, n_dropped
+            if answers:
+                return answers[0]
             result = self._qp.solve(u_nom, lg, rhs)
             solve_time += result.solve_time
             n_dropped = result.n_dropped
-            if result.status != STATUS_OK:
-                status = result.status
+            if n_dropped:
+                caps.add(CAP_MAX_ACTIVE)
+            if "maximum iterations" in result.osqp_status:
+                caps.add(CAP_QP_ITERATIONS)
+            status = result.status
+            answers.append(result.u)
             return result.u
 
         use_backup = False
@@ -291,7 +328,9 @@ class SafetyFilter:
             self._stuck.update(pose[:2], time, h_q[order], False)
         target = goal
         if use_backup and method == "cbf-zone" and goal is not None:
-            target = self._detour_target(pose, goal, tracks, time)
+            target = detour_target(self._detour, self._stuck, pose, goal, tracks.ellipses,
+                                   self.robot.radius + cfg.safe_distance, cfg.buffer_margin,
+                                   time, cfg.backup_min_time)  # fmt: skip
             use_backup = target is not None
             target = goal if target is None else target
         else:
@@ -302,41 +341,20 @@ class SafetyFilter:
         if use_backup:
             margin = cfg.buffer_margin if method != "mpc-all" else 0.0
             u_b, ok, backup_time = self._solve_backup(pose, target, u_nom, tracks, rows.value,
-                                                      margin, predict)  # fmt: skip
+                                                      margin, predict, caps)  # fmt: skip
             solve_time += backup_time
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
                 u_s, mode, status = u_b, "backup", STATUS_OK
             else:
-                u_s = qp()
-                status = STATUS_BACKUP_FAILED if status == STATUS_OK else status
+                u_s = qp()  # its status (set by this or the stuck test's call) stays named
+                status = backup_failed_status(status)
         if method == "mpc-all":
             rho_bar = 0.0
         u_star = project_to_input_set((1.0 - rho_bar) * u_s + rho_bar * u_nom, self._A, self._b)
         return self._finish(u_star, step_diagnostics(
             self.method, mode, status, tracks, order.size, n_dropped, u_given, u_star,
-            rows.value, rho_bar, solve_time, start, active,
+            rows.value, rho_bar, solve_time, start, active, tuple(sorted(caps)),
         ))  # fmt: skip
-
-    def _detour_target(
-        self, pose: np.ndarray, goal: np.ndarray, tracks: PerceptionResult, time: float
-    ) -> np.ndarray | None:
-        """Where the stuck robot's backup MPC heads (a free waypoint, see detour.py).
-
-        Returns None, releasing the backup, once the straight way to the goal is free again
-        and the backup has acted for ``backup_min_time``: the robot has got past what
-        blocked it and the QP can take over (the tangent-bug leave rule). Every ray blocked:
-        the goal itself (the MPC's own cost then decides).
-        """
-        clearance = self.robot.radius + self.config.safe_distance
-        choice = self._detour.plan(pose, goal, tracks.ellipses, clearance,
-                                   self.config.buffer_margin)  # fmt: skip
-        engaged_since = self._stuck.engaged_since
-        held = time - (time if engaged_since is None else engaged_since)
-        if choice.direct and held >= self.config.backup_min_time - 1e-9:
-            self._stuck.release()
-            self._detour.reset()
-            return None
-        return goal if choice.waypoint is None else choice.waypoint
 
     def _solve_backup(
         self,
@@ -347,22 +365,24 @@ class SafetyFilter:
         h: np.ndarray,
         margin: float,
         predict: Callable[[int, float], np.ndarray],
+        caps: set[str],
     ) -> tuple[np.ndarray, bool, float]:
-        """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time)``."""
+        """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time)``.
+
+        The tracks with the smallest barrier values fill the ``mpc_max_obstacles`` slots
+        (``caps`` gains the names of the limits that acted).
+        """
         start = _time.perf_counter()
         try:
-            mpc_cfg = self.config.mpc
-            horizon = mpc_cfg.horizon
-            nearest = np.argsort(h, kind="stable")[: self.config.mpc_max_obstacles]
-            obstacles = np.empty((nearest.size, horizon + 1, 5))
-            obstacles[:, 0] = tracks.ellipses[nearest]
-            if nearest.size:
-                predicted = np.asarray(predict(horizon, mpc_cfg.dt), dtype=np.float64)
-                if predicted.shape != (tracks.num_tracks, horizon, 5):
-                    raise ValueError(f"predictions have shape {predicted.shape}")
-                obstacles[:, 1:] = predicted[nearest]
+            cfg = self.config
+            obstacles, capped = backup_obstacles(tracks, h, predict, cfg.mpc.horizon,
+                                                 cfg.mpc.dt, cfg.mpc_max_obstacles)  # fmt: skip
+            if capped:
+                caps.add(CAP_BACKUP_OBSTACLES)
             clearance = self.robot.radius + self.config.safe_distance + margin
             solution = self._backup.solve(pose, goal, u_nom, obstacles, clearance, self._last_u)
+            if getattr(solution, "capped", False):
+                caps.add(CAP_BACKUP_ITERATIONS)
             u = np.asarray(solution.u, dtype=np.float64)
             ok = bool(solution.success) and u.shape == (2,) and bool(np.all(np.isfinite(u)))
         except Exception:
