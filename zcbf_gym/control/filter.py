@@ -118,7 +118,6 @@ class SafetyFilter:
         if method not in FILTER_METHODS:
             raise ValueError(f"method must be one of {FILTER_METHODS}, got {method!r}")
         self.robot, self.config, self.method = robot, config, method
-        self._owns_perception = perception is None
         self._perception = self._new_perception() if perception is None else perception
         if backup is None and method in _USES_BACKUP:
             from zcbf_gym.control.mpc import SafeMPC
@@ -165,14 +164,11 @@ class SafetyFilter:
     def reset(self) -> None:
         """Return to a new filter's state, bit for bit (call at the start of an episode).
 
-        Its own perception is rebuilt (its reset kept cached Kalman matrices whose round-off
-        changed later episodes; an injected one is reset), OSQP set up again (warm start,
-        adapted step size); warm starts, stuck log, detour side and time origin cleared.
+        The perception forgets its tracks (and cached Kalman models), OSQP is set up again
+        (warm start, adapted step size); warm starts, stuck log, detour side and time
+        origin are cleared.
         """
-        if self._owns_perception:
-            self._perception = self._new_perception()
-        else:
-            self._perception.reset()
+        self._perception.reset()
         if self._backup is not None:
             self._backup.reset()
         self._qp.reset()

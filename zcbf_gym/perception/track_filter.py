@@ -50,14 +50,16 @@ class TrackFilters:
             ** 2
         )
         self._compiled = config.backend == "numba"
-        self._model_dt: float | None = None
-        self._F = self._Q = self._H7 = np.eye(kalman.STATE_DIM)
         self.reset()
 
     def reset(self) -> None:
-        """No tracks."""
+        """No tracks, and no cached model: a reset table equals a new one bit for bit (the
+        model of a dt within 1e-9 of the cached one is reused, so a cache kept across
+        episodes would hand the next episode the last one's round-off)."""
         self.x = np.zeros((0, kalman.STATE_DIM))
         self.P = np.zeros((0, kalman.STATE_DIM, kalman.STATE_DIM))
+        self._model_dt: float | None = None
+        self._F = self._Q = self._H7 = np.eye(kalman.STATE_DIM)
 
     def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # Stamps like 0.1 * k differ in the last bits: reuse the matrices for those too.
