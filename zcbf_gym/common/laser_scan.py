@@ -26,6 +26,10 @@ class LaserScan:
         range_min: smallest valid range [m], >= 0.
         range_max: largest valid range [m], > ``range_min``.
         ranges: 1-D array of ranges [m]; copied to a read-only float64 array.
+        time_increment: time between consecutive beams [s], >= 0 (ROS: the beams of one
+            sweep are taken one after the other; the message stamp is beam 0's time).
+            0 (the default): all beams at the same instant.
+        scan_time: time between two scans [s], >= 0; 0 when unknown.
     """
 
     angle_min: float
@@ -33,6 +37,8 @@ class LaserScan:
     range_min: float
     range_max: float
     ranges: np.ndarray = field(repr=False)
+    time_increment: float = 0.0
+    scan_time: float = 0.0
 
     def __post_init__(self) -> None:
         ranges = np.array(self.ranges, dtype=np.float64)
@@ -57,6 +63,17 @@ class LaserScan:
             raise ValueError(
                 f"LaserScan.range_max must be > range_min ({self.range_min}), got {self.range_max}"
             )
+        if self.time_increment != 0.0 or self.scan_time != 0.0:
+            self._check_timing()
+
+    def _check_timing(self) -> None:
+        for name in ("time_increment", "scan_time"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise TypeError(f"LaserScan.{name} must be a real number [s], got {value!r}")
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"LaserScan.{name} must be finite and >= 0 [s], got {value}")
+            object.__setattr__(self, name, float(value))
 
     @property
     def num_beams(self) -> int:

@@ -141,7 +141,10 @@ def unicycle_step(pose: np.ndarray, v: float, w: float, dt: float) -> np.ndarray
 TURTLEBOT3_BURGER = RobotSpec(name="turtlebot3_burger", radius=0.105, v_max=0.22, w_max=2.84)
 # Waffle: 0.26 m/s, 1.82 rad/s (ROBOTIS e-Manual); footprint 281 x 306 mm -> circumradius.
 TURTLEBOT3_WAFFLE = RobotSpec(name="turtlebot3_waffle", radius=0.208, v_max=0.26, w_max=1.82)
+# A faster indoor base of the Kobuki / Jackal class (Kobuki: 0.7 m/s, 3.1 rad/s, 0.177 m
+# radius; Jackal: 2.0 m/s): ~1 m/s, where scan skew and odometry drift start to matter.
+FAST_DIFF_DRIVE = RobotSpec(name="fast_diff_drive", radius=0.2, v_max=1.0, w_max=2.0)
 
 ROBOT_PRESETS: dict[str, RobotSpec] = {
-    spec.name: spec for spec in (TURTLEBOT3_BURGER, TURTLEBOT3_WAFFLE)
+    spec.name: spec for spec in (TURTLEBOT3_BURGER, TURTLEBOT3_WAFFLE, FAST_DIFF_DRIVE)
 }

@@ -17,6 +17,7 @@ ENV_ARGUMENTS = frozenset(
         "scenario",
         "robot",
         "lidar",
+        "odometry",
         "control_period",
         "substeps",
         "goal_tolerance",

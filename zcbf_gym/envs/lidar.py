@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from zcbf_gym.common import LaserScan
+from zcbf_gym.envs.lidar_effects import Sweep
 from zcbf_gym.envs.lidar_kernels import cast_rays, sensor_inside
 from zcbf_gym.envs.lidar_model import LIDAR_BACKENDS, TWO_PI, LidarConfig, ScanOutput
 from zcbf_gym.envs.lidar_pymunk import PymunkLidar
@@ -81,6 +82,10 @@ class Lidar:
         self._build_beams()
         self._ranges = np.empty(config.num_beams)
         self._compiled = config.backend == "numba"
+        self._sweep: Sweep | None = None
+        if config.time_increment > 0.0:
+            start = np.array((*world.robot_pose[:2], world.robot_heading_unwrapped))
+            self._sweep = Sweep(config, world.control_period, start, self._compiled)
         if self._compiled:
             self._bind_kernel(world)
         else:
@@ -255,8 +260,10 @@ class Lidar:
         Args:
             rng: generator for noise and dropout (unused, and may be None, when both are 0).
         """
-        pose = self.world.robot_pose
+        pose = self._output.sensor_pose()
         ranges = self._ranges
+        if self._sweep is not None:
+            return self._scan_swept(pose, rng)
         if self._compiled:
             return self._scan_compiled(pose, rng)
         if self._select(pose[:2]):
@@ -274,6 +281,45 @@ class Lidar:
                 np.fmin.at(ranges, beam, self._cast(beam, split))
         return self._output.finish(ranges, rng)
 
+    def sensor_pose(self) -> np.ndarray:
+        """The laser's world pose now (the robot's true pose with the mount composed)."""
+        return self._output.sensor_pose()
+
+    def record_motion(self, u: np.ndarray) -> None:
+        """The world just stepped with the input ``u = (v, w)``: remember the motion for
+        the skew of the next sweeps (nothing to do when ``time_increment`` is 0)."""
+        if self._sweep is not None:
+            world = self.world
+            pose = (*world.robot_pose[:2].tolist(), world.robot_heading_unwrapped)
+            self._sweep.record(np.array(pose), u)
+
+    def _scan_swept(self, pose: np.ndarray, rng: np.random.Generator | None) -> LaserScan:
+        """A skewed sweep: every beam from its own pose and instant
+        (:class:`~zcbf_gym.envs.lidar_effects.Sweep`)."""
+        assert self._sweep is not None
+        world, ranges = self.world, self._ranges
+        x, y, _ = pose.tolist()
+        t = world.shape_tables
+        if sensor_inside(x, y, world.centre_table, *self._inside_tables(t)):
+            ranges.fill(0.0)  # the sensor is inside a shape now: as pymunk, 0 everywhere
+            return self._output.finish(ranges, rng)
+        tables = (t.seg_start, t.seg_end, t.seg_normal, t.seg_owner, t.circle_owner)
+        self._sweep.cast(
+            world.centre_table, world.velocity_table(), (*tables, t.circle_radius), ranges
+        )
+        return self._output.finish(ranges, rng)
+
+    @staticmethod
+    def _inside_tables(t) -> tuple[np.ndarray, ...]:
+        return (
+            t.seg_start,
+            t.seg_normal,
+            t.seg_owner,
+            t.poly_bounds,
+            t.circle_owner,
+            t.circle_radius,
+        )
+
     def _scan_compiled(self, pose: np.ndarray, rng: np.random.Generator | None) -> LaserScan:
         x, y, theta = pose.tolist()
         centres = self._kernel_centres
@@ -282,16 +328,10 @@ class Lidar:
             self._ranges.fill(0.0)  # as pymunk's segment query from inside a shape
             return self._output.finish(self._ranges, rng)
         cast_rays(x, y, theta + cfg.angle_min, centres, *self._cast_args)
-        if cfg.noise_std > 0.0 or cfg.dropout_prob > 0.0:
+        if self._output.random:
             return self._output.finish(self._ranges, rng)
         # The kernel applied the range limits: the rest of ScanOutput.finish is this.
-        return LaserScan(
-            angle_min=cfg.angle_min,
-            angle_increment=cfg.angle_increment,
-            range_min=cfg.range_min,
-            range_max=cfg.range_max,
-            ranges=self._ranges,
-        )
+        return self._output.wrap(self._ranges)
 
     def _select(self, position: np.ndarray) -> bool:
         """Candidate rows relative to the sensor at ``position``, and which are kept;

@@ -185,3 +185,111 @@ def encode_scan(ranges: np.ndarray, range_min: float, range_max: float, out: np.
     for i in range(ranges.shape[0]):
         r = ranges[i]
         out[i] = r / range_max if range_min <= r <= range_max else 1.0
+
+
+@kernel
+def sweep_poses(
+    taus: np.ndarray,
+    history_pose: np.ndarray,
+    history_input: np.ndarray,
+    period: float,
+    mount_x: float,
+    mount_y: float,
+    mount_yaw: float,
+    out: np.ndarray,
+) -> None:
+    """Sensor pose of every beam of a sweep into ``out`` ``(num_beams, 3)``.
+
+    Beam ``i`` was taken ``taus[i]`` [s] before now. ``history_pose[k]`` is the robot's
+    true pose (x, y, unwrapped theta) at the end of the ``k``-th last control period
+    (row 0: now) and ``history_input[k]`` the input (v [m/s], w [rad/s]) held during it,
+    so the pose ``tau`` before now lies on the arc of period ``k = tau // period``, run
+    backwards from its end for ``tau - k * period``; past the history the robot stood
+    still (rows beyond the episode's start hold the start pose and a zero input). The
+    mount ``(x [m], y [m], yaw [rad])`` in the robot frame is composed on top.
+    """
+    rows = history_pose.shape[0]
+    for i in range(taus.shape[0]):
+        k = min(int(taus[i] / period), rows - 1)
+        back = taus[i] - k * period
+        x, y, theta = history_pose[k, 0], history_pose[k, 1], history_pose[k, 2]
+        v, w = history_input[k, 0], history_input[k, 1]
+        turn = -w * back
+        if abs(turn) < 1e-9:  # the Taylor limit, as unicycle_arc
+            forward = -v * back * (1.0 - turn * turn / 6.0)
+            lateral = -v * back * (turn / 2.0)
+        else:
+            forward = v / w * math.sin(turn)
+            lateral = v / w * 2.0 * math.sin(0.5 * turn) ** 2
+        c, s = math.cos(theta), math.sin(theta)
+        x += forward * c - lateral * s
+        y += forward * s + lateral * c
+        theta += turn
+        c, s = math.cos(theta), math.sin(theta)
+        out[i, 0] = x + c * mount_x - s * mount_y
+        out[i, 1] = y + s * mount_x + c * mount_y
+        out[i, 2] = theta + mount_yaw
+
+
+@kernel
+def cast_rays_from(
+    origins: np.ndarray,
+    beam_angles: np.ndarray,
+    taus: np.ndarray,
+    centres: np.ndarray,
+    velocities: np.ndarray,
+    seg_start: np.ndarray,
+    seg_end: np.ndarray,
+    seg_normal: np.ndarray,
+    seg_owner: np.ndarray,
+    circle_owner: np.ndarray,
+    circle_radius: np.ndarray,
+    range_min: float,
+    range_max: float,
+    ranges: np.ndarray,
+) -> None:
+    """Range [m] of every beam cast from its own pose and instant (a skewed sweep).
+
+    Beam ``i`` starts at ``origins[i, :2]`` and points at world bearing ``origins[i, 2]
+    + beam_angles[i]``; it sees every obstacle ``tau = taus[i]`` [s] before now, its
+    centre moved back along its current velocity (``centres - tau * velocities``, the
+    walls' row has zero velocity). No angular culling (the origins differ from beam to
+    beam): every front-facing edge and every circle within reach of the beam's origin is
+    intersected, ``O(beams x edges)`` tests. Range limits as :func:`cast_rays`.
+    """
+    for i in range(ranges.shape[0]):
+        px, py, tau = origins[i, 0], origins[i, 1], taus[i]
+        bearing = origins[i, 2] + beam_angles[i]
+        dx, dy = math.cos(bearing), math.sin(bearing)
+        best = np.inf
+        for e in range(seg_owner.shape[0]):
+            owner = seg_owner[e]
+            rx = centres[owner, 0] - tau * velocities[owner, 0] - px
+            ry = centres[owner, 1] - tau * velocities[owner, 1] - py
+            ax, ay = rx + seg_start[e, 0], ry + seg_start[e, 1]
+            facing = ax * seg_normal[e, 0] + ay * seg_normal[e, 1]
+            if facing < 0.0:
+                continue
+            bx, by = rx + seg_end[e, 0], ry + seg_end[e, 1]
+            numer = dx * ay - dy * ax  # N = d x A
+            other = bx * dy - by * dx  # M = B x d
+            if numer >= 0.0 and other >= 0.0:
+                t = facing / (numer + other)
+                if t < best:
+                    best = t
+        for j in range(circle_owner.shape[0]):
+            owner, radius = circle_owner[j], circle_radius[j]
+            qx = centres[owner, 0] - tau * velocities[owner, 0] - px
+            qy = centres[owner, 1] - tau * velocities[owner, 1] - py
+            along = dx * qx + dy * qy
+            across = dy * qx - dx * qy
+            square = (radius - across) * (radius + across)
+            if square >= 0.0:
+                t = along - math.sqrt(square)
+                if 0.0 <= t < best:
+                    best = t
+        if best > range_max:
+            best = np.inf
+        elif best < range_min:
+            best = -np.inf
+        ranges[i] = best

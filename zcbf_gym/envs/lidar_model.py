@@ -14,6 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from zcbf_gym.common import LaserScan
+from zcbf_gym.envs.lidar_effects import (
+    NO_MOUNT,
+    check_effect_fields,
+    mix_pixels,
+    mounted_pose,
+    range_noise_std,
+)
 from zcbf_gym.envs.world import World
 
 TWO_PI = 2.0 * math.pi
@@ -24,7 +31,8 @@ LIDAR_BACKENDS = ("numba", "numpy", "pymunk")
 class LidarConfig:
     """Beam layout, range limits and noise of the simulated LiDAR (default: LDS-01).
 
-    Beam ``i`` points at ``angle_min + i * angle_increment`` [rad] in the robot frame. A
+    Beam ``i`` points at ``angle_min + i * angle_increment`` [rad] in the sensor frame
+    (the robot frame turned and shifted by ``mount``). A
     full circle (``fov = 2 pi``) spaces ``num_beams`` beams by ``fov / num_beams`` (no beam
     is repeated at ``2 pi``); a partial field of view puts the first and last beams on its
     edges, ``fov / (num_beams - 1)`` apart.
@@ -44,6 +52,21 @@ class LidarConfig:
             cast in numpy array passes: the reference the kernel is tested against) or
             ``"pymunk"`` (one ``segment_query_first`` per beam: the same scan, slower still;
             for checks and benchmarks).
+        noise_per_metre: range noise that grows with the range: the standard deviation is
+            ``max(noise_std, noise_per_metre * r)`` [m] (datasheet form), >= 0.
+        mixed_pixel_prob: probability in ``[0, 1]`` that a beam at a depth edge returns a
+            range between the foreground and the background
+            (:mod:`~zcbf_gym.envs.lidar_effects`).
+        mixed_pixel_jump: range difference to a neighbour beam that makes a depth edge [m].
+        time_increment: time between two beams [s], >= 0; > 0 skews the scan: each beam
+            is cast from the pose at its own instant, the last one now.
+        scan_time: time between two scans [s], >= 0 (reported in the scan; the sweep
+            ``(num_beams - 1) * time_increment`` must fit in it).
+        mount: the laser's pose ``(x [m], y [m], yaw [rad])`` in the robot frame; the scan
+            is in the sensor frame.
+
+    The effects (noise, mixed pixels, dropouts, skew) are all off by default: the ideal
+    sensor. :data:`~zcbf_gym.envs.sensor_presets.LIDAR_PRESETS` holds real sensors.
     """
 
     num_beams: int = 360
@@ -55,6 +78,12 @@ class LidarConfig:
     dropout_prob: float = 0.0
     clockwise: bool = False
     backend: str = "numba"
+    noise_per_metre: float = 0.0
+    mixed_pixel_prob: float = 0.0
+    mixed_pixel_jump: float = 0.1
+    time_increment: float = 0.0
+    scan_time: float = 0.0
+    mount: tuple[float, float, float] = NO_MOUNT
 
     def __post_init__(self) -> None:
         if self.backend not in LIDAR_BACKENDS:
@@ -96,6 +125,7 @@ class LidarConfig:
                 f"LidarConfig.angle_min must be a finite angle [rad], got {self.angle_min}"
             )
         object.__setattr__(self, "angle_min", float(self.angle_min))
+        check_effect_fields(self)
 
     @property
     def full_circle(self) -> bool:
@@ -129,6 +159,10 @@ class ScanOutput:
         self._noise = np.empty(n)
         self._mask = np.empty(n, dtype=bool)
 
+    def sensor_pose(self) -> np.ndarray:
+        """The laser's world pose now: the robot's true pose with the mount composed."""
+        return mounted_pose(self.world.robot_pose, self.config.mount)
+
     def beam_directions(self, theta: float) -> tuple[np.ndarray, np.ndarray]:
         """World-frame unit beam directions for heading ``theta`` (into reused buffers)."""
         c, s = math.cos(theta), math.sin(theta)
@@ -147,24 +181,51 @@ class ScanOutput:
         mask = self._mask
         np.copyto(ranges, np.inf, where=np.greater(ranges, cfg.range_max, out=mask))
         np.copyto(ranges, -np.inf, where=np.less(ranges, cfg.range_min, out=mask))
-        if cfg.noise_std > 0.0 or cfg.dropout_prob > 0.0:
+        if self.random:
             if rng is None:
-                raise ValueError("Lidar.scan needs an rng when noise_std or dropout_prob > 0")
+                raise ValueError(
+                    "Lidar.scan needs an rng when noise_std, dropout_prob or mixed_pixel_prob > 0"
+                )
             self._perturb(ranges, rng)
+        return self.wrap(ranges)
+
+    @property
+    def random(self) -> bool:
+        """Whether the sensor model draws random numbers (noise, dropouts, mixed pixels)."""
+        cfg = self.config
+        return (
+            cfg.noise_std > 0.0
+            or cfg.noise_per_metre > 0.0
+            or cfg.dropout_prob > 0.0
+            or cfg.mixed_pixel_prob > 0.0
+        )
+
+    def wrap(self, ranges: np.ndarray) -> LaserScan:
+        """A :class:`LaserScan` of (a copy of) ``ranges`` with the config's layout."""
+        cfg = self.config
         return LaserScan(
             angle_min=cfg.angle_min,
             angle_increment=cfg.angle_increment,
             range_min=cfg.range_min,
             range_max=cfg.range_max,
             ranges=ranges,
+            time_increment=cfg.time_increment,
+            scan_time=cfg.scan_time,
         )
 
     def _perturb(self, ranges: np.ndarray, rng: np.random.Generator) -> None:
         cfg = self.config
-        if cfg.noise_std > 0.0:
+        if cfg.mixed_pixel_prob > 0.0:
+            mix_pixels(ranges, cfg, rng)
+        if cfg.noise_std > 0.0 or cfg.noise_per_metre > 0.0:
             np.isfinite(ranges, out=self._mask)
-            rng.standard_normal(out=self._noise)
-            self._noise *= cfg.noise_std
+            if cfg.noise_per_metre > 0.0:
+                std = range_noise_std(ranges, cfg, self._tmp)
+                rng.standard_normal(out=self._noise)
+                self._noise *= std
+            else:  # the draws and arithmetic of the constant-noise model, unchanged
+                rng.standard_normal(out=self._noise)
+                self._noise *= cfg.noise_std
             np.add(ranges, self._noise, out=ranges, where=self._mask)
             np.clip(ranges, cfg.range_min, cfg.range_max, out=ranges, where=self._mask)
         if cfg.dropout_prob > 0.0:

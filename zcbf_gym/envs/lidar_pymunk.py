@@ -33,9 +33,17 @@ class PymunkLidar:
         self._output = ScanOutput(config, world)
         self._ranges = np.empty(config.num_beams)
 
+    def sensor_pose(self) -> np.ndarray:
+        """The laser's world pose now (the robot's true pose with the mount composed)."""
+        return self._output.sensor_pose()
+
+    def record_motion(self, u: np.ndarray) -> None:
+        """Nothing to record: this LiDAR takes every beam at the same instant."""
+
     def scan(self, rng: np.random.Generator | None = None) -> LaserScan:
-        """One sweep at the world's current state (see :meth:`Lidar.scan`)."""
-        x, y, theta = self.world.robot_pose.tolist()
+        """One sweep at the world's current state (see :meth:`Lidar.scan`), from the
+        mounted pose; no scan skew (``LidarConfig`` rejects ``time_increment`` here)."""
+        x, y, theta = self._output.sensor_pose().tolist()
         dx, dy = self._output.beam_directions(theta)
         reach = self.config.range_max
         query = self.world.space.segment_query_first

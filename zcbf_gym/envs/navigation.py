@@ -21,6 +21,7 @@ from zcbf_gym.envs.env_config import (
 from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
 from zcbf_gym.envs.lidar import LidarConfig, make_lidar
 from zcbf_gym.envs.lidar_kernels import encode_scan
+from zcbf_gym.envs.odometry import Odometry, OdometryConfig
 from zcbf_gym.envs.rendering import (
     OverlayItem,
     Renderer,
@@ -28,6 +29,7 @@ from zcbf_gym.envs.rendering import (
     validate_overlay_items,
 )
 from zcbf_gym.envs.scenario import Scenario
+from zcbf_gym.envs.sensor_presets import lidar_arg, odometry_arg
 from zcbf_gym.envs.world import World
 
 ScenarioSpec = str | os.PathLike | Scenario | GeneratorConfig
@@ -60,10 +62,11 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``obs[num_beams + 2 : num_beams + 4]``: the last executed input
       ``(v / v_max, w / w_max)`` in [-1, 1] (zero after reset).
 
-    The raw :class:`~zcbf_gym.common.LaserScan` is ``env.unwrapped.scan`` and the odometry
-    pose ``(x, y, theta)`` is ``env.unwrapped.odometry_pose`` (exact here: the simulator has
-    no odometry drift). :meth:`ground_truth` exposes obstacle states for evaluation only;
-    a controller that uses it is not the paper's method.
+    The raw :class:`~zcbf_gym.common.LaserScan` is ``env.unwrapped.scan`` (in the sensor
+    frame) and the odometry pose ``(x, y, theta)`` is ``env.unwrapped.odometry_pose``
+    (exact by default; with ``odometry=`` it drifts, and the goal field of the observation
+    is then seen from it too, as a real robot sees its goal). :meth:`ground_truth` exposes
+    obstacle states for evaluation only; a controller that uses it is not the paper's method.
 
     ## Action Space
 
@@ -111,10 +114,19 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
       those settings), a :class:`Scenario` or a path to a YAML/JSON file.
       ``reset(options={"scenario": ...})`` replaces it from that episode on. Random specs
       draw a new scenario on every reset from the env's seeded generator.
-    - ``robot``: ``"turtlebot3_burger"`` (default), ``"turtlebot3_waffle"`` or a
-      :class:`RobotSpec`.
-    - ``lidar``: a :class:`LidarConfig` or a dict of its fields (default: 360 beams,
-      0.12-3.5 m, like the LDS-01).
+    - ``robot``: ``"turtlebot3_burger"`` (default), ``"turtlebot3_waffle"``,
+      ``"fast_diff_drive"`` (1 m/s, 2 rad/s, radius 0.2 m) or a :class:`RobotSpec`.
+    - ``lidar``: a :class:`LidarConfig`, a dict of its fields, or a preset name of
+      :data:`~zcbf_gym.envs.sensor_presets.LIDAR_PRESETS` (``"lds-01"``,
+      ``"hokuyo-urg-04lx"``, ``"hokuyo-utm-30lx"``; a dict with a ``"preset"`` key
+      overrides some of its fields). Default: the ideal sensor, 360 beams, 0.12-3.5 m
+      like the LDS-01, no noise. The real-sensor effects (range-dependent noise, mixed
+      pixels, dropouts, scan skew ``time_increment``, a ``mount`` pose in the robot frame)
+      are in :mod:`~zcbf_gym.envs.lidar_effects`. With a mount the scan is in the sensor
+      frame: a filter must compose the same mount onto the odometry pose.
+    - ``odometry``: an :class:`~zcbf_gym.envs.odometry.OdometryConfig`, a dict of its
+      fields, or ``"exact"`` (the default) / ``"wheel"``: random-walk drift per metre and
+      per radian travelled, seeded from the env's generator.
     - ``control_period``: time an action is held [s], in (0, 1]; default 0.1.
     - ``substeps``: physics steps per control period, int in [1, 100]; default 4. Contact
       is checked continuously whatever the value (samples at most a quarter robot radius
@@ -141,7 +153,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         scenario: ScenarioSpec = "random",
         *,
         robot: str | RobotSpec = "turtlebot3_burger",
-        lidar: LidarConfig | Mapping[str, Any] | None = None,
+        lidar: LidarConfig | Mapping[str, Any] | str | None = None,
+        odometry: OdometryConfig | Mapping[str, Any] | str | None = None,
         control_period: float = 0.1,
         substeps: int = 4,
         goal_tolerance: float = 0.1,
@@ -163,7 +176,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"NavigationEnv substeps must be in [1, 100], got {substeps}")
         self.render_mode = render_mode
         self._robot = robot_arg(robot)
-        self._lidar_config: LidarConfig = dataclass_arg("lidar", lidar, LidarConfig)
+        self._lidar_config: LidarConfig = lidar_arg(lidar)
+        self._odometry_config: OdometryConfig = odometry_arg(odometry)
         self._reward: RewardConfig = dataclass_arg("reward", reward, RewardConfig)
         self._control_period = positive_arg("control_period", control_period, 1.0)
         self._substeps = int(substeps)
@@ -236,6 +250,13 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self._lidar = make_lidar(self._lidar_config, self._world)
         self._lidar_rng = lidar_rng
+        self._odometry: Odometry | None = None
+        if not self._odometry_config.exact:
+            # A child of the LiDAR's generator: spawning leaves its stream (and the env's
+            # children of later resets) as they were without odometry drift.
+            odometry_rng = lidar_rng.spawn(1)[0]
+            start = (*self._world.robot_pose[:2], self._world.robot_heading_unwrapped)
+            self._odometry = Odometry(self._odometry_config, np.array(start), odometry_rng)
         goals = np.array(scenario.goals, dtype=np.float64).reshape(-1, 2)
         goals.flags.writeable = False
         self._goals = goals
@@ -245,11 +266,12 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._scan = self._lidar.scan(lidar_rng)
         pose = self._world.robot_pose
         self._distance = self._goal_distance(pose)
+        estimate = pose if self._odometry is None else self._odometry.pose
         self._overlays.clear()
         if self._renderer is not None:
             self._renderer.set_arena(scenario.arena)
         info = self._info(False, False, self._world.min_clearance())
-        observation = self._observe(pose)
+        observation = self._observe(estimate)
         if self.render_mode == "human":
             self.render()
         return observation, info
@@ -263,8 +285,13 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         u = self._action_to_input(action)
         collision = world.step(u)
         self._last_input = u
-        self._scan = self._lidar.scan(self._lidar_rng)
         pose = world.robot_pose
+        self._lidar.record_motion(u)
+        self._scan = self._lidar.scan(self._lidar_rng)
+        estimate = pose
+        if self._odometry is not None:
+            self._odometry.update(pose, world.robot_heading_unwrapped)
+            estimate = self._odometry.pose
         distance = self._goal_distance(pose)
         reward = self._reward.progress_weight * (self._distance - distance) - self._reward.time_cost
         goal_reached = (
@@ -281,7 +308,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
             self._collided = True
         self._distance = distance
         terminated = collision or self._goal_index >= len(self._goals)
-        observation = self._observe(pose)
+        observation = self._observe(estimate)
         info = self._info(collision, goal_reached, world.min_clearance())
         if self.render_mode == "human":
             self.render()
@@ -303,7 +330,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _observe(self, pose: np.ndarray) -> np.ndarray:
         """:meth:`ObservationLayout.encode` of the current state, with the scan field from
-        a kernel (the numpy version was a sixth of the step; a test checks both agree)."""
+        a kernel (the numpy version was a sixth of the step; a test checks both agree).
+        ``pose``: the robot's pose estimate (odometry), from which it sees its goal."""
         gx, gy = self._goals[min(self._goal_index, len(self._goals) - 1)].tolist()
         x, y, theta = pose.tolist()
         dx, dy = gx - x, gy - y
@@ -354,7 +382,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
             obstacle_moving=[obstacle.is_moving for obstacle in world.obstacles],
             robot_pose=pose,
             robot_radius=self._robot.radius,
-            scan_points=self._scan.to_points(pose),
+            scan_points=self._scan.to_points(self._lidar_pose()),
             goals=self._goals,
             goal_index=self._goal_index,
             overlays=dict(self._overlays),
@@ -395,10 +423,21 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._require_world("scan")
         return self._scan
 
+    def _lidar_pose(self) -> np.ndarray:
+        """Where the scan is drawn from: the sensor's pose now (the mount composed)."""
+        return self._lidar.sensor_pose()
+
     @property
     def odometry_pose(self) -> np.ndarray:
-        """Robot pose ``(x [m], y [m], theta [rad])`` from odometry, a fresh array."""
-        return self._require_world("odometry_pose").robot_pose
+        """Robot pose ``(x [m], y [m], theta [rad])`` from odometry, a fresh array: the
+        true pose with exact odometry (the default), else the drifting estimate of
+        :class:`~zcbf_gym.envs.odometry.Odometry`."""
+        world = self._require_world("odometry_pose")
+        return world.robot_pose if self._odometry is None else self._odometry.pose
+
+    @property
+    def odometry_config(self) -> OdometryConfig:
+        return self._odometry_config
 
     @property
     def robot(self) -> RobotSpec:

@@ -338,6 +338,14 @@ class World:
             "bounding_radii": self._bounding_radii.copy(),
         }
 
+    def velocity_table(self) -> np.ndarray:
+        """Instantaneous centre velocities ``(n + 1, 2)`` [m/s] in :attr:`centre_table`
+        rows (the last row, the walls' owner, and static obstacles zero), fresh."""
+        table = np.zeros((len(self.obstacles) + 1, 2))
+        if self._motions.count:
+            table[self._motions.order] = self._motions.velocities()
+        return table
+
     def obstacle_outlines(self) -> list[np.ndarray]:
         """World-frame outlines for drawing, in :attr:`obstacles` order.
 

@@ -1,0 +1,234 @@
+"""What a real LiDAR on a moving robot adds to the ideal scan (all off by default).
+
+- **Range-dependent noise**: the standard deviation is ``max(noise_std, noise_per_metre
+  * r)`` [m], the form datasheets give ("+-10 mm up to 1 m, 1 % of the range beyond").
+- **Mixed pixels**: a beam whose footprint straddles a depth edge returns a blend of the
+  foreground and the background. A valid beam whose range differs by more than
+  ``mixed_pixel_jump`` [m] from a valid neighbour's is at an edge; with probability
+  ``mixed_pixel_prob`` its range becomes ``r + U (r_neighbour - r)``, ``U ~ U(0, 1)``
+  (the neighbour across the larger jump). Nothing else is touched.
+- **Scan skew** (``time_increment`` > 0): beam ``i`` is taken ``(n - 1 - i) *
+  time_increment`` [s] before the last beam, which is taken now (the scan's ROS stamp,
+  beam 0's time, is ``now - (n - 1) * time_increment``). :class:`Sweep` keeps the robot's
+  poses and inputs of the last control periods, so each beam is cast from the true pose
+  at its own instant (exact for the robot: it follows arcs; on a collision step the
+  robot stopped early and the arc is extrapolated), against obstacles moved back along
+  their current velocities (exact for straight motions).
+- **Mount** ``(x [m], y [m], yaw [rad])``: the laser's pose in the robot frame. The scan
+  is cast from the mounted pose and given in the sensor frame, so a filter that turns it
+  into points must compose the same mount onto the odometry pose.
+
+:func:`check_effect_fields` validates these fields of :class:`~.lidar_model.LidarConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from zcbf_gym.envs.lidar_kernels import cast_rays_from, sweep_poses
+
+NO_MOUNT = (0.0, 0.0, 0.0)
+
+
+def _real(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+        raise TypeError(f"LidarConfig.{name} must be a real number, got {value!r}")
+    if not math.isfinite(float(value)):
+        raise ValueError(f"LidarConfig.{name} must be finite, got {value}")
+    return float(value)
+
+
+def check_effect_fields(config: object) -> None:
+    """Validate (and normalise to floats) the effect fields of a ``LidarConfig``."""
+    for name in ("noise_per_metre", "time_increment", "scan_time"):
+        value = _real(name, getattr(config, name))
+        if value < 0.0:
+            raise ValueError(f"LidarConfig.{name} must be >= 0, got {value}")
+        object.__setattr__(config, name, value)
+    prob = _real("mixed_pixel_prob", config.mixed_pixel_prob)  # type: ignore[attr-defined]
+    if not 0.0 <= prob <= 1.0:
+        raise ValueError(f"LidarConfig.mixed_pixel_prob must be in [0, 1], got {prob}")
+    jump = _real("mixed_pixel_jump", config.mixed_pixel_jump)  # type: ignore[attr-defined]
+    if jump <= 0.0:
+        raise ValueError(f"LidarConfig.mixed_pixel_jump must be > 0 [m], got {jump}")
+    object.__setattr__(config, "mixed_pixel_prob", prob)
+    object.__setattr__(config, "mixed_pixel_jump", jump)
+    mount = config.mount  # type: ignore[attr-defined]
+    if isinstance(mount, (str, bytes)) or len(mount) != 3:
+        raise ValueError(f"LidarConfig.mount must be (x [m], y [m], yaw [rad]), got {mount!r}")
+    object.__setattr__(config, "mount", tuple(_real("mount", v) for v in mount))
+    sweep = (config.num_beams - 1) * config.time_increment  # type: ignore[attr-defined]
+    if config.scan_time > 0.0 and sweep > config.scan_time * (1.0 + 1e-9):  # type: ignore
+        raise ValueError(
+            f"LidarConfig: the sweep (num_beams - 1) * time_increment = {sweep} s must fit "
+            f"in scan_time = {config.scan_time} s"  # type: ignore[attr-defined]
+        )
+    if config.backend == "pymunk" and config.time_increment > 0.0:  # type: ignore
+        raise ValueError("LidarConfig.time_increment > 0 needs backend 'numba' or 'numpy'")
+
+
+def mounted_pose(pose: np.ndarray, mount: tuple[float, float, float]) -> np.ndarray:
+    """The sensor pose ``pose (+) mount`` (a fresh array; ``pose`` itself without a mount)."""
+    if mount == NO_MOUNT:
+        return pose
+    x, y, theta = pose.tolist()
+    mx, my, yaw = mount
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array((x + c * mx - s * my, y + s * mx + c * my, theta + yaw))
+
+
+def mix_pixels(ranges: np.ndarray, config: object, rng: np.random.Generator) -> None:
+    """Blend the beams at depth edges with their neighbour's range, in place (see above)."""
+    n = ranges.shape[0]
+    valid = np.isfinite(ranges)
+    blended = np.where(valid, ranges, np.nan)
+    if config.full_circle:  # type: ignore[attr-defined]
+        left, right = np.roll(blended, 1), np.roll(blended, -1)
+    else:
+        left = np.concatenate(([np.nan], blended[:-1]))
+        right = np.concatenate((blended[1:], [np.nan]))
+    with np.errstate(invalid="ignore"):
+        to_left, to_right = left - blended, right - blended
+        jump_left = np.nan_to_num(np.abs(to_left), nan=0.0)
+        jump_right = np.nan_to_num(np.abs(to_right), nan=0.0)
+    use_left = jump_left >= jump_right
+    jump = np.where(use_left, jump_left, jump_right)
+    draws = rng.random((2, n))
+    mixed = (jump > config.mixed_pixel_jump) & (draws[0] < config.mixed_pixel_prob)  # type: ignore
+    step = np.where(use_left, to_left, to_right)
+    np.add(ranges, draws[1] * step, out=ranges, where=mixed)
+
+
+def range_noise_std(ranges: np.ndarray, config: object, out: np.ndarray) -> np.ndarray:
+    """Per-beam noise standard deviation ``max(noise_std, noise_per_metre * r)`` [m]."""
+    np.multiply(np.abs(ranges), config.noise_per_metre, out=out)  # type: ignore[attr-defined]
+    np.nan_to_num(out, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+    return np.maximum(out, config.noise_std, out=out)  # type: ignore[attr-defined]
+
+
+class Sweep:
+    """The robot's recent motion, to cast each beam of a skewed sweep from its own pose.
+
+    Args:
+        config: the LiDAR's config (``time_increment`` > 0, ``angles``, ``mount``).
+        control_period: time between two :meth:`record` calls [s].
+        start: the robot's start pose (x, y, unwrapped theta); before it the robot stood.
+        compiled: use the numba kernels (else the numpy reference of them).
+    """
+
+    def __init__(
+        self, config: object, control_period: float, start: np.ndarray, compiled: bool
+    ) -> None:
+        n = config.num_beams  # type: ignore[attr-defined]
+        self.config = config
+        self.control_period = float(control_period)
+        sweep = (n - 1) * config.time_increment  # type: ignore[attr-defined]
+        rows = math.ceil(sweep / self.control_period) + 2
+        self.history_pose = np.tile(np.asarray(start, dtype=np.float64), (rows, 1))
+        self.history_input = np.zeros((rows, 2))
+        self.taus = config.time_increment * np.arange(n - 1, -1, -1.0)  # type: ignore
+        self.beam_angles = np.asarray(config.angles, dtype=np.float64)  # type: ignore
+        self.origins = np.empty((n, 3))
+        self.compiled = compiled
+
+    def record(self, pose: np.ndarray, u: np.ndarray) -> None:
+        """The robot reached ``pose`` (unwrapped heading) holding ``u = (v, w)``."""
+        self.history_pose[1:] = self.history_pose[:-1]
+        self.history_input[1:] = self.history_input[:-1]
+        self.history_pose[0] = pose
+        self.history_input[0] = u
+
+    def beam_origins(self) -> np.ndarray:
+        """Sensor pose of every beam ``(num_beams, 3)`` (a reused buffer)."""
+        args = (self.taus, self.history_pose, self.history_input, self.control_period)
+        mount = self.config.mount  # type: ignore[attr-defined]
+        if self.compiled:
+            sweep_poses(*args, *mount, self.origins)
+        else:
+            self.origins[...] = sweep_poses_numpy(*args, mount)
+        return self.origins
+
+    def cast(
+        self, centres: np.ndarray, velocities: np.ndarray, tables: tuple, ranges: np.ndarray
+    ) -> None:
+        """First hits of the skewed sweep into ``ranges`` (range limits applied).
+
+        ``tables``: ``(seg_start, seg_end, seg_normal, seg_owner, circle_owner,
+        circle_radius)`` of the world's shape tables.
+        """
+        cfg = self.config
+        limits = (float(cfg.range_min), float(cfg.range_max))  # type: ignore[attr-defined]
+        origins = self.beam_origins()
+        head = (origins, self.beam_angles, self.taus, centres, velocities)
+        if self.compiled:
+            cast_rays_from(*head, *tables, *limits, ranges)
+        else:
+            ranges[...] = cast_rays_from_numpy(*head, *tables, *limits)
+
+
+def sweep_poses_numpy(
+    taus: np.ndarray,
+    history_pose: np.ndarray,
+    history_input: np.ndarray,
+    period: float,
+    mount: tuple[float, float, float],
+) -> np.ndarray:
+    """The numpy reference of :func:`~.lidar_kernels.sweep_poses` (same arithmetic)."""
+    k = np.minimum((taus / period).astype(np.intp), len(history_pose) - 1)
+    back = taus - k * period
+    x, y, theta = history_pose[k].T
+    v, w = history_input[k].T
+    turn = -w * back
+    small = np.abs(turn) < 1e-9
+    with np.errstate(divide="ignore", invalid="ignore"):
+        forward = np.where(small, -v * back * (1.0 - turn * turn / 6.0), v / w * np.sin(turn))
+        lateral = np.where(small, -v * back * (turn / 2.0), v / w * 2.0 * np.sin(0.5 * turn) ** 2)
+    c, s = np.cos(theta), np.sin(theta)
+    x, y, theta = x + forward * c - lateral * s, y + forward * s + lateral * c, theta + turn
+    c, s = np.cos(theta), np.sin(theta)
+    mx, my, yaw = mount
+    return np.column_stack((x + c * mx - s * my, y + s * mx + c * my, theta + yaw))
+
+
+def cast_rays_from_numpy(
+    origins: np.ndarray,
+    beam_angles: np.ndarray,
+    taus: np.ndarray,
+    centres: np.ndarray,
+    velocities: np.ndarray,
+    seg_start: np.ndarray,
+    seg_end: np.ndarray,
+    seg_normal: np.ndarray,
+    seg_owner: np.ndarray,
+    circle_owner: np.ndarray,
+    circle_radius: np.ndarray,
+    range_min: float,
+    range_max: float,
+) -> np.ndarray:
+    """The numpy reference of :func:`~.lidar_kernels.cast_rays_from`: dense
+    ``(beams, edges)`` and ``(beams, circles)`` tables, the same arithmetic."""
+    bearing = origins[:, 2] + beam_angles
+    dx, dy = np.cos(bearing)[:, None], np.sin(bearing)[:, None]
+    moved = centres[None, :, :] - taus[:, None, None] * velocities[None, :, :]
+    moved -= origins[:, None, :2]
+    rel = moved[:, seg_owner]  # (beams, edges, 2)
+    ax, ay = rel[..., 0] + seg_start[:, 0], rel[..., 1] + seg_start[:, 1]
+    bx, by = rel[..., 0] + seg_end[:, 0], rel[..., 1] + seg_end[:, 1]
+    facing = ax * seg_normal[:, 0] + ay * seg_normal[:, 1]
+    numer, other = dx * ay - dy * ax, bx * dy - by * dx
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = facing / (numer + other)
+        hit = (facing >= 0.0) & (numer >= 0.0) & (other >= 0.0) & ~np.isnan(t)
+        best = np.min(np.where(hit, t, np.inf), axis=1, initial=np.inf)
+        q = moved[:, circle_owner]
+        qx, qy = q[..., 0], q[..., 1]
+        along, across = dx * qx + dy * qy, dy * qx - dx * qy
+        square = (circle_radius - across) * (circle_radius + across)
+        t = along - np.sqrt(square)
+        hit = (square >= 0.0) & (t >= 0.0)
+        best = np.minimum(best, np.min(np.where(hit, t, np.inf), axis=1, initial=np.inf))
+    best[best > range_max] = np.inf
+    best[best < range_min] = -np.inf
+    return best
