@@ -7,7 +7,10 @@ core, run in interleaved rounds so that the machine's load hits all variants ali
   per-beam pymunk ``segment_query_first`` LiDAR;
 - with ``--baseline DIR``, the env of another source tree (e.g. a ``git archive`` of an
   older commit) with its default LiDAR: the "before" figure of the same run;
-- ``np.add`` on two 8-float arrays in every worker, the yardstick for the machine's speed.
+- ``np.add`` on two 8-float arrays in every worker, the yardstick for the machine's speed;
+- with ``--effects``, the LDS-01 and Hokuyo UTM-30LX presets with every real-sensor effect
+  on (range noise, mixed pixels, dropouts, scan skew, a mount; ``odometry="wheel"``) and
+  the same beam layouts with every effect off (the ideal sensor, exact odometry).
 
 Each worker drives a random scenario with 20 obstacles (5 moving) and 360 beams with
 random actions (episodes restart, untimed, when they end) and reports the median step
@@ -17,6 +20,7 @@ load from that cache; the difference is the compile time. Last, the median ``res
 time (random scenario generation included), of the baseline tree too.
 
     python scripts/benchmark_env.py [--steps 3000] [--rounds 3] [--baseline /tmp/base]
+        [--effects]
 """
 
 from __future__ import annotations
@@ -52,11 +56,35 @@ def yardstick_us(repeats: int = 20000) -> float:
     return statistics.median(samples) / 1000.0
 
 
+EFFECTS_OFF = {
+    "noise_std": 0.0,
+    "noise_per_metre": 0.0,
+    "dropout_prob": 0.0,
+    "mixed_pixel_prob": 0.0,
+    "time_increment": 0.0,
+}
+
+
 def make_env(backend: str | None, n_static: int, n_dynamic: int):
+    """``backend``: a LiDAR backend, or ``"real:<preset>"`` / ``"ideal:<preset>"``."""
     from zcbf_gym.envs.navigation import NavigationEnv
 
-    lidar = {"num_beams": 360} if backend is None else {"num_beams": 360, "backend": backend}
-    return NavigationEnv(scenario="random", n_static=n_static, n_dynamic=n_dynamic, lidar=lidar)
+    odometry = None
+    if backend is not None and ":" in backend:
+        effects, preset = backend.split(":")
+        if effects == "real":
+            lidar = {"preset": preset, "mount": (0.05, 0.0, 0.0)}
+            odometry = "wheel"
+        else:
+            lidar = {"preset": preset, **EFFECTS_OFF}
+    elif backend is None:
+        lidar = {"num_beams": 360}
+    else:
+        lidar = {"num_beams": 360, "backend": backend}
+    extra = {} if odometry is None else {"odometry": odometry}
+    return NavigationEnv(
+        scenario="random", n_static=n_static, n_dynamic=n_dynamic, lidar=lidar, **extra
+    )
 
 
 def step_times(env, steps: int, seed: int) -> list[float]:
@@ -119,6 +147,9 @@ def main() -> None:
     parser.add_argument("--dynamic", type=int, default=5)
     parser.add_argument("--resets", type=int, default=100)
     parser.add_argument("--baseline", type=Path, help="another source tree to time alike")
+    parser.add_argument(
+        "--effects", action="store_true", help="also time real-sensor presets, effects on/off"
+    )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--mode", default="steps", help=argparse.SUPPRESS)
     parser.add_argument("--backend", default="default", help=argparse.SUPPRESS)
@@ -130,9 +161,13 @@ def main() -> None:
     variants = [(REPO, "numba"), (REPO, "numpy"), (REPO, "pymunk")]
     if args.baseline is not None:
         variants.insert(0, (args.baseline.resolve(), "default"))
+    if args.effects:
+        for preset in ("lds-01", "hokuyo-utm-30lx"):
+            variants += [(REPO, f"ideal:{preset}"), (REPO, f"real:{preset}")]
     print(
         f"NavigationEnv.step, random scenario, {args.static} static + {args.dynamic} moving "
-        f"obstacles, 360 beams, {args.steps} random-action steps x {args.rounds} rounds"
+        f"obstacles, 360 beams (or the preset's), {args.steps} random-action steps x "
+        f"{args.rounds} rounds"
     )
     results: dict[tuple[Path, str], list[dict[str, float]]] = {v: [] for v in variants}
     for _ in range(args.rounds):
@@ -143,7 +178,7 @@ def main() -> None:
         stick = statistics.median(r["yardstick_us"] for r in rounds)
         name = f"baseline {tree}" if tree != REPO else f"this tree, LiDAR {backend}"
         print(
-            f"  {name:40s} median {median:8.1f} us ({1e6 / median:7.0f} steps/s); "
+            f"  {name:46s} median {median:8.1f} us ({1e6 / median:7.0f} steps/s); "
             f"np.add(8) {stick:.3f} us; rounds: "
             + ", ".join(f"{r['median_us']:.1f}" for r in rounds)
         )
