@@ -231,6 +231,49 @@ def sweep_poses(
         out[i, 2] = theta + mount_yaw
 
 
+CHUNK = 16  # beams of a skewed sweep culled together (see cast_rays_from)
+
+
+@kernel
+def _outside(
+    ox: float,
+    oy: float,
+    lo_x: float,
+    lo_y: float,
+    hi_x: float,
+    hi_y: float,
+    px: float,
+    py: float,
+    qx: float,
+    qy: float,
+    margin: float,
+) -> bool:
+    """Whether the segment ``P Q`` lies entirely outside the cone from ``(ox, oy)``
+    between the unit directions ``lo`` and ``hi`` (ccw, less than pi apart), both of its
+    sides pushed out by ``margin``: both end points right of ``lo`` or both left of
+    ``hi``. A point is a segment with ``P = Q``."""
+    p_x, p_y, q_x, q_y = px - ox, py - oy, qx - ox, qy - oy
+    if lo_x * p_y - lo_y * p_x < -margin and lo_x * q_y - lo_y * q_x < -margin:
+        return True
+    return p_x * hi_y - p_y * hi_x < -margin and q_x * hi_y - q_y * hi_x < -margin
+
+
+@kernel
+def _chunk_cone(
+    origins: np.ndarray, beam_angles: np.ndarray, first: int, stop: int
+) -> tuple[float, float, float]:
+    """The bearings of beams ``first .. stop - 1`` as ``(low, width)`` [rad] (ccw from
+    ``low``) and the largest distance of their origins from beam ``first``'s [m]."""
+    start = origins[first, 2] + beam_angles[first]
+    low, high, spread = 0.0, 0.0, 0.0
+    for i in range(first, stop):
+        offset = (origins[i, 2] + beam_angles[i] - start + math.pi) % TWO_PI - math.pi
+        low, high = min(low, offset), max(high, offset)
+        distance = math.hypot(origins[i, 0] - origins[first, 0], origins[i, 1] - origins[first, 1])
+        spread = max(spread, distance)
+    return start + low, high - low, spread
+
+
 @kernel
 def cast_rays_from(
     origins: np.ndarray,
@@ -253,43 +296,119 @@ def cast_rays_from(
     Beam ``i`` starts at ``origins[i, :2]`` and points at world bearing ``origins[i, 2]
     + beam_angles[i]``; it sees every obstacle ``tau = taus[i]`` [s] before now, its
     centre moved back along its current velocity (``centres - tau * velocities``, the
-    walls' row has zero velocity). No angular culling (the origins differ from beam to
-    beam): every front-facing edge and every circle within reach of the beam's origin is
-    intersected, ``O(beams x edges)`` tests. Range limits as :func:`cast_rays`.
+    walls' row has zero velocity). Range limits as :func:`cast_rays`.
+
+    Culling, per chunk of :data:`CHUNK` consecutive beams: their rays lie in the cone
+    from the chunk's first origin spanned by their bearings, widened on both sides by
+    the origins' spread plus the fastest obstacle's motion during the chunk. An edge
+    (or circle, widened by its radius) entirely outside that cone, at the first beam's
+    instant, is skipped for the whole chunk; every other one is intersected beam by beam
+    with the same arithmetic as the unculled numpy reference. A chunk wider than pi / 2
+    (a very coarse or fast-turning sweep) tests everything.
     """
-    for i in range(ranges.shape[0]):
-        px, py, tau = origins[i, 0], origins[i, 1], taus[i]
+    speed = 0.0
+    for j in range(velocities.shape[0]):
+        speed = max(speed, math.hypot(velocities[j, 0], velocities[j, 1]))
+    beams = ranges.shape[0]
+    directions = np.empty((beams, 2))
+    for i in range(beams):
         bearing = origins[i, 2] + beam_angles[i]
-        dx, dy = math.cos(bearing), math.sin(bearing)
-        best = np.inf
+        directions[i, 0], directions[i, 1] = math.cos(bearing), math.sin(bearing)
+    for first in range(0, beams, CHUNK):
+        stop = min(first + CHUNK, beams)
+        low, width, spread = _chunk_cone(origins, beam_angles, first, stop)
+        ox, oy, tau0 = origins[first, 0], origins[first, 1], taus[first]
+        margin = spread + speed * abs(taus[stop - 1] - tau0) + 1e-9
+        cull = width < 0.5 * math.pi
+        lo_x, lo_y = math.cos(low), math.sin(low)
+        hi_x, hi_y = math.cos(low + width), math.sin(low + width)
+        for i in range(first, stop):
+            ranges[i] = np.inf
         for e in range(seg_owner.shape[0]):
             owner = seg_owner[e]
-            rx = centres[owner, 0] - tau * velocities[owner, 0] - px
-            ry = centres[owner, 1] - tau * velocities[owner, 1] - py
-            ax, ay = rx + seg_start[e, 0], ry + seg_start[e, 1]
-            facing = ax * seg_normal[e, 0] + ay * seg_normal[e, 1]
-            if facing < 0.0:
+            cx = centres[owner, 0] - tau0 * velocities[owner, 0]
+            cy = centres[owner, 1] - tau0 * velocities[owner, 1]
+            if cull and _outside(
+                ox, oy, lo_x, lo_y, hi_x, hi_y, cx + seg_start[e, 0], cy + seg_start[e, 1],
+                cx + seg_end[e, 0], cy + seg_end[e, 1], margin,
+            ):  # fmt: skip
                 continue
-            bx, by = rx + seg_end[e, 0], ry + seg_end[e, 1]
-            numer = dx * ay - dy * ax  # N = d x A
-            other = bx * dy - by * dx  # M = B x d
-            if numer >= 0.0 and other >= 0.0:
-                t = facing / (numer + other)
-                if t < best:
-                    best = t
+            for i in range(first, stop):
+                _hit_edge(
+                    origins, directions, taus, centres, velocities, seg_start, seg_end,
+                    seg_normal, owner, e, i, ranges,
+                )  # fmt: skip
         for j in range(circle_owner.shape[0]):
             owner, radius = circle_owner[j], circle_radius[j]
-            qx = centres[owner, 0] - tau * velocities[owner, 0] - px
-            qy = centres[owner, 1] - tau * velocities[owner, 1] - py
-            along = dx * qx + dy * qy
-            across = dy * qx - dx * qy
-            square = (radius - across) * (radius + across)
-            if square >= 0.0:
-                t = along - math.sqrt(square)
-                if 0.0 <= t < best:
-                    best = t
-        if best > range_max:
-            best = np.inf
-        elif best < range_min:
-            best = -np.inf
-        ranges[i] = best
+            cx = centres[owner, 0] - tau0 * velocities[owner, 0]
+            cy = centres[owner, 1] - tau0 * velocities[owner, 1]
+            if cull and _outside(ox, oy, lo_x, lo_y, hi_x, hi_y, cx, cy, cx, cy, margin + radius):
+                continue
+            for i in range(first, stop):
+                _hit_circle(
+                    origins, directions, taus, centres, velocities, owner, radius, i, ranges
+                )
+    for i in range(beams):
+        if ranges[i] > range_max:
+            ranges[i] = np.inf
+        elif ranges[i] < range_min:
+            ranges[i] = -np.inf
+
+
+@kernel
+def _hit_edge(
+    origins: np.ndarray,
+    directions: np.ndarray,
+    taus: np.ndarray,
+    centres: np.ndarray,
+    velocities: np.ndarray,
+    seg_start: np.ndarray,
+    seg_end: np.ndarray,
+    seg_normal: np.ndarray,
+    owner: int,
+    e: int,
+    i: int,
+    ranges: np.ndarray,
+) -> None:
+    """Beam ``i`` against edge ``e``: keep the nearer of the hit and ``ranges[i]``."""
+    px, py, tau = origins[i, 0], origins[i, 1], taus[i]
+    dx, dy = directions[i, 0], directions[i, 1]
+    rx = centres[owner, 0] - tau * velocities[owner, 0] - px
+    ry = centres[owner, 1] - tau * velocities[owner, 1] - py
+    ax, ay = rx + seg_start[e, 0], ry + seg_start[e, 1]
+    facing = ax * seg_normal[e, 0] + ay * seg_normal[e, 1]  # C = E x A
+    if facing < 0.0:
+        return  # its back face
+    bx, by = rx + seg_end[e, 0], ry + seg_end[e, 1]
+    numer = dx * ay - dy * ax  # N = d x A
+    other = bx * dy - by * dx  # M = B x d
+    if numer >= 0.0 and other >= 0.0:
+        t = facing / (numer + other)
+        if t < ranges[i]:  # False for NaN (0 / 0): never a hit
+            ranges[i] = t
+
+
+@kernel
+def _hit_circle(
+    origins: np.ndarray,
+    directions: np.ndarray,
+    taus: np.ndarray,
+    centres: np.ndarray,
+    velocities: np.ndarray,
+    owner: int,
+    radius: float,
+    i: int,
+    ranges: np.ndarray,
+) -> None:
+    """Beam ``i`` against a circle: keep the nearer of the hit and ``ranges[i]``."""
+    px, py, tau = origins[i, 0], origins[i, 1], taus[i]
+    dx, dy = directions[i, 0], directions[i, 1]
+    qx = centres[owner, 0] - tau * velocities[owner, 0] - px
+    qy = centres[owner, 1] - tau * velocities[owner, 1] - py
+    along = dx * qx + dy * qy  # b = d . P
+    across = dy * qx - dx * qy  # -h = P x d
+    square = (radius - across) * (radius + across)
+    if square >= 0.0:
+        t = along - math.sqrt(square)
+        if 0.0 <= t < ranges[i]:
+            ranges[i] = t
