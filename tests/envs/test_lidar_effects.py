@@ -195,3 +195,50 @@ def test_mixed_pixels_appear_only_at_depth_edges() -> None:
     low = np.minimum(np.roll(ideal, 1), np.roll(ideal, -1))[changed]
     high = np.maximum(np.roll(ideal, 1), np.roll(ideal, -1))[changed]
     assert np.all((ranges[changed] >= low) & (ranges[changed] <= high))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_culled_skew_cast_matches_the_unculled_reference_under_fast_motion(seed: int) -> None:
+    """Origins scattered along a fast sweep, obstacles at up to 5 m/s: the per-chunk cone
+    culling of :func:`cast_rays_from` loses no hit of the dense numpy reference."""
+    rng = np.random.default_rng(seed)
+    world = World(grid_scenario(seed, moving=8), BURGER, np.random.default_rng(seed))
+    n = 1081
+    taus = np.linspace(0.025, 0.0, n)
+    start = world.robot_pose
+    origins = np.column_stack(
+        (
+            start[0] + 3.0 * taus + 0.002 * rng.standard_normal(n),
+            start[1] - 2.0 * taus,
+            start[2] - 4.0 * taus,
+        )
+    )
+    angles = np.linspace(-2.35, 2.35, n)
+    velocities = np.zeros_like(world.centre_table)
+    velocities[:-1] = rng.uniform(-3.5, 3.5, size=(len(velocities) - 1, 2))
+    t = world.shape_tables
+    tables = (t.seg_start, t.seg_end, t.seg_normal, t.seg_owner, t.circle_owner, t.circle_radius)
+    args = (origins, angles, taus, world.centre_table, velocities)
+    ranges = np.empty(n)
+    cast_rays_from(*args, *tables, 0.05, 12.0, ranges)
+    assert np.isfinite(ranges).sum() > 500
+    assert_scans_agree(ranges, cast_rays_from_numpy(*args, *tables, 0.05, 12.0))
+
+
+@pytest.mark.parametrize("preset", ["lds-01", "hokuyo-urg-04lx", "hokuyo-utm-30lx"])
+def test_every_effect_on_numba_and_numpy_give_the_same_scans(preset: str) -> None:
+    from zcbf_gym.envs.sensor_presets import LIDAR_PRESETS
+
+    world = World(grid_scenario(5, moving=8), BURGER, np.random.default_rng(5))
+    cfg = replace(LIDAR_PRESETS[preset], mount=(0.05, 0.01, 0.2))
+    lidars = [Lidar(cfg, world), Lidar(replace(cfg, backend="numpy"), world)]
+    rngs = [np.random.default_rng(9), np.random.default_rng(9)]
+    for _ in range(3):
+        u = np.array([0.2, 1.5])
+        world.step(u)
+        scans = []
+        for lidar, rng in zip(lidars, rngs, strict=True):
+            lidar.record_motion(u)
+            scans.append(lidar.scan(rng).ranges)
+        np.testing.assert_array_equal(np.isnan(scans[0]), np.isnan(scans[1]))
+        assert_scans_agree(scans[0], scans[1])

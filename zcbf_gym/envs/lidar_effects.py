@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from zcbf_gym.envs.lidar_effect_kernels import add_range_noise, mix_pixels_kernel
 from zcbf_gym.envs.lidar_kernels import cast_rays_from, sweep_poses
 
 NO_MOUNT = (0.0, 0.0, 0.0)
@@ -79,33 +80,81 @@ def mounted_pose(pose: np.ndarray, mount: tuple[float, float, float]) -> np.ndar
     return np.array((x + c * mx - s * my, y + s * mx + c * my, theta + yaw))
 
 
-def mix_pixels(ranges: np.ndarray, config: object, rng: np.random.Generator) -> None:
-    """Blend the beams at depth edges with their neighbour's range, in place (see above)."""
-    n = ranges.shape[0]
-    valid = np.isfinite(ranges)
-    blended = np.where(valid, ranges, np.nan)
-    if config.full_circle:  # type: ignore[attr-defined]
-        left, right = np.roll(blended, 1), np.roll(blended, -1)
+class RangeEffects:
+    """Mixed pixels, then range-dependent noise clipped to the range limits, in place.
+
+    Random numbers, from the env's generator in this order: ``2 n`` uniforms for the
+    mixed pixels (which beams, where between the ranges), ``n`` normals for the noise.
+
+    Args:
+        config: the LiDAR's config.
+        compiled: the numba kernels of :mod:`~zcbf_gym.envs.lidar_effect_kernels` (else
+            the numpy reference below, the same arithmetic).
+    """
+
+    def __init__(self, config: object, compiled: bool) -> None:
+        n = config.num_beams  # type: ignore[attr-defined]
+        self.config = config
+        self.compiled = compiled
+        self._draws = np.empty((2, n))
+        self._normals = np.empty(n)
+        self._scratch = np.empty(n)
+
+    def apply(self, ranges: np.ndarray, rng: np.random.Generator) -> None:
+        cfg = self.config
+        if cfg.mixed_pixel_prob > 0.0:  # type: ignore[attr-defined]
+            rng.random(out=self._draws)
+            select, blend = self._draws
+            args = (cfg.mixed_pixel_prob, cfg.mixed_pixel_jump, cfg.full_circle)  # type: ignore
+            if self.compiled:
+                mix_pixels_kernel(ranges, select, blend, *args, self._scratch)
+            else:
+                mix_pixels_numpy(ranges, select, blend, *args)
+        if cfg.noise_std > 0.0 or cfg.noise_per_metre > 0.0:  # type: ignore[attr-defined]
+            rng.standard_normal(out=self._normals)
+            args = (cfg.noise_std, cfg.noise_per_metre, cfg.range_min, cfg.range_max)  # type: ignore
+            if self.compiled:
+                add_range_noise(ranges, self._normals, *args)
+            else:
+                add_range_noise_numpy(ranges, self._normals, *args)
+
+
+def mix_pixels_numpy(
+    ranges: np.ndarray,
+    select: np.ndarray,
+    blend: np.ndarray,
+    probability: float,
+    jump: float,
+    full_circle: bool,
+) -> None:
+    """The numpy reference of :func:`~.lidar_effect_kernels.mix_pixels_kernel`."""
+    original = np.where(np.isfinite(ranges), ranges, np.nan)
+    if full_circle:
+        left, right = np.roll(original, 1), np.roll(original, -1)
     else:
-        left = np.concatenate(([np.nan], blended[:-1]))
-        right = np.concatenate((blended[1:], [np.nan]))
+        left = np.concatenate(([np.nan], original[:-1]))
+        right = np.concatenate((original[1:], [np.nan]))
     with np.errstate(invalid="ignore"):
-        to_left, to_right = left - blended, right - blended
-        jump_left = np.nan_to_num(np.abs(to_left), nan=0.0)
-        jump_right = np.nan_to_num(np.abs(to_right), nan=0.0)
-    use_left = jump_left >= jump_right
-    jump = np.where(use_left, jump_left, jump_right)
-    draws = rng.random((2, n))
-    mixed = (jump > config.mixed_pixel_jump) & (draws[0] < config.mixed_pixel_prob)  # type: ignore
-    step = np.where(use_left, to_left, to_right)
-    np.add(ranges, draws[1] * step, out=ranges, where=mixed)
+        to_left = np.nan_to_num(left - original, nan=0.0)
+        to_right = np.nan_to_num(right - original, nan=0.0)
+    step = np.where(np.abs(to_left) >= np.abs(to_right), to_left, to_right)
+    mixed = (np.abs(step) > jump) & (select < probability)
+    np.add(ranges, blend * step, out=ranges, where=mixed)
 
 
-def range_noise_std(ranges: np.ndarray, config: object, out: np.ndarray) -> np.ndarray:
-    """Per-beam noise standard deviation ``max(noise_std, noise_per_metre * r)`` [m]."""
-    np.multiply(np.abs(ranges), config.noise_per_metre, out=out)  # type: ignore[attr-defined]
-    np.nan_to_num(out, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-    return np.maximum(out, config.noise_std, out=out)  # type: ignore[attr-defined]
+def add_range_noise_numpy(
+    ranges: np.ndarray,
+    normals: np.ndarray,
+    noise_std: float,
+    noise_per_metre: float,
+    range_min: float,
+    range_max: float,
+) -> None:
+    """The numpy reference of :func:`~.lidar_effect_kernels.add_range_noise`."""
+    finite = np.isfinite(ranges)
+    std = np.maximum(noise_per_metre * np.abs(np.where(finite, ranges, 0.0)), noise_std)
+    noisy = np.clip(ranges + normals * std, range_min, range_max)
+    np.copyto(ranges, noisy, where=finite)
 
 
 class Sweep:

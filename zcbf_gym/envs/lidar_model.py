@@ -16,10 +16,9 @@ import numpy as np
 from zcbf_gym.common import LaserScan
 from zcbf_gym.envs.lidar_effects import (
     NO_MOUNT,
+    RangeEffects,
     check_effect_fields,
-    mix_pixels,
     mounted_pose,
-    range_noise_std,
 )
 from zcbf_gym.envs.world import World
 
@@ -158,6 +157,11 @@ class ScanOutput:
         self._tmp = np.empty(n)
         self._noise = np.empty(n)
         self._mask = np.empty(n, dtype=bool)
+        self._effects = (
+            RangeEffects(config, config.backend == "numba")
+            if config.mixed_pixel_prob > 0.0 or config.noise_per_metre > 0.0
+            else None
+        )
 
     def sensor_pose(self) -> np.ndarray:
         """The laser's world pose now: the robot's true pose with the mount composed."""
@@ -215,17 +219,12 @@ class ScanOutput:
 
     def _perturb(self, ranges: np.ndarray, rng: np.random.Generator) -> None:
         cfg = self.config
-        if cfg.mixed_pixel_prob > 0.0:
-            mix_pixels(ranges, cfg, rng)
-        if cfg.noise_std > 0.0 or cfg.noise_per_metre > 0.0:
+        if self._effects is not None:  # mixed pixels, range-dependent noise
+            self._effects.apply(ranges, rng)
+        elif cfg.noise_std > 0.0:  # the draws and arithmetic of the constant-noise model
             np.isfinite(ranges, out=self._mask)
-            if cfg.noise_per_metre > 0.0:
-                std = range_noise_std(ranges, cfg, self._tmp)
-                rng.standard_normal(out=self._noise)
-                self._noise *= std
-            else:  # the draws and arithmetic of the constant-noise model, unchanged
-                rng.standard_normal(out=self._noise)
-                self._noise *= cfg.noise_std
+            rng.standard_normal(out=self._noise)
+            self._noise *= cfg.noise_std
             np.add(ranges, self._noise, out=ranges, where=self._mask)
             np.clip(ranges, cfg.range_min, cfg.range_max, out=ranges, where=self._mask)
         if cfg.dropout_prob > 0.0:
