@@ -143,7 +143,7 @@ def test_skew_kernels_match_numpy_reference(seed: int) -> None:
         assert np.isfinite(ours).sum() > 100
         assert_scans_agree(ours, reference)
     sweep = lidars[0]._sweep
-    out = np.empty((cfg.num_beams, 3))
+    out = np.empty((cfg.num_beams, 5))
     sweep_poses(sweep.taus, sweep.history_pose, sweep.history_input, 0.1, *cfg.mount, out)
     reference = sweep_poses_numpy(
         sweep.taus, sweep.history_pose, sweep.history_input, 0.1, cfg.mount
@@ -158,9 +158,12 @@ def test_cast_from_one_origin_equals_the_culled_cast() -> None:
     cfg = LidarConfig(num_beams=720, range_max=8.0)
     culled = Lidar(cfg, world).scan().ranges
     t = world.shape_tables
-    origins = np.tile(world.robot_pose, (cfg.num_beams, 1))
+    x, y, theta = world.robot_pose
+    origins = np.tile((x, y, theta, math.cos(theta), math.sin(theta)), (cfg.num_beams, 1))
     taus = np.zeros(cfg.num_beams)
-    args = (origins, cfg.angles, taus, world.centre_table, world.velocity_table())
+    angles = cfg.angles
+    beams = (angles, np.cos(angles), np.sin(angles))
+    args = (origins, *beams, taus, world.centre_table, world.velocity_table())
     tables = (t.seg_start, t.seg_end, t.seg_normal, t.seg_owner, t.circle_owner, t.circle_radius)
     ranges = np.empty(cfg.num_beams)
     cast_rays_from(*args, *tables, cfg.range_min, cfg.range_max, ranges)
@@ -206,11 +209,14 @@ def test_culled_skew_cast_matches_the_unculled_reference_under_fast_motion(seed:
     n = 1081
     taus = np.linspace(0.025, 0.0, n)
     start = world.robot_pose
+    heading = start[2] - 4.0 * taus
     origins = np.column_stack(
         (
             start[0] + 3.0 * taus + 0.002 * rng.standard_normal(n),
             start[1] - 2.0 * taus,
-            start[2] - 4.0 * taus,
+            heading,
+            np.cos(heading),
+            np.sin(heading),
         )
     )
     angles = np.linspace(-2.35, 2.35, n)
@@ -218,7 +224,7 @@ def test_culled_skew_cast_matches_the_unculled_reference_under_fast_motion(seed:
     velocities[:-1] = rng.uniform(-3.5, 3.5, size=(len(velocities) - 1, 2))
     t = world.shape_tables
     tables = (t.seg_start, t.seg_end, t.seg_normal, t.seg_owner, t.circle_owner, t.circle_radius)
-    args = (origins, angles, taus, world.centre_table, velocities)
+    args = (origins, angles, np.cos(angles), np.sin(angles), taus, world.centre_table, velocities)
     ranges = np.empty(n)
     cast_rays_from(*args, *tables, 0.05, 12.0, ranges)
     assert np.isfinite(ranges).sum() > 500

@@ -179,7 +179,8 @@ class Sweep:
         self.history_input = np.zeros((rows, 2))
         self.taus = config.time_increment * np.arange(n - 1, -1, -1.0)  # type: ignore
         self.beam_angles = np.asarray(config.angles, dtype=np.float64)  # type: ignore
-        self.origins = np.empty((n, 3))
+        self.beam_cos, self.beam_sin = np.cos(self.beam_angles), np.sin(self.beam_angles)
+        self.origins = np.empty((n, 5))
         self.compiled = compiled
 
     def record(self, pose: np.ndarray, u: np.ndarray) -> None:
@@ -190,7 +191,8 @@ class Sweep:
         self.history_input[0] = u
 
     def beam_origins(self) -> np.ndarray:
-        """Sensor pose of every beam ``(num_beams, 3)`` (a reused buffer)."""
+        """Sensor pose of every beam ``(num_beams, 5)``: x, y, heading, its cosine and
+        sine (a reused buffer)."""
         args = (self.taus, self.history_pose, self.history_input, self.control_period)
         mount = self.config.mount  # type: ignore[attr-defined]
         if self.compiled:
@@ -210,7 +212,8 @@ class Sweep:
         cfg = self.config
         limits = (float(cfg.range_min), float(cfg.range_max))  # type: ignore[attr-defined]
         origins = self.beam_origins()
-        head = (origins, self.beam_angles, self.taus, centres, velocities)
+        head = (origins, self.beam_angles, self.beam_cos, self.beam_sin, self.taus)
+        head = (*head, centres, velocities)
         if self.compiled:
             cast_rays_from(*head, *tables, *limits, ranges)
         else:
@@ -224,7 +227,7 @@ def sweep_poses_numpy(
     period: float,
     mount: tuple[float, float, float],
 ) -> np.ndarray:
-    """The numpy reference of :func:`~.lidar_kernels.sweep_poses` (same arithmetic)."""
+    """The numpy reference of :func:`~.lidar_kernels.sweep_poses` (plain sines)."""
     k = np.minimum((taus / period).astype(np.intp), len(history_pose) - 1)
     back = taus - k * period
     x, y, theta = history_pose[k].T
@@ -238,12 +241,17 @@ def sweep_poses_numpy(
     x, y, theta = x + forward * c - lateral * s, y + forward * s + lateral * c, theta + turn
     c, s = np.cos(theta), np.sin(theta)
     mx, my, yaw = mount
-    return np.column_stack((x + c * mx - s * my, y + s * mx + c * my, theta + yaw))
+    heading = theta + yaw
+    return np.column_stack(
+        (x + c * mx - s * my, y + s * mx + c * my, heading, np.cos(heading), np.sin(heading))
+    )
 
 
 def cast_rays_from_numpy(
     origins: np.ndarray,
     beam_angles: np.ndarray,
+    beam_cos: np.ndarray,
+    beam_sin: np.ndarray,
     taus: np.ndarray,
     centres: np.ndarray,
     velocities: np.ndarray,
@@ -258,8 +266,9 @@ def cast_rays_from_numpy(
 ) -> np.ndarray:
     """The numpy reference of :func:`~.lidar_kernels.cast_rays_from`: dense
     ``(beams, edges)`` and ``(beams, circles)`` tables, the same arithmetic."""
-    bearing = origins[:, 2] + beam_angles
-    dx, dy = np.cos(bearing)[:, None], np.sin(bearing)[:, None]
+    c, s = origins[:, 3], origins[:, 4]
+    dx = (c * beam_cos - s * beam_sin)[:, None]
+    dy = (s * beam_cos + c * beam_sin)[:, None]
     moved = centres[None, :, :] - taus[:, None, None] * velocities[None, :, :]
     moved -= origins[:, None, :2]
     rel = moved[:, seg_owner]  # (beams, edges, 2)

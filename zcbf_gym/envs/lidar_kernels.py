@@ -198,7 +198,8 @@ def sweep_poses(
     mount_yaw: float,
     out: np.ndarray,
 ) -> None:
-    """Sensor pose of every beam of a sweep into ``out`` ``(num_beams, 3)``.
+    """Sensor pose of every beam of a sweep into ``out`` ``(num_beams, 5)``: ``x, y`` [m],
+    heading [rad] (unwrapped) and its cosine and sine.
 
     Beam ``i`` was taken ``taus[i]`` [s] before now. ``history_pose[k]`` is the robot's
     true pose (x, y, unwrapped theta) at the end of the ``k``-th last control period
@@ -206,29 +207,35 @@ def sweep_poses(
     so the pose ``tau`` before now lies on the arc of period ``k = tau // period``, run
     backwards from its end for ``tau - k * period``; past the history the robot stood
     still (rows beyond the episode's start hold the start pose and a zero input). The
-    mount ``(x [m], y [m], yaw [rad])`` in the robot frame is composed on top.
+    mount ``(x [m], y [m], yaw [rad])`` in the robot frame is composed on top. Two sines
+    per beam: the arc's and the heading's from half-angle and sum formulas.
     """
     rows = history_pose.shape[0]
+    row_cos, row_sin = np.cos(history_pose[:, 2]), np.sin(history_pose[:, 2])
+    mount_cos, mount_sin = math.cos(mount_yaw), math.sin(mount_yaw)
     for i in range(taus.shape[0]):
         k = min(int(taus[i] / period), rows - 1)
         back = taus[i] - k * period
-        x, y, theta = history_pose[k, 0], history_pose[k, 1], history_pose[k, 2]
         v, w = history_input[k, 0], history_input[k, 1]
         turn = -w * back
         if abs(turn) < 1e-9:  # the Taylor limit, as unicycle_arc
             forward = -v * back * (1.0 - turn * turn / 6.0)
             lateral = -v * back * (turn / 2.0)
+            turn_cos, turn_sin = 1.0 - 0.5 * turn * turn, turn
         else:
-            forward = v / w * math.sin(turn)
-            lateral = v / w * 2.0 * math.sin(0.5 * turn) ** 2
-        c, s = math.cos(theta), math.sin(theta)
-        x += forward * c - lateral * s
-        y += forward * s + lateral * c
-        theta += turn
-        c, s = math.cos(theta), math.sin(theta)
+            half_sin, half_cos = math.sin(0.5 * turn), math.cos(0.5 * turn)
+            turn_sin, turn_cos = 2.0 * half_sin * half_cos, 1.0 - 2.0 * half_sin * half_sin
+            forward = v / w * turn_sin
+            lateral = v / w * 2.0 * half_sin * half_sin  # no cancellation for small turns
+        c, s = row_cos[k], row_sin[k]
+        x = history_pose[k, 0] + forward * c - lateral * s
+        y = history_pose[k, 1] + forward * s + lateral * c
+        c, s = c * turn_cos - s * turn_sin, s * turn_cos + c * turn_sin
         out[i, 0] = x + c * mount_x - s * mount_y
         out[i, 1] = y + s * mount_x + c * mount_y
-        out[i, 2] = theta + mount_yaw
+        out[i, 2] = history_pose[k, 2] + turn + mount_yaw
+        out[i, 3] = c * mount_cos - s * mount_sin
+        out[i, 4] = s * mount_cos + c * mount_sin
 
 
 CHUNK = 16  # beams of a skewed sweep culled together (see cast_rays_from)
@@ -263,21 +270,24 @@ def _chunk_cone(
     origins: np.ndarray, beam_angles: np.ndarray, first: int, stop: int
 ) -> tuple[float, float, float]:
     """The bearings of beams ``first .. stop - 1`` as ``(low, width)`` [rad] (ccw from
-    ``low``) and the largest distance of their origins from beam ``first``'s [m]."""
+    ``low``) and the largest distance of their origins from beam ``first``'s [m]. The
+    headings are unwrapped and the beam angles monotonic: no wrapping needed."""
     start = origins[first, 2] + beam_angles[first]
-    low, high, spread = 0.0, 0.0, 0.0
+    low, high, spread2 = 0.0, 0.0, 0.0
     for i in range(first, stop):
-        offset = (origins[i, 2] + beam_angles[i] - start + math.pi) % TWO_PI - math.pi
+        offset = (origins[i, 2] - origins[first, 2]) + (beam_angles[i] - beam_angles[first])
         low, high = min(low, offset), max(high, offset)
-        distance = math.hypot(origins[i, 0] - origins[first, 0], origins[i, 1] - origins[first, 1])
-        spread = max(spread, distance)
-    return start + low, high - low, spread
+        dx, dy = origins[i, 0] - origins[first, 0], origins[i, 1] - origins[first, 1]
+        spread2 = max(spread2, dx * dx + dy * dy)
+    return start + low, high - low, math.sqrt(spread2)
 
 
 @kernel
 def cast_rays_from(
     origins: np.ndarray,
     beam_angles: np.ndarray,
+    beam_cos: np.ndarray,
+    beam_sin: np.ndarray,
     taus: np.ndarray,
     centres: np.ndarray,
     velocities: np.ndarray,
@@ -294,9 +304,11 @@ def cast_rays_from(
     """Range [m] of every beam cast from its own pose and instant (a skewed sweep).
 
     Beam ``i`` starts at ``origins[i, :2]`` and points at world bearing ``origins[i, 2]
-    + beam_angles[i]``; it sees every obstacle ``tau = taus[i]`` [s] before now, its
-    centre moved back along its current velocity (``centres - tau * velocities``, the
-    walls' row has zero velocity). Range limits as :func:`cast_rays`.
+    + beam_angles[i]`` (``origins[i, 3:5]``: the cosine and sine of ``origins[i, 2]``, as
+    :func:`sweep_poses` gives them; ``beam_cos``, ``beam_sin``: of ``beam_angles``); it
+    sees every obstacle ``tau = taus[i]`` [s] before now, its centre moved back along
+    its current velocity (``centres - tau * velocities``, the walls' row has zero
+    velocity). Range limits as :func:`cast_rays`.
 
     Culling, per chunk of :data:`CHUNK` consecutive beams: their rays lie in the cone
     from the chunk's first origin spanned by their bearings, widened on both sides by
@@ -311,9 +323,10 @@ def cast_rays_from(
         speed = max(speed, math.hypot(velocities[j, 0], velocities[j, 1]))
     beams = ranges.shape[0]
     directions = np.empty((beams, 2))
-    for i in range(beams):
-        bearing = origins[i, 2] + beam_angles[i]
-        directions[i, 0], directions[i, 1] = math.cos(bearing), math.sin(bearing)
+    for i in range(beams):  # the beam turned by the heading: no sines here
+        c, s = origins[i, 3], origins[i, 4]
+        directions[i, 0] = c * beam_cos[i] - s * beam_sin[i]
+        directions[i, 1] = s * beam_cos[i] + c * beam_sin[i]
     for first in range(0, beams, CHUNK):
         stop = min(first + CHUNK, beams)
         low, width, spread = _chunk_cone(origins, beam_angles, first, stop)
