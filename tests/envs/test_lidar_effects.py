@@ -14,7 +14,7 @@ from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
 from zcbf_gym.envs.lidar import Lidar, LidarConfig, PymunkLidar
 from zcbf_gym.envs.lidar_effects import cast_rays_from_numpy, sweep_poses_numpy
 from zcbf_gym.envs.lidar_kernels import cast_rays_from, sweep_poses
-from zcbf_gym.envs.scenario import Arena, Box, Obstacle, Scenario
+from zcbf_gym.envs.scenario import Arena, Bounce, Box, Circle, Obstacle, Scenario
 from zcbf_gym.envs.world import World
 
 TINY = RobotSpec("tiny", radius=0.01, v_max=1.0, w_max=3.0)
@@ -119,6 +119,28 @@ def test_driving_robot_sweep_starts_behind_it() -> None:
         ahead = np.cos(lidar.config.angles) > 0.95  # the east wall, not the others
         expected = (6.0 - x[ahead]) / np.cos(lidar.config.angles[ahead])
         np.testing.assert_allclose(ranges[ahead], expected, rtol=0, atol=1e-9)
+
+
+def test_moving_obstacle_is_seen_where_it_was_at_each_beam() -> None:
+    """A circle moving at 1.5 m/s past a standing sensor: beam i sees it where it was
+    (n - 1 - i) dt before now, ``centre - velocity * tau``."""
+    dt, n, radius = 5e-4, 360, 0.3
+    mover = Obstacle(Circle(radius), (3.0, 1.0), motion=Bounce((0.0, 1.5), (2.5, 0.2, 3.5, 3.8)))
+    world = world_with([mover], start=(1.0, 2.0, 0.0))
+    lidar = Lidar(LidarConfig(num_beams=n, range_max=10.0, time_increment=dt), world)
+    for _ in range(5):
+        world.step(np.zeros(2))
+        lidar.record_motion(np.zeros(2))
+    ranges = lidar.scan().ranges
+    taus = dt * np.arange(n - 1, -1, -1.0)
+    centre = world.obstacle_positions[0] - np.outer(taus, (0.0, 1.5)) - (1.0, 2.0)
+    d = np.column_stack((np.cos(lidar.config.angles), np.sin(lidar.config.angles)))
+    along = np.einsum("ij,ij->i", d, centre)
+    across = d[:, 1] * centre[:, 0] - d[:, 0] * centre[:, 1]
+    hit = (np.abs(across) < radius - 1e-3) & (along > 0.0)
+    assert hit.sum() > 5
+    expected = along[hit] - np.sqrt(radius**2 - across[hit] ** 2)
+    np.testing.assert_allclose(ranges[hit], expected, rtol=0, atol=1e-9)
 
 
 def test_sweep_before_the_start_is_the_standing_robot() -> None:

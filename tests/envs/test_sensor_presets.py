@@ -107,4 +107,6 @@ def test_presets_run_in_the_env_and_pass_check_env(lidar: str) -> None:
     assert obs.shape == (LIDAR_PRESETS[lidar].num_beams + 4,)
     assert scan.time_increment == LIDAR_PRESETS[lidar].time_increment > 0.0
     assert scan.scan_time == LIDAR_PRESETS[lidar].scan_time
+    sweep = (scan.num_beams - 1) * scan.time_increment
+    assert env.unwrapped.scan_stamp == pytest.approx(env.unwrapped.sim_time - sweep)
     env.close()

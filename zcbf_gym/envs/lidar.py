@@ -10,7 +10,9 @@ beam; it is the test oracle and the benchmark baseline (``scripts/benchmark_lida
 The sensor model both share (:class:`LidarConfig`, range limits, noise, dropouts) is in
 :mod:`zcbf_gym.envs.lidar_model`.
 
-Beams start at the robot centre and ignore the robot's own disc. A sensor inside (or on)
+Beams start at the sensor (the robot centre, or the ``mount`` pose in the robot frame) and
+ignore the robot's own disc; with ``time_increment`` > 0 each beam starts from the pose
+at its own instant (:mod:`zcbf_gym.envs.lidar_effects`). A sensor inside (or on)
 an obstacle reads 0 on every beam, as pymunk's segment query reports such a hit at 0.
 Readings follow ROS ``sensor_msgs/LaserScan``: ``+inf`` when nothing is hit within
 ``range_max``, ``-inf`` when the hit is closer than ``range_min``, ``NaN`` for a dropout.

@@ -423,6 +423,13 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._require_world("scan")
         return self._scan
 
+    @property
+    def scan_stamp(self) -> float:
+        """Simulated time [s] of the latest scan's first beam, its ROS header stamp: the
+        last beam is taken now, beam ``i`` at ``scan_stamp + i * scan.time_increment``."""
+        world = self._require_world("scan_stamp")
+        return float(world.time) - (self._scan.num_beams - 1) * self._scan.time_increment
+
     def _lidar_pose(self) -> np.ndarray:
         """Where the scan is drawn from: the sensor's pose now (the mount composed)."""
         return self._lidar.sensor_pose()

@@ -218,6 +218,9 @@ class World:
         self._motions.commit(contact + 1 if collided else substeps)
         if self._motions.count:
             self._positions[self._motions.order] = self._motions.positions
+            done = contact + 1 if collided else substeps
+            moved = np.subtract(path[done], path[done - 1], out=self._substep_motion)
+            self._velocities[self._motions.order] = moved / dt
         # On contact the obstacles moved on to the end of the substep.
         self._clearance = self._clearance_now() if collided else float(stop[3])
         self._pymunk_stale = True
@@ -253,6 +256,10 @@ class World:
             self._contact_out,
         )
         self._clearance = self._clearance_now()
+        self._velocities = np.zeros_like(self._centres)
+        self._substep_motion = np.empty((self._motions.count, 2))
+        if self._motions.count:
+            self._velocities[self._motions.order] = self._motions.velocities()
 
     @property
     def _table_args(self) -> tuple[np.ndarray, ...]:
@@ -339,12 +346,14 @@ class World:
         }
 
     def velocity_table(self) -> np.ndarray:
-        """Instantaneous centre velocities ``(n + 1, 2)`` [m/s] in :attr:`centre_table`
-        rows (the last row, the walls' owner, and static obstacles zero), fresh."""
-        table = np.zeros((len(self.obstacles) + 1, 2))
-        if self._motions.count:
-            table[self._motions.order] = self._motions.velocities()
-        return table
+        """Centre velocities ``(n + 1, 2)`` [m/s] in :attr:`centre_table` rows (the last
+        row, the walls' owner, and static obstacles zero): the average over the last
+        substep (instantaneous before the first step), for the LiDAR's scan skew. A
+        read-only view, updated in place; computed from the path the step already has
+        (the analytic velocities cost ~40 us a step)."""
+        view = self._velocities.view()
+        view.flags.writeable = False
+        return view
 
     def obstacle_outlines(self) -> list[np.ndarray]:
         """World-frame outlines for drawing, in :attr:`obstacles` order.
