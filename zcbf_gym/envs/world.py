@@ -218,9 +218,10 @@ class World:
         self._motions.commit(contact + 1 if collided else substeps)
         if self._motions.count:
             self._positions[self._motions.order] = self._motions.positions
-            done = contact + 1 if collided else substeps
-            moved = np.subtract(path[done], path[done - 1], out=self._substep_motion)
-            self._velocities[self._motions.order] = moved / dt
+            # For velocity_table, done only when asked (the path view lasts until the
+            # next step): ~2 us a step that an ideal LiDAR never needs.
+            self._last_path = path
+            self._last_substep = contact + 1 if collided else substeps
         # On contact the obstacles moved on to the end of the substep.
         self._clearance = self._clearance_now() if collided else float(stop[3])
         self._pymunk_stale = True
@@ -258,6 +259,8 @@ class World:
         self._clearance = self._clearance_now()
         self._velocities = np.zeros_like(self._centres)
         self._substep_motion = np.empty((self._motions.count, 2))
+        self._last_path: np.ndarray | None = None
+        self._last_substep = 0
         if self._motions.count:
             self._velocities[self._motions.order] = self._motions.velocities()
 
@@ -351,6 +354,11 @@ class World:
         substep (instantaneous before the first step), for the LiDAR's scan skew. A
         read-only view, updated in place; computed from the path the step already has
         (the analytic velocities cost ~40 us a step)."""
+        if self._last_path is not None:
+            path, done = self._last_path, self._last_substep
+            moved = np.subtract(path[done], path[done - 1], out=self._substep_motion)
+            self._velocities[self._motions.order] = moved / self.dt
+            self._last_path = None
         view = self._velocities.view()
         view.flags.writeable = False
         return view
