@@ -85,6 +85,7 @@ class Lidar:
         self._ranges = np.empty(config.num_beams)
         self._compiled = config.backend == "numba"
         self._sweep: Sweep | None = None
+        self._unmounted = config.mount == (0.0, 0.0, 0.0)
         if config.time_increment > 0.0:
             start = np.array((*world.robot_pose[:2], world.robot_heading_unwrapped))
             self._sweep = Sweep(config, world.control_period, start, self._compiled)
@@ -262,7 +263,7 @@ class Lidar:
         Args:
             rng: generator for noise and dropout (unused, and may be None, when both are 0).
         """
-        pose = self._output.sensor_pose()
+        pose = self.world.robot_pose if self._unmounted else self._output.sensor_pose()
         ranges = self._ranges
         if self._sweep is not None:
             return self._scan_swept(pose, rng)

@@ -60,7 +60,8 @@ class LidarConfig:
         time_increment: time between two beams [s], >= 0; > 0 skews the scan: each beam
             is cast from the pose at its own instant, the last one now.
         scan_time: time between two scans [s], >= 0 (reported in the scan; the sweep
-            ``(num_beams - 1) * time_increment`` must fit in it).
+            ``(num_beams - 1) * time_increment`` must fit in it). Only reported: the env
+            takes one scan per control period, whatever the sensor's rate.
         mount: the laser's pose ``(x [m], y [m], yaw [rad])`` in the robot frame; the scan
             is in the sensor frame.
 
@@ -157,6 +158,13 @@ class ScanOutput:
         self._tmp = np.empty(n)
         self._noise = np.empty(n)
         self._mask = np.empty(n, dtype=bool)
+        self.random = (
+            config.noise_std > 0.0
+            or config.noise_per_metre > 0.0
+            or config.dropout_prob > 0.0
+            or config.mixed_pixel_prob > 0.0
+        )
+        """Whether the sensor model draws random numbers (noise, dropouts, mixed pixels)."""
         self._effects = (
             RangeEffects(config, config.backend == "numba")
             if config.mixed_pixel_prob > 0.0 or config.noise_per_metre > 0.0
@@ -192,17 +200,6 @@ class ScanOutput:
                 )
             self._perturb(ranges, rng)
         return self.wrap(ranges)
-
-    @property
-    def random(self) -> bool:
-        """Whether the sensor model draws random numbers (noise, dropouts, mixed pixels)."""
-        cfg = self.config
-        return (
-            cfg.noise_std > 0.0
-            or cfg.noise_per_metre > 0.0
-            or cfg.dropout_prob > 0.0
-            or cfg.mixed_pixel_prob > 0.0
-        )
 
     def wrap(self, ranges: np.ndarray) -> LaserScan:
         """A :class:`LaserScan` of (a copy of) ``ranges`` with the config's layout."""

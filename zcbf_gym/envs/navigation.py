@@ -250,6 +250,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self._lidar = make_lidar(self._lidar_config, self._world)
         self._lidar_rng = lidar_rng
+        self._sweeping = self._lidar_config.time_increment > 0.0
         self._odometry: Odometry | None = None
         if not self._odometry_config.exact:
             # A child of the LiDAR's generator: spawning leaves its stream (and the env's
@@ -286,7 +287,8 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         collision = world.step(u)
         self._last_input = u
         pose = world.robot_pose
-        self._lidar.record_motion(u)
+        if self._sweeping:
+            self._lidar.record_motion(u)
         self._scan = self._lidar.scan(self._lidar_rng)
         estimate = pose
         if self._odometry is not None:
