@@ -261,7 +261,8 @@ class Lidar:
         """One sweep at the world's current state.
 
         Args:
-            rng: generator for noise and dropout (unused, and may be None, when both are 0).
+            rng: generator for noise, dropouts and mixed pixels (unused, and may be None,
+                when all are off).
         """
         pose = self.world.robot_pose if self._unmounted else self._output.sensor_pose()
         ranges = self._ranges
@@ -303,7 +304,8 @@ class Lidar:
         world, ranges = self.world, self._ranges
         x, y, _ = pose.tolist()
         t = world.shape_tables
-        if sensor_inside(x, y, world.centre_table, *self._inside_tables(t)):
+        inside = (t.seg_start, t.seg_normal, t.seg_owner, t.poly_bounds, t.circle_owner)
+        if sensor_inside(x, y, world.centre_table, *inside, t.circle_radius):
             ranges.fill(0.0)  # the sensor is inside a shape now: as pymunk, 0 everywhere
             return self._output.finish(ranges, rng)
         tables = (t.seg_start, t.seg_end, t.seg_normal, t.seg_owner, t.circle_owner)
@@ -311,17 +313,6 @@ class Lidar:
             world.centre_table, world.velocity_table(), (*tables, t.circle_radius), ranges
         )
         return self._output.finish(ranges, rng)
-
-    @staticmethod
-    def _inside_tables(t) -> tuple[np.ndarray, ...]:
-        return (
-            t.seg_start,
-            t.seg_normal,
-            t.seg_owner,
-            t.poly_bounds,
-            t.circle_owner,
-            t.circle_radius,
-        )
 
     def _scan_compiled(self, pose: np.ndarray, rng: np.random.Generator | None) -> LaserScan:
         x, y, theta = pose.tolist()

@@ -14,8 +14,9 @@
   at its own instant (exact for the robot: it follows arcs; on a collision step the
   robot stopped early and the arc is extrapolated), against obstacles moved back along
   their velocity over the last substep (exact for straight motions; bounces, orbits and
-  random-walk turns within the sweep are extrapolated). The culled compiled cast costs
-  about 2-3x the ideal scan (``scripts/benchmark_env.py --effects``).
+  random-walk turns within the sweep are extrapolated). With every effect on (and
+  ``odometry="wheel"``) an env step took 139 us instead of 52 us with the LDS-01 and
+  202 us instead of 56 us with the UTM-30LX (``scripts/benchmark_env.py --effects``).
 - **Mount** ``(x [m], y [m], yaw [rad])``: the laser's pose in the robot frame. The scan
   is cast from the mounted pose and given in the sensor frame, so a filter that turns it
   into points must compose the same mount onto the odometry pose.
