@@ -59,6 +59,12 @@ def test_effect_fields_are_validated(kwargs: dict, field: str) -> None:
         LidarConfig(**kwargs)
 
 
+def test_mount_must_be_a_triple() -> None:
+    with pytest.raises(TypeError, match="mount"):
+        LidarConfig(mount=0.1)
+    assert LidarConfig(mount=[0.1, 0, np.float64(0.2)]).mount == (0.1, 0.0, 0.2)
+
+
 def test_defaults_are_the_ideal_sensor() -> None:
     cfg = LidarConfig()
     assert (cfg.noise_per_metre, cfg.mixed_pixel_prob, cfg.time_increment) == (0, 0, 0)

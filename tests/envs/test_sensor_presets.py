@@ -78,6 +78,8 @@ def test_preset_arguments() -> None:
     assert lidar_arg("hokuyo-utm-30lx") is LIDAR_PRESETS["hokuyo-utm-30lx"]
     mounted = lidar_arg({"preset": "lds-01", "mount": (0.1, 0.0, math.pi)})
     assert mounted.mount == (0.1, 0.0, math.pi) and mounted.num_beams == 360
+    narrow = lidar_arg({"preset": "hokuyo-utm-30lx", "fov": math.pi})
+    assert narrow.angle_min == pytest.approx(-0.5 * math.pi)  # centred on the new fov
     assert odometry_arg("wheel") is ODOMETRY_PRESETS["wheel"]
     with pytest.raises(ValueError, match="lidar preset"):
         lidar_arg("sick-lms")

@@ -60,7 +60,9 @@ def check_effect_fields(config: object) -> None:
     object.__setattr__(config, "mixed_pixel_prob", prob)
     object.__setattr__(config, "mixed_pixel_jump", jump)
     mount = config.mount  # type: ignore[attr-defined]
-    if isinstance(mount, (str, bytes)) or len(mount) != 3:
+    if not isinstance(mount, (tuple, list, np.ndarray)):
+        raise TypeError(f"LidarConfig.mount must be (x [m], y [m], yaw [rad]), got {mount!r}")
+    if len(mount) != 3:
         raise ValueError(f"LidarConfig.mount must be (x [m], y [m], yaw [rad]), got {mount!r}")
     object.__setattr__(config, "mount", tuple(_real("mount", v) for v in mount))
     sweep = (config.num_beams - 1) * config.time_increment  # type: ignore[attr-defined]

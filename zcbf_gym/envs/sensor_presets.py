@@ -86,6 +86,8 @@ def preset_arg(name: str, value: Any, cls: type, presets: Mapping[str, Any]) -> 
                 f"NavigationEnv {name}: unknown {cls.__name__} fields {unknown}; "
                 f"known: {sorted(known | {'preset'})}"
             )
+        if "angle_min" not in overrides and {"fov", "clockwise"} & set(overrides):
+            overrides["angle_min"] = None  # the new field of view's default, not the preset's
         return dataclasses.replace(base, **overrides)
     return dataclass_arg(name, value, cls)
 
