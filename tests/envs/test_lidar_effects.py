@@ -15,6 +15,7 @@ from zcbf_gym.envs.lidar import Lidar, LidarConfig, PymunkLidar
 from zcbf_gym.envs.lidar_effects import cast_rays_from_numpy, sweep_poses_numpy
 from zcbf_gym.envs.lidar_kernels import cast_rays_from, sweep_poses
 from zcbf_gym.envs.scenario import Arena, Bounce, Box, Circle, Obstacle, Scenario
+from zcbf_gym.envs.sensor_presets import LIDAR_PRESETS
 from zcbf_gym.envs.world import World
 
 TINY = RobotSpec("tiny", radius=0.01, v_max=1.0, w_max=3.0)
@@ -261,8 +262,6 @@ def test_culled_skew_cast_matches_the_unculled_reference_under_fast_motion(seed:
 
 @pytest.mark.parametrize("preset", ["lds-01", "hokuyo-urg-04lx", "hokuyo-utm-30lx"])
 def test_every_effect_on_numba_and_numpy_give_the_same_scans(preset: str) -> None:
-    from zcbf_gym.envs.sensor_presets import LIDAR_PRESETS
-
     world = World(grid_scenario(5, moving=8), BURGER, np.random.default_rng(5))
     cfg = replace(LIDAR_PRESETS[preset], mount=(0.05, 0.01, 0.2))
     lidars = [Lidar(cfg, world), Lidar(replace(cfg, backend="numpy"), world)]
