@@ -14,6 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from zcbf_gym.common import LaserScan
+from zcbf_gym.envs.lidar_effects import (
+    NO_MOUNT,
+    RangeEffects,
+    check_effect_fields,
+    mounted_pose,
+)
 from zcbf_gym.envs.world import World
 
 TWO_PI = 2.0 * math.pi
@@ -30,7 +36,8 @@ MAX_NOISE_FRACTION = 0.1
 class LidarConfig:
     """Beam layout, range limits and noise of the simulated LiDAR (default: LDS-01).
 
-    Beam ``i`` points at ``angle_min + i * angle_increment`` [rad] in the robot frame. A
+    Beam ``i`` points at ``angle_min + i * angle_increment`` [rad] in the sensor frame
+    (the robot frame turned and shifted by ``mount``). A
     full circle (``fov = 2 pi``) spaces ``num_beams`` beams by ``fov / num_beams`` (no beam
     is repeated at ``2 pi``); a partial field of view puts the first and last beams on its
     edges, ``fov / (num_beams - 1)`` apart.
@@ -58,6 +65,22 @@ class LidarConfig:
             cast in numpy array passes: the reference the kernel is tested against) or
             ``"pymunk"`` (one ``segment_query_first`` per beam: the same scan, slower still;
             for checks and benchmarks).
+        noise_per_metre: range noise that grows with the range: the standard deviation is
+            ``max(noise_std, noise_per_metre * r)`` [m] (datasheet form), >= 0.
+        mixed_pixel_prob: probability in ``[0, 1]`` that a beam at a depth edge returns a
+            range between the foreground and the background
+            (:mod:`~zcbf_gym.envs.lidar_effects`).
+        mixed_pixel_jump: range difference to a neighbour beam that makes a depth edge [m].
+        time_increment: time between two beams [s], >= 0; > 0 skews the scan: each beam
+            is cast from the pose at its own instant, the last one now.
+        scan_time: time between two scans [s], >= 0 (reported in the scan; the sweep
+            ``(num_beams - 1) * time_increment`` must fit in it). Only reported: the env
+            takes one scan per control period, whatever the sensor's rate.
+        mount: the laser's pose ``(x [m], y [m], yaw [rad])`` in the robot frame; the scan
+            is in the sensor frame.
+
+    The effects (noise, mixed pixels, dropouts, skew) are all off by default: the ideal
+    sensor. :data:`~zcbf_gym.envs.sensor_presets.LIDAR_PRESETS` holds real sensors.
     """
 
     num_beams: int = 360
@@ -69,6 +92,12 @@ class LidarConfig:
     dropout_prob: float = 0.0
     clockwise: bool = False
     backend: str = "numba"
+    noise_per_metre: float = 0.0
+    mixed_pixel_prob: float = 0.0
+    mixed_pixel_jump: float = 0.1
+    time_increment: float = 0.0
+    scan_time: float = 0.0
+    mount: tuple[float, float, float] = NO_MOUNT
 
     def __post_init__(self) -> None:
         if self.backend not in LIDAR_BACKENDS:
@@ -121,6 +150,7 @@ class LidarConfig:
                 f"LidarConfig.angle_min must be in [-2 pi, 2 pi] [rad], got {self.angle_min}"
             )
         object.__setattr__(self, "angle_min", float(self.angle_min))
+        check_effect_fields(self)
 
     @property
     def full_circle(self) -> bool:
@@ -153,6 +183,22 @@ class ScanOutput:
         self._tmp = np.empty(n)
         self._noise = np.empty(n)
         self._mask = np.empty(n, dtype=bool)
+        self.random = (
+            config.noise_std > 0.0
+            or config.noise_per_metre > 0.0
+            or config.dropout_prob > 0.0
+            or config.mixed_pixel_prob > 0.0
+        )
+        """Whether the sensor model draws random numbers (noise, dropouts, mixed pixels)."""
+        self._effects = (
+            RangeEffects(config, config.backend == "numba")
+            if config.mixed_pixel_prob > 0.0 or config.noise_per_metre > 0.0
+            else None
+        )
+
+    def sensor_pose(self) -> np.ndarray:
+        """The laser's world pose now: the robot's true pose with the mount composed."""
+        return mounted_pose(self.world.robot_pose, self.config.mount)
 
     def beam_directions(self, theta: float) -> tuple[np.ndarray, np.ndarray]:
         """World-frame unit beam directions for heading ``theta`` (into reused buffers)."""
@@ -172,21 +218,32 @@ class ScanOutput:
         mask = self._mask
         np.copyto(ranges, np.inf, where=np.greater(ranges, cfg.range_max, out=mask))
         np.copyto(ranges, -np.inf, where=np.less(ranges, cfg.range_min, out=mask))
-        if cfg.noise_std > 0.0 or cfg.dropout_prob > 0.0:
+        if self.random:
             if rng is None:
-                raise ValueError("Lidar.scan needs an rng when noise_std or dropout_prob > 0")
+                raise ValueError(
+                    "Lidar.scan needs an rng when noise_std, dropout_prob or mixed_pixel_prob > 0"
+                )
             self._perturb(ranges, rng)
+        return self.wrap(ranges)
+
+    def wrap(self, ranges: np.ndarray) -> LaserScan:
+        """A :class:`LaserScan` of (a copy of) ``ranges`` with the config's layout."""
+        cfg = self.config
         return LaserScan(
             angle_min=cfg.angle_min,
             angle_increment=cfg.angle_increment,
             range_min=cfg.range_min,
             range_max=cfg.range_max,
             ranges=ranges,
+            time_increment=cfg.time_increment,
+            scan_time=cfg.scan_time,
         )
 
     def _perturb(self, ranges: np.ndarray, rng: np.random.Generator) -> None:
         cfg = self.config
-        if cfg.noise_std > 0.0:
+        if self._effects is not None:  # mixed pixels, range-dependent noise
+            self._effects.apply(ranges, rng)
+        elif cfg.noise_std > 0.0:  # the draws and arithmetic of the constant-noise model
             np.isfinite(ranges, out=self._mask)
             rng.standard_normal(out=self._noise)
             self._noise *= cfg.noise_std

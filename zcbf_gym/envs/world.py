@@ -218,6 +218,10 @@ class World:
         self._motions.commit(contact + 1 if collided else substeps)
         if self._motions.count:
             self._positions[self._motions.order] = self._motions.positions
+            # For velocity_table, done only when asked (the path view lasts until the
+            # next step): ~2 us a step that an ideal LiDAR never needs.
+            self._last_path = path
+            self._last_substep = contact + 1 if collided else substeps
         # On contact the obstacles moved on to the end of the substep.
         self._clearance = self._clearance_now() if collided else float(stop[3])
         self._pymunk_stale = True
@@ -253,6 +257,12 @@ class World:
             self._contact_out,
         )
         self._clearance = self._clearance_now()
+        self._velocities = np.zeros_like(self._centres)
+        self._substep_motion = np.empty((self._motions.count, 2))
+        self._last_path: np.ndarray | None = None
+        self._last_substep = 0
+        if self._motions.count:
+            self._velocities[self._motions.order] = self._motions.velocities()
 
     @property
     def _table_args(self) -> tuple[np.ndarray, ...]:
@@ -337,6 +347,21 @@ class World:
             "is_moving": self._is_moving.copy(),
             "bounding_radii": self._bounding_radii.copy(),
         }
+
+    def velocity_table(self) -> np.ndarray:
+        """Centre velocities ``(n + 1, 2)`` [m/s] in :attr:`centre_table` rows (the last
+        row, the walls' owner, and static obstacles zero): the average over the last
+        substep (instantaneous before the first step), for the LiDAR's scan skew. A
+        read-only view, updated in place; computed from the path the step already has
+        (the analytic velocities cost ~40 us a step)."""
+        if self._last_path is not None:
+            path, done = self._last_path, self._last_substep
+            moved = np.subtract(path[done], path[done - 1], out=self._substep_motion)
+            self._velocities[self._motions.order] = moved / self.dt
+            self._last_path = None
+        view = self._velocities.view()
+        view.flags.writeable = False
+        return view
 
     def obstacle_outlines(self) -> list[np.ndarray]:
         """World-frame outlines for drawing, in :attr:`obstacles` order.
