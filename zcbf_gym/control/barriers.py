@@ -4,7 +4,7 @@ Everything here is pure numpy and vectorized over obstacles, so the MPC (CasADi)
 safety QP share one definition of the barrier. An obstacle is a row
 ``[x_c, y_c, a, b, theta]`` (centre [m], semi-axes [m], major-axis angle [rad]).
 
-Two distance models are offered (NOTES.md, section 2):
+Two distance models are offered (docs/method.md, section 2):
 
 - ``"radial"`` (the paper's eq. Z-CBF-MBE with the corrected polar radius):
   ``h = ||p - c|| - l(Theta) - clearance``, ``l = a b / sqrt(b^2 cos^2 Theta + a^2 sin^2 Theta)``,
@@ -51,7 +51,7 @@ class BarrierValues(NamedTuple):
 def polar_radius(a: np.ndarray, b: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Distance [m] from an ellipse's centre to its boundary at ``angle`` from the major axis.
 
-    This is the corrected l(Theta) of NOTES.md (the paper prints ``a^2 b`` in the numerator).
+    This is the corrected l(Theta) of docs/method.md (the paper prints ``a^2 b`` in the numerator).
     """
     cos_t, sin_t = np.cos(angle), np.sin(angle)
     return a * b / np.sqrt((b * cos_t) ** 2 + (a * sin_t) ** 2)
@@ -258,7 +258,7 @@ def lookahead_point(pose: np.ndarray, lookahead: float) -> tuple[np.ndarray, np.
 
     ``z = (x + L cos th, y + L sin th)``, ``dz/dt = [[cos th, -L sin th], [sin th, L cos th]] u``
     with ``u = (v, w)``: with ``L > 0`` both inputs appear in ``Lg h`` (relative degree one
-    in ``w`` too), so the one-step QP can steer, not only brake (NOTES.md, section 3).
+    in ``w`` too), so the one-step QP can steer, not only brake (docs/method.md, section 3).
     """
     x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
     c, s = np.cos(th), np.sin(th)

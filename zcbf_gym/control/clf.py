@@ -4,7 +4,7 @@
          s.t.  Lf V + Lg V u + c3 V <= delta,   A u <= b,   [optional rows G u <= g]
 
 V = ||z - goal||^2 on the look-ahead point z = p + L (cos th, sin th). On the robot centre
-the unicycle's turn rate w never enters Lg V (relative degree, NOTES.md section 3), so the QP
+the unicycle's turn rate w never enters Lg V (relative degree, docs/method.md section 3), so the QP
 could only drive along the current heading; on z, ``dz/dt = J(th) u`` with
 ``J = [[cos th, -L sin th], [sin th, L cos th]]`` and both inputs act. The unicycle is
 driftless, so Lf V = 0. Inputs are normalized by ``(v_max, w_max)`` in the cost (the paper's

@@ -45,7 +45,7 @@ class MPCConfig:
         reference_weight: filter mode (no goal): cost on ||(u_k - u_ref) / u_max||^2 (> 0).
         dcbf_decay: gamma of the discrete D-CBF, in (0, 1]; smaller is more cautious.
         lookahead: L [m] (>= 0): barriers act on z = p + L (cos th, sin th), and the clearance
-            grows by L so the body stays covered (NOTES.md section 3).
+            grows by L so the body stays covered (docs/method.md section 3).
         solver: one of ``SOLVERS``.
         max_iterations: solver iteration limit (>= 1).
         tolerance: solver convergence tolerance (> 0).

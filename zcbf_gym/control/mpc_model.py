@@ -3,7 +3,7 @@
 Both controllers of :mod:`mpc` solve the paper's problem (eq. mpc) for the unicycle with the
 exact arc discretization of :func:`zcbf_gym.common.unicycle_step`, so the prediction matches
 the simulator's plant.
-:class:`SafeMPC` adds the discrete D-CBF of NOTES.md section 3 on each predicted ellipse,
+:class:`SafeMPC` adds the discrete D-CBF of docs/method.md section 3 on each predicted ellipse,
 
     h(x_{k+1}, E_{k+1}) >= (1 - gamma) h(x_k, E_k),   k = 0..N-1,
 
@@ -75,7 +75,7 @@ def unicycle_transition(state: ca.SX, u: ca.SX, dt: float) -> ca.SX:
 def ellipse_barrier(pose: ca.SX, ellipse: ca.SX, clearance: ca.SX, lookahead: float) -> ca.SX:
     """h = ||z - c|| - l(Theta) - clearance - L on the look-ahead point z (symbolic).
 
-    ``l(Theta) = a b / sqrt(b^2 cos^2 Theta + a^2 sin^2 Theta)`` (NOTES.md erratum). With
+    ``l(Theta) = a b / sqrt(b^2 cos^2 Theta + a^2 sin^2 Theta)`` (docs/method.md, section 2, erratum). With
     ``d = z - c`` rotated into the ellipse frame as ``(e_x, e_y)``, ``cos Theta = e_x / ||d||``,
     so ``l = a b ||d|| / sqrt(b^2 e_x^2 + a^2 e_y^2)``: no atan2, exact derivatives.
 
