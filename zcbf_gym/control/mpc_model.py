@@ -75,9 +75,10 @@ def unicycle_transition(state: ca.SX, u: ca.SX, dt: float) -> ca.SX:
 def ellipse_barrier(pose: ca.SX, ellipse: ca.SX, clearance: ca.SX, lookahead: float) -> ca.SX:
     """h = ||z - c|| - l(Theta) - clearance - L on the look-ahead point z (symbolic).
 
-    ``l(Theta) = a b / sqrt(b^2 cos^2 Theta + a^2 sin^2 Theta)`` (docs/method.md, section 2, erratum). With
-    ``d = z - c`` rotated into the ellipse frame as ``(e_x, e_y)``, ``cos Theta = e_x / ||d||``,
-    so ``l = a b ||d|| / sqrt(b^2 e_x^2 + a^2 e_y^2)``: no atan2, exact derivatives.
+    ``l(Theta) = a b / sqrt(b^2 cos^2 Theta + a^2 sin^2 Theta)`` (the erratum of
+    docs/method.md, section 2). With ``d = z - c`` rotated into the ellipse frame as
+    ``(e_x, e_y)``, ``cos Theta = e_x / ||d||``, so ``l = a b ||d|| / sqrt(b^2 e_x^2 + a^2
+    e_y^2)``: no atan2, exact derivatives.
 
     Args:
         pose: ``(x, y, theta, ...)``; only the first three entries are used.
