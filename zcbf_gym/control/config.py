@@ -6,11 +6,16 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
 from zcbf_gym.perception.config import BACKENDS, PerceptionConfig
+
+MAX_MOUNT_OFFSET = 2.0
+"""Largest distance [m] of the sensor from the robot centre (RobotSpec's largest radius)."""
 
 BACKUP_MPC_TOLERANCE = 1e-4
 """Default solver tolerance of the backup MPC (see ``FilterConfig.mpc``)."""
@@ -84,6 +89,11 @@ class FilterConfig:
         detour_reach: distance [m] (> 0) of the free waypoint the stuck robot's backup MPC
             heads for instead of the goal (``cbf-zone`` with a goal; see :mod:`detour`).
         detour_directions: rays the detour planner tries (>= 4).
+        sensor_mount: the LiDAR's pose ``(x [m], y [m], yaw [rad])`` in the robot frame
+            (translation within :data:`MAX_MOUNT_OFFSET` of the centre). ``filter`` takes
+            the robot's pose, as odometry gives it, and the scan in the sensor frame, as the
+            driver gives it; the perception works at the composed sensor pose, the barriers
+            at the robot's. ``(0, 0, 0)``: the scan is in the robot frame.
     """
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
@@ -112,6 +122,7 @@ class FilterConfig:
     mpc_max_obstacles: int = 8
     detour_reach: float = 1.0
     detour_directions: int = 36
+    sensor_mount: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not isinstance(self.perception, PerceptionConfig):
@@ -181,3 +192,20 @@ class FilterConfig:
         object.__setattr__(self, "input_weights", (float(weights[0]), float(weights[1])))
         if not isinstance(self.qp_polish, bool):
             raise TypeError("FilterConfig.qp_polish must be a bool")
+        self._validate_mount()
+
+    def _validate_mount(self) -> None:
+        mount = self.sensor_mount
+        if not isinstance(mount, (tuple, list, np.ndarray)) or len(mount) != 3:
+            raise TypeError(
+                f"FilterConfig.sensor_mount must be (x [m], y [m], yaw [rad]), got {mount!r}"
+            )
+        if any(isinstance(v, bool) or not isinstance(v, (int, float, np.number)) for v in mount):
+            raise TypeError(f"FilterConfig.sensor_mount must hold real numbers, got {mount!r}")
+        x, y, yaw = (float(v) for v in mount)
+        if not all(math.isfinite(v) for v in (x, y, yaw)) or math.hypot(x, y) > MAX_MOUNT_OFFSET:
+            raise ValueError(
+                "FilterConfig.sensor_mount must be finite with its translation within "
+                f"{MAX_MOUNT_OFFSET} m of the robot centre, got {mount!r}"
+            )
+        object.__setattr__(self, "sensor_mount", (x, y, yaw))

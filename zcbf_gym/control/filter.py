@@ -37,6 +37,7 @@ live in :mod:`filter_diagnostics` (``FilterDiagnostics`` is re-exported here).
 from __future__ import annotations
 
 import logging
+import math
 import time as _time
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -156,6 +157,20 @@ class SafetyFilter:
 
         return LocalPerception(self.config.perception)
 
+    def _sensor_pose(self, pose: np.ndarray) -> np.ndarray:
+        """The LiDAR's world pose: ``pose`` with ``config.sensor_mount`` composed."""
+        mount_x, mount_y, mount_yaw = self.config.sensor_mount
+        if mount_x == mount_y == mount_yaw == 0.0:
+            return pose
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        return np.array(
+            [
+                pose[0] + c * mount_x - s * mount_y,
+                pose[1] + s * mount_x + c * mount_y,
+                pose[2] + mount_yaw,
+            ]
+        )
+
     @property
     def perception(self) -> Any:
         """The perception in use (``LocalPerception`` unless one was injected)."""
@@ -191,7 +206,8 @@ class SafetyFilter:
 
         Args:
             u_nom: nominal input ``(v [m/s], w [rad/s])``; projected into U if outside.
-            scan: this step's LiDAR sweep (sensor frame = robot frame).
+            scan: this step's LiDAR sweep, in the sensor frame (the robot frame moved by
+                ``config.sensor_mount``).
             pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
             time: time [s], finite, not earlier than the previous call's (else ``reset()``).
                 Any origin (ROS stamps ~1.7e9 s too): the filter and its perception count
@@ -208,7 +224,7 @@ class SafetyFilter:
             raise TypeError(f"scan must be a LaserScan, got {type(scan).__name__}")
         u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
         try:
-            tracks = self._perception.update(scan, pose, time)
+            tracks = self._perception.update(scan, self._sensor_pose(pose), time)
         except Exception:
             logger.exception("perception failed inside the control loop; braking")
             return self._brake(u_nom, None, STATUS_PERCEPTION_FAILED, start)

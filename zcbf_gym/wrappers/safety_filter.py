@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -100,6 +101,7 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 raise ValueError("give either safety_filter or config/method, not both")
             method = safety_filter.method
         else:
+            config = _with_env_mount(config, base)
             safety_filter = SafetyFilter(self._robot, config, method)
         self.method, self.use_goal = method, use_goal
         self.safety_filter = safety_filter
@@ -160,3 +162,26 @@ def _step_info(
         "filter_status": diagnostics.status,
         "filter_solve_time": float(diagnostics.solve_time),
     }
+
+
+def _with_env_mount(config: FilterConfig | None, base: gym.Env) -> FilterConfig | None:
+    """``config`` with the env's LiDAR mount as its ``sensor_mount``.
+
+    The env gives its scan in the sensor frame, so the filter must compose the same mount:
+    a config that leaves ``sensor_mount`` at ``(0, 0, 0)`` gets the env's; one that names
+    another mount contradicts the env and is refused.
+    """
+    lidar = getattr(base, "lidar_config", None)
+    mount = tuple(getattr(lidar, "mount", (0.0, 0.0, 0.0)))
+    if mount == (0.0, 0.0, 0.0):
+        return config
+    if config is None:
+        return FilterConfig(sensor_mount=mount)
+    if config.sensor_mount == (0.0, 0.0, 0.0):
+        return dataclasses.replace(config, sensor_mount=mount)
+    if config.sensor_mount != mount:
+        raise ValueError(
+            f"FilterConfig.sensor_mount {config.sensor_mount} differs from the env's LiDAR "
+            f"mount {mount}"
+        )
+    return config
