@@ -17,6 +17,27 @@ from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 BACKENDS = ("numba", "numpy")
 """Implementations of the per-scan hot path: compiled kernels or the numpy reference."""
 
+SCAN_COUNT_SECONDS = {
+    "motion_window": (1.0, 2),
+    "motion_span": (0.5, 1),
+    "motion_min_scans": (0.3, 1),
+    "static_confirm_scans": (1.0, 1),
+    "max_missed": (0.5, 1),
+}
+"""Settings counted in scans: ``name: (duration [s] of the default at 10 Hz, fewest
+scans)``; :meth:`PerceptionConfig.for_scan_period` turns the durations into counts."""
+
+RECORDED_POSE_ERROR = {
+    "pose_translation_error": 0.1,
+    "pose_heading_error": 0.1,
+    "pose_heading_error_per_metre": 0.02,
+}
+"""Pose error settings for recorded (SLAM-corrected or /tf) poses of a moving robot.
+Measured (``python scripts/perception_report.py``, section "real recordings", with
+:meth:`PerceptionConfig.for_scan_period`): dynamic track-frames of the static buildings
+of the CARMEN logs freiburg-079 (first 2000 scans) 3.0 % without, 1.2 % with them; aces
+0.05 % and 0 %. Twice these gave 1.0 % on freiburg."""
+
 
 @dataclass(frozen=True)
 class PerceptionConfig:
@@ -138,7 +159,31 @@ class PerceptionConfig:
             (0.4-0.5 / 10-14 ms at 64; two runs), almost all in ``linear_sum_assignment``
             (``python scripts/benchmark_tracking.py --bag``, shared machine).
         scan_period: nominal time between scans [s] (> 0); the default step of
-            :meth:`LocalPerception.predict`.
+            :meth:`LocalPerception.predict`. The settings counted in scans
+            (``motion_window``, ``motion_span``, ``motion_min_scans``,
+            ``static_confirm_scans``, ``max_missed``) are 10 Hz values; for a sensor of
+            another rate build the config with :meth:`for_scan_period`, which keeps their
+            durations in seconds (:data:`SCAN_COUNT_SECONDS`). ``LocalPerception`` warns
+            once when scans arrive more than ``slow_scan_factor`` periods apart.
+        slow_scan_factor: time between scans, in ``scan_period``, above which the
+            perception warns (once) that the sensor is slower than configured (> 1).
+        association_speed: speed [m/s] (>= 0) by which the association gate grows per
+            second that a scan comes later than ``scan_period``: ``d_max + speed *
+            max(dt - scan_period, 0)``, so that a track that an obstacle at up to this
+            speed continues after a late or dropped scan. 2 m/s: the fastest pedestrian
+            the 0.5 m gate covers at 10 Hz.
+        pose_translation_error: standard deviation of the relative translation error
+            between two scans' poses, as a share of the robot's translation between them
+            [-] (>= 0). The motion test adds the pose error to each track's evidence
+            (:mod:`zcbf_gym.perception.pose_error`). 0 by default: exact poses (the
+            simulator; a standing robot is unaffected anyway), where any pose error term
+            delays slow movers (measured: 0.05 delayed the 0.09 m/s movers of
+            ``paper-dynamic`` from <= 1 s to 2.1 s). For recorded poses use
+            :data:`RECORDED_POSE_ERROR`.
+        pose_heading_error: standard deviation of the relative heading error per radian
+            the robot turned between the scans [-] (>= 0); 0 by default, as above.
+        pose_heading_error_per_metre: standard deviation of the relative heading error per
+            metre the robot drove between the scans [rad/m] (>= 0); 0 by default.
         jerk_noise: spectral density of the white jerk driving the constant-acceleration
             model of an obstacle centre [m^2/s^5] (> 0).
         shape_noise: spectral density of the random walk of each semi-axis [m^2/s] (>= 0).
@@ -190,6 +235,8 @@ class PerceptionConfig:
     max_missed: int = 5
     max_tracks: int = 128
     scan_period: float = 0.1
+    slow_scan_factor: float = 3.0
+    association_speed: float = 2.0
     jerk_noise: float = 0.05
     shape_noise: float = 0.01
     angle_noise: float = 0.5
@@ -199,6 +246,9 @@ class PerceptionConfig:
     velocity_registration: bool = True
     registration_std: float = 0.015
     registration_gate: float = 0.1
+    pose_translation_error: float = 0.0
+    pose_heading_error: float = 0.0
+    pose_heading_error_per_metre: float = 0.0
     initial_velocity_std: float = 0.3
     initial_acceleration_std: float = 0.5
 
@@ -239,7 +289,20 @@ class PerceptionConfig:
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"PerceptionConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("shape_noise", "angle_noise", "min_dynamic_speed", "thin_axis_ratio"):
+        if self.slow_scan_factor <= 1.0:
+            raise ValueError(
+                f"PerceptionConfig.slow_scan_factor must be > 1, got {self.slow_scan_factor}"
+            )
+        for name in (
+            "association_speed",
+            "shape_noise",
+            "angle_noise",
+            "min_dynamic_speed",
+            "thin_axis_ratio",
+            "pose_translation_error",
+            "pose_heading_error",
+            "pose_heading_error_per_metre",
+        ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"PerceptionConfig.{name} must be >= 0, got {getattr(self, name)}")
         minimum = {
@@ -278,6 +341,29 @@ class PerceptionConfig:
                 f"PerceptionConfig.ellipse_method must be one of {ELLIPSE_METHODS}, "
                 f"got {self.ellipse_method!r}"
             )
+
+    @classmethod
+    def for_scan_period(cls, scan_period: float, **overrides: object) -> PerceptionConfig:
+        """A config for a sensor scanning every ``scan_period`` [s], with the settings
+        counted in scans set to the durations of the 10 Hz defaults
+        (:data:`SCAN_COUNT_SECONDS`, rounded, at least the fewest scans given there), so
+        that a 4 Hz or 0.5 Hz sensor averages its motion evidence and keeps occluded
+        tracks over about the same time as a 10 Hz one. ``overrides`` set any field
+        (also the counts).
+
+        Raises:
+            ValueError: ``scan_period`` is not a finite number > 0.
+        """
+        if isinstance(scan_period, bool) or not isinstance(scan_period, (int, float)):
+            raise ValueError(f"scan_period must be a number > 0 [s], got {scan_period!r}")
+        if not (math.isfinite(scan_period) and scan_period > 0.0):
+            raise ValueError(f"scan_period must be finite and > 0 [s], got {scan_period}")
+        counts = {
+            name: max(lowest, round(seconds / scan_period))
+            for name, (seconds, lowest) in SCAN_COUNT_SECONDS.items()
+        }
+        counts["motion_min_scans"] = min(counts["motion_min_scans"], counts["motion_window"])
+        return cls(**{"scan_period": float(scan_period), **counts, **overrides})
 
     def _validate_segment_length(self) -> None:
         value = self.max_segment_length

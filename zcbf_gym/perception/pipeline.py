@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from time import perf_counter
 
 import numpy as np
@@ -39,6 +40,7 @@ class LocalPerception:
         self.config = config
         self._tracks = TrackTable(config)
         self._time: float | None = None
+        self._warned_slow = False
 
     def reset(self) -> None:
         """Forget all tracks (start of an episode); ids restart at 0."""
@@ -109,7 +111,7 @@ class LocalPerception:
         )
         t_ellipse = perf_counter()
 
-        detection_ids = self._tracks.step(ellipses, float(time), points, labels, pose[:2])
+        detection_ids = self._tracks.step(ellipses, float(time), points, labels, pose)
         self._time = float(time)
         result = self._result(points, labels, detection_ids)
         end = perf_counter()
@@ -173,7 +175,27 @@ class LocalPerception:
             raise ValueError(f"time must be finite, got {time}")
         if self._time is not None and time < self._time:
             raise ValueError(f"time must not go backwards: {time} < last time {self._time}")
+        self._warn_if_slow(time)
         return pose
+
+    def _warn_if_slow(self, time: float) -> None:
+        """Warn once per instance when scans come far slower than ``scan_period``: the
+        settings counted in scans then span far longer than meant
+        (:meth:`PerceptionConfig.for_scan_period` fixes that)."""
+        c = self.config
+        if self._warned_slow or self._time is None:
+            return
+        dt = time - self._time
+        if dt > c.slow_scan_factor * c.scan_period:
+            self._warned_slow = True
+            warnings.warn(
+                f"scans arrive {dt:.3g} s apart, more than {c.slow_scan_factor:g} x "
+                f"scan_period = {c.scan_period:g} s: the motion window and occlusion "
+                "survival (counted in scans) last longer than configured; build the config "
+                "with PerceptionConfig.for_scan_period",
+                RuntimeWarning,
+                stacklevel=3,
+            )
 
     def _warm_start(
         self, points: np.ndarray, labels: np.ndarray, n_clusters: int

@@ -43,6 +43,7 @@ from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.kernels import kalman as kalman_kernels
 from zcbf_gym.perception.kernels import tracking as kernels
 from zcbf_gym.perception.motion import MotionEvidence
+from zcbf_gym.perception.pose_error import robot_rates, with_pose_error
 from zcbf_gym.perception.reference_scans import ReferenceScans
 from zcbf_gym.perception.surfaces import ScanSurface
 from zcbf_gym.perception.track_filter import TrackFilters
@@ -78,6 +79,7 @@ class TrackTable:
         """Forget every track and restart ids at 0."""
         self._next_id = 0
         self._time: float | None = None
+        self._pose: np.ndarray | None = None
         self.ids = np.zeros(0, dtype=np.int64)
         self.ellipses = np.zeros((0, 5))
         self.is_dynamic = np.zeros(0, dtype=bool)
@@ -144,7 +146,7 @@ class TrackTable:
         start = perf_counter()
         candidates = self._candidates(detections, origin)
         rows, cols = associate(
-            self.ellipses[:, :2], detections[candidates, :2], c.association_gate, self._compiled
+            self.ellipses[:, :2], detections[candidates, :2], self.gates(dt), self._compiled
         )
         cols = candidates[cols]
         self.time_association = perf_counter() - start
@@ -158,6 +160,7 @@ class TrackTable:
         )
         self.time_registration = perf_counter() - start
         evidence_velocity, information, measured, velocity, covariance, registered = measurements
+        information = self._with_pose_error(information, matched, origin, dt)
         turned_static = self._classify(
             rows, matched, jumped, evidence_velocity, information, measured, dynamic
         )
@@ -195,6 +198,40 @@ class TrackTable:
         detection_ids = self._lifecycle(rows, cols, detections, origin, candidates)
         surface.track_ids = detection_ids
         return detection_ids
+
+    def gates(self, dt: float) -> float | np.ndarray:
+        """Association gates [m] for a scan ``dt`` [s] after the last one: ``d_max``; for
+        dynamic tracks grown at ``association_speed`` for the time beyond ``scan_period``
+        (a late or dropped scan). Static tracks keep ``d_max``: they do not move, and a
+        wider gate would let wall chunks swap detections (measured on the CARMEN log aces,
+        0.5 Hz at the 10 Hz defaults: one gate for all raised the dynamic track-frames
+        from 0.05 % to 5.4 %)."""
+        c = self.config
+        extra = c.association_speed * max(dt - c.scan_period, 0.0)
+        if extra == 0.0 or not self.is_dynamic.any():
+            return c.association_gate
+        return np.where(self.is_dynamic, c.association_gate + extra, c.association_gate)
+
+    def _with_pose_error(
+        self, information: np.ndarray, matched: np.ndarray, origin: np.ndarray | None, dt: float
+    ) -> np.ndarray:
+        """The evidence's information with the relative pose error of a moving sensor
+        (:mod:`zcbf_gym.perception.pose_error`); ``origin`` must be the pose ``(3,)``."""
+        if origin is None or origin.shape[0] < 3:
+            return information
+        speed, yaw_rate = robot_rates(origin, self._pose, dt)
+        self._pose = origin.copy()
+        c = self.config
+        return with_pose_error(
+            information,
+            matched[:, :2],
+            origin,
+            speed,
+            yaw_rate,
+            c.pose_translation_error,
+            c.pose_heading_error,
+            c.pose_heading_error_per_metre,
+        )
 
     def _candidates(self, detections: np.ndarray, origin: np.ndarray | None) -> np.ndarray:
         """Indices (ascending) of the detections that may continue or start a track.

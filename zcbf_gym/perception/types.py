@@ -47,7 +47,8 @@ class PerceptionResult:
     ``is_dynamic (n,) bool``; ``velocities (n, 2)`` [m/s] and ``accelerations (n, 2)``
     [m/s^2] (zero for static tracks); ``covariances (n, 9, 9)`` of the Kalman state
     ``[x, y, vx, vy, ax, ay, a, b, theta]`` (zero for static tracks); ``ages (n,)``
-    scans since first seen; ``missed (n,)`` consecutive scans without a detection.
+    scans since first seen; ``missed (n,)`` consecutive scans without a detection
+    (:attr:`seen` and :attr:`coasting` say which tracks were detected in this scan).
     ``points (m, 2)`` are this scan's valid points in the world frame and ``labels (m,)``
     their cluster labels (-1 for noise). ``diagnostics`` holds counts (``n_beams``,
     ``n_dropped``, ``n_clusters``, ``n_tracks_capped`` and ``n_detections_capped`` when
@@ -76,6 +77,18 @@ class PerceptionResult:
     @property
     def num_tracks(self) -> int:
         return int(self.ids.shape[0])
+
+    @property
+    def seen(self) -> np.ndarray:
+        """``(n,) bool``: the tracks detected in this scan (``missed == 0``); the others
+        are coasting (kept through an occlusion; dynamic ones moved by their Kalman
+        prediction, static ones where they were last seen)."""
+        return self.missed == 0
+
+    @property
+    def coasting(self) -> np.ndarray:
+        """``(n,) bool``: the tracks not detected in this scan (see :attr:`seen`)."""
+        return self.missed > 0
 
     @property
     def ellipses(self) -> np.ndarray:

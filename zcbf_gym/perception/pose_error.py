@@ -1,0 +1,83 @@
+"""The sensor pose's error in the motion test's evidence (for step 4 on a moving robot).
+
+The registered velocity of a track (:mod:`zcbf_gym.perception.reference_scans`) compares
+its points in two scans, both put in the world frame with their sensor poses. Whatever
+error the *relative* pose of the two scans has moves every point of the track alike: a
+translation error ``dt`` moves them by ``dt``, a heading error ``dtheta`` by
+``r dtheta`` across the line of sight at range ``r``. The registration's own noise model
+(``registration_std`` per point) averages over the points and knows nothing of it, so on
+a moving robot a wall chunk 5 m away reads as moving at a few cm/s with high
+significance (measured on the CARMEN log freiburg-079: 17 % of the track-frames of a
+static building turned dynamic).
+
+Model: the relative pose error of two scans grows with the robot's motion between them
+(odometry and scan matching both err in proportion to the motion), so in velocity terms
+(displacement over the time between the scans) it is a fixed share of the robot's own
+velocity, whatever the number of scans between the two:
+
+    S_v = (k_t |u|)^2 I + ((k_r |w| + k_d |u|) r)^2 q q^T,
+
+with ``u`` [m/s] and ``w`` [rad/s] the robot's translational and yaw rates over the last
+scan period, ``q`` the unit direction across the line of sight to the track and ``r`` its
+range. The evidence's information ``J`` becomes ``(I + J S_v)^-1 J`` (the information of
+``v`` with the pose error added to its covariance; well defined for the rank-one ``J`` of
+a wall chunk, whose normal it keeps). A standing robot (the recorded bag) is unaffected.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def robot_rates(pose: np.ndarray, previous: np.ndarray | None, dt: float) -> tuple[float, float]:
+    """``(|u| [m/s], |w| [rad/s])`` of the sensor between two poses ``(x, y, theta)``
+    ``dt`` [s] apart; zero without a previous pose or without elapsed time."""
+    if previous is None or not dt > 0.0:
+        return 0.0, 0.0
+    turn = math.remainder(float(pose[2] - previous[2]), math.tau)
+    return math.hypot(pose[0] - previous[0], pose[1] - previous[1]) / dt, abs(turn) / dt
+
+
+def with_pose_error(
+    information: np.ndarray,
+    centers: np.ndarray,
+    sensor: np.ndarray,
+    speed: float,
+    yaw_rate: float,
+    translation_error: float,
+    heading_error: float,
+    heading_error_per_metre: float,
+) -> np.ndarray:
+    """``information (r, 2, 2)`` [s^2/m^2] of velocities of tracks at ``centers (r, 2)``
+    [m] with the pose error of a sensor at ``sensor (2,)`` [m] moving at ``speed`` [m/s]
+    and ``yaw_rate`` [rad/s] added (module docstring); the input when the robot stands."""
+    sigma_translation = translation_error * speed
+    sigma_heading = heading_error * yaw_rate + heading_error_per_metre * speed
+    if information.shape[0] == 0 or (sigma_translation == 0.0 and sigma_heading == 0.0):
+        return information
+    # Across the line of sight, scaled by the range: |lever| = r, so lever lever^T = r^2 q q^T.
+    lever_x = -(centers[:, 1] - sensor[1])
+    lever_y = centers[:, 0] - sensor[0]
+    s_translation = sigma_translation * sigma_translation
+    s_heading = sigma_heading * sigma_heading
+    sxx = s_translation + s_heading * lever_x * lever_x
+    sxy = s_heading * lever_x * lever_y
+    syy = s_translation + s_heading * lever_y * lever_y
+    jxx, jxy, jyy = information[:, 0, 0], information[:, 0, 1], information[:, 1, 1]
+    # M = I + J S (2x2, invertible: J S has eigenvalues >= 0); the result M^-1 J.
+    mxx = 1.0 + jxx * sxx + jxy * sxy
+    mxy = jxx * sxy + jxy * syy
+    myx = jxy * sxx + jyy * sxy
+    myy = 1.0 + jxy * sxy + jyy * syy
+    determinant = mxx * myy - mxy * myx
+    out = np.empty_like(information)
+    out[:, 0, 0] = (myy * jxx - mxy * jxy) / determinant
+    out[:, 0, 1] = (myy * jxy - mxy * jyy) / determinant
+    out[:, 1, 0] = (mxx * jxy - myx * jxx) / determinant
+    out[:, 1, 1] = (mxx * jyy - myx * jxy) / determinant
+    # Symmetric in exact arithmetic; keep it so to the bit for the window sums.
+    symmetric = 0.5 * (out[:, 0, 1] + out[:, 1, 0])
+    out[:, 0, 1] = out[:, 1, 0] = symmetric
+    return out
