@@ -15,7 +15,12 @@ The same functions back ``tests/perception/test_pipeline.py``, so the figures pr
 are the ones the tests assert on. ``--env`` adds the same figures on simulator scenes scored
 against the env's ground truth (``perception_env_scenes.py``, asserted by
 ``tests/perception/test_accuracy_env.py``), with wall chunks counted separately.
-Usage: ``python scripts/perception_report.py [--seeds N] [--env]``.
+``--recordings`` adds the section "real recordings" (``perception_recordings.py``): the
+shared CARMEN logs and the stationary bag, before (10 Hz defaults) and after (the config
+for the recording's scan period and recorded poses), asserted by
+``tests/perception/test_recordings.py`` and ``tests/perception/test_rosbag.py``.
+Usage: ``PYTHONPATH=. python scripts/perception_report.py [--seeds N] [--env]
+[--recordings]``.
 """
 
 from __future__ import annotations
@@ -315,6 +320,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--env", action="store_true", help="also score simulator scenes")
+    parser.add_argument(
+        "--recordings", action="store_true", help="also replay the shared real recordings"
+    )
     args = parser.parse_args()
     header = (
         f"{'scenario':>9} {'seed':>4} {'static %':>8} {'flips':>5} {'latency max [s]':>15} "
@@ -332,6 +340,10 @@ def main() -> None:
             )
     if args.env:
         report_env(args.seeds)
+    if args.recordings:
+        from perception_recordings import report_recordings
+
+        report_recordings()
 
 
 if __name__ == "__main__":
