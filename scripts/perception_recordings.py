@@ -2,7 +2,7 @@
 
 Replays the shared real recordings (``../shared/data`` next to the repository) through the
 perception as before this change ("main": the 10 Hz defaults with a fixed association
-gate, ``association_speed=0``), with the 10 Hz defaults ("10 Hz") and with the config
+gate, ``association_speed=0``), with the 10 Hz defaults ("10 Hz"), with ``for_scan_period`` only ("period") and with the config
 for the recording's own scan period and recorded poses ("after":
 ``PerceptionConfig.for_scan_period(median period, **RECORDED_POSE_ERROR)``), interleaved
 scan by scan so that the timings compare:
@@ -98,6 +98,7 @@ def report_recordings() -> None:
         configs = {
             "main": PerceptionConfig(association_speed=0.0),
             "10 Hz": PerceptionConfig(),
+            "period": PerceptionConfig.for_scan_period(period),
             "after": PerceptionConfig.for_scan_period(period, **RECORDED_POSE_ERROR),
         }
         perceptions = {key: LocalPerception(config) for key, config in configs.items()}

@@ -28,9 +28,12 @@ def test_full_rank_information_gets_the_pose_covariance_added() -> None:
     centers = rng.uniform(-6.0, 6.0, size=(20, 2))
     sensor = np.array([0.5, -1.0])
     speed, yaw_rate = 0.8, 0.4
-    out = with_pose_error(information, centers, sensor, speed, yaw_rate, 0.1, 0.1, 0.02)
+    spans = rng.uniform(0.1, 1.0, size=20)
+    errors = (0.1, 0.1, 0.02, 0.01, 0.005)
+    out = with_pose_error(information, centers, sensor, speed, yaw_rate, spans, errors)
+    jitter = _covariance(centers, sensor, 0.01, 0.005) * (2.0 / spans**2)[:, None, None]
     expected = np.linalg.inv(
-        np.linalg.inv(information) + _covariance(centers, sensor, 0.08, 0.04 + 0.016)
+        np.linalg.inv(information) + _covariance(centers, sensor, 0.08, 0.04 + 0.016) + jitter
     )
     np.testing.assert_allclose(out, expected, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(out[:, 0, 1], out[:, 1, 0])
@@ -40,20 +43,30 @@ def test_a_wall_chunks_rank_one_information_keeps_its_normal() -> None:
     normal = np.array([math.cos(0.3), math.sin(0.3)])
     information = 400.0 * np.outer(normal, normal)[None]
     centers, sensor = np.array([[4.0, 1.0]]), np.zeros(2)
-    out = with_pose_error(information, centers, sensor, 0.5, 0.2, 0.1, 0.1, 0.02)
+    errors = (0.1, 0.1, 0.02, 0.0, 0.0)
+    out = with_pose_error(information, centers, sensor, 0.5, 0.2, np.ones(1), errors)
     variance = normal @ _covariance(centers, sensor, 0.05, 0.03)[0] @ normal
     np.testing.assert_allclose(out[0], np.outer(normal, normal) / (1 / 400.0 + variance))
 
 
-def test_a_standing_robot_or_zero_errors_leave_the_information_alone() -> None:
+def test_a_standing_robot_without_jitter_or_zero_errors_leave_the_information_alone() -> None:
     information = np.tile(np.eye(2), (3, 1, 1))
     centers = np.ones((3, 2))
-    assert with_pose_error(information, centers, np.zeros(2), 0.0, 0.0, 0.1, 0.1, 0.1) is (
+    spans = np.ones(3)
+    moving = (0.1, 0.1, 0.1, 0.0, 0.0)
+    assert with_pose_error(information, centers, np.zeros(2), 0.0, 0.0, spans, moving) is (
         information
     )
-    assert with_pose_error(information, centers, np.zeros(2), 1.0, 1.0, 0.0, 0.0, 0.0) is (
+    none = (0.0,) * 5
+    assert with_pose_error(information, centers, np.zeros(2), 1.0, 1.0, spans, none) is (
         information
     )
+    # Jitter alone acts on a standing robot too, less over a longer span.
+    jitter = (0.0, 0.0, 0.0, 0.01, 0.005)
+    short = with_pose_error(information, centers, np.zeros(2), 0.0, 0.0, 0.1 * spans, jitter)
+    long = with_pose_error(information, centers, np.zeros(2), 0.0, 0.0, spans, jitter)
+    assert np.all(np.trace(short, axis1=1, axis2=2) < np.trace(long, axis1=1, axis2=2))
+    assert np.all(np.trace(long, axis1=1, axis2=2) < 2.0)
 
 
 def test_robot_rates_wrap_the_heading() -> None:

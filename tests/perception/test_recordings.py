@@ -70,23 +70,15 @@ def test_aces_building_stays_static_and_the_backends_agree() -> None:
 def test_freiburg_walls_stay_static_with_the_pose_error_term() -> None:
     scans = _scans("freiburg-079-corrected.log.gz", 400)
     share, _ = _run(scans, _config(scans))
-    without, _ = _run(
-        scans,
-        _config(
-            scans,
-            pose_translation_error=0.0,
-            pose_heading_error=0.0,
-            pose_heading_error_per_metre=0.0,
-        ),
-    )
+    without, _ = _run(scans, _config(scans, **dict.fromkeys(RECORDED_POSE_ERROR, 0.0)))
     assert share <= 0.01
-    assert share < 0.5 * without  # the term is what keeps them static
+    # Measured 0.22 % against 9.7 %: the pose error terms are what keeps them static.
+    assert share < 0.1 * without
 
 
 @pytest.mark.slow
 def test_freiburg_first_2000_scans_mostly_static() -> None:
-    # Measured 1.2 % dynamic (target 1 %, not reached): see the module docstring of
-    # zcbf_gym.perception.pose_error and the report's "real recordings" section.
+    # Measured 0.48 % (17 % without the pose error terms; the report's "real recordings").
     scans = _scans("freiburg-079-corrected.log.gz", 2000)
     share, _ = _run(scans, _config(scans))
-    assert share <= 0.015
+    assert share <= 0.01

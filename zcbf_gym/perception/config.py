@@ -31,12 +31,17 @@ RECORDED_POSE_ERROR = {
     "pose_translation_error": 0.1,
     "pose_heading_error": 0.1,
     "pose_heading_error_per_metre": 0.02,
+    "pose_jitter": 0.01,
+    "pose_heading_jitter": 0.005,
 }
-"""Pose error settings for recorded (SLAM-corrected or /tf) poses of a moving robot.
-Measured (``python scripts/perception_report.py``, section "real recordings", with
-:meth:`PerceptionConfig.for_scan_period`): dynamic track-frames of the static buildings
-of the CARMEN logs freiburg-079 (first 2000 scans) 3.0 % without, 1.2 % with them; aces
-0.05 % and 0 %. Twice these gave 1.0 % on freiburg."""
+"""Pose error settings for recorded (SLAM-corrected or /tf) poses. Measured
+(``PYTHONPATH=. python scripts/perception_report.py --seeds 0 --recordings``, with
+:meth:`PerceptionConfig.for_scan_period`): dynamic track-frames of the static buildings of
+the CARMEN logs freiburg-079 (first 2000 scans) 3.0 % without them, 1.2 % with the
+motion-proportional terms only, 1.1 % with the jitter only, 0.5 % with both; aces 0.05 %
+and 0 %. On the stationary bag (no pose motion, only the jitter acts) the people stay
+dynamic (60 tracks dynamic for >= 2 s, 95 % of them at 0.3-2 m/s, against 57 and 96.5 %
+without)."""
 
 
 @dataclass(frozen=True)
@@ -184,6 +189,10 @@ class PerceptionConfig:
             the robot turned between the scans [-] (>= 0); 0 by default, as above.
         pose_heading_error_per_metre: standard deviation of the relative heading error per
             metre the robot drove between the scans [rad/m] (>= 0); 0 by default.
+        pose_jitter: standard deviation [m] (>= 0) of each pose's own translation error,
+            independent from scan to scan (scan matching noise, also while standing); 0 by
+            default (exact poses).
+        pose_heading_jitter: the same for the heading [rad] (>= 0); 0 by default.
         jerk_noise: spectral density of the white jerk driving the constant-acceleration
             model of an obstacle centre [m^2/s^5] (> 0).
         shape_noise: spectral density of the random walk of each semi-axis [m^2/s] (>= 0).
@@ -249,6 +258,8 @@ class PerceptionConfig:
     pose_translation_error: float = 0.0
     pose_heading_error: float = 0.0
     pose_heading_error_per_metre: float = 0.0
+    pose_jitter: float = 0.0
+    pose_heading_jitter: float = 0.0
     initial_velocity_std: float = 0.3
     initial_acceleration_std: float = 0.5
 
@@ -302,6 +313,8 @@ class PerceptionConfig:
             "pose_translation_error",
             "pose_heading_error",
             "pose_heading_error_per_metre",
+            "pose_jitter",
+            "pose_heading_jitter",
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"PerceptionConfig.{name} must be >= 0, got {getattr(self, name)}")

@@ -19,9 +19,14 @@ velocity, whatever the number of scans between the two:
 
 with ``u`` [m/s] and ``w`` [rad/s] the robot's translational and yaw rates over the last
 scan period, ``q`` the unit direction across the line of sight to the track and ``r`` its
-range. The evidence's information ``J`` becomes ``(I + J S_v)^-1 J`` (the information of
+range. On top of that each pose has an independent jitter (``sigma_j`` [m] and
+``sigma_h`` [rad], scan matching noise even while the robot stands: on freiburg-079 the
+standing robot's SLAM heading jumps by up to 0.025 rad between scans, which moved wall
+chunks 1.3 m away at "1-2 m/s"), which over the span ``s`` [s] between the two scans adds
+``2 (sigma_j^2 I + sigma_h^2 r^2 q q^T) / s^2``. The evidence's information ``J``
+becomes ``(I + J S_v)^-1 J`` (the information of
 ``v`` with the pose error added to its covariance; well defined for the rank-one ``J`` of
-a wall chunk, whose normal it keeps). A standing robot (the recorded bag) is unaffected.
+a wall chunk, whose normal it keeps). On a standing robot only the jitter acts.
 """
 
 from __future__ import annotations
@@ -46,22 +51,29 @@ def with_pose_error(
     sensor: np.ndarray,
     speed: float,
     yaw_rate: float,
-    translation_error: float,
-    heading_error: float,
-    heading_error_per_metre: float,
+    spans: np.ndarray,
+    errors: tuple[float, float, float, float, float],
 ) -> np.ndarray:
     """``information (r, 2, 2)`` [s^2/m^2] of velocities of tracks at ``centers (r, 2)``
-    [m] with the pose error of a sensor at ``sensor (2,)`` [m] moving at ``speed`` [m/s]
-    and ``yaw_rate`` [rad/s] added (module docstring); the input when the robot stands."""
-    sigma_translation = translation_error * speed
-    sigma_heading = heading_error * yaw_rate + heading_error_per_metre * speed
-    if information.shape[0] == 0 or (sigma_translation == 0.0 and sigma_heading == 0.0):
+    [m], measured over ``spans (r,)`` [s], with the pose error of a sensor at ``sensor
+    (2,)`` [m] moving at ``speed`` [m/s] and ``yaw_rate`` [rad/s] added (module
+    docstring). ``errors``: ``(translation share [-], heading per radian [-], heading per
+    metre [rad/m], translation jitter [m], heading jitter [rad])``. The input itself when
+    every term is zero."""
+    translation, heading, per_metre, jitter, heading_jitter = errors
+    sigma_translation = translation * speed
+    sigma_heading = heading * yaw_rate + per_metre * speed
+    if information.shape[0] == 0 or not (
+        sigma_translation or sigma_heading or jitter or heading_jitter
+    ):
         return information
+    # Two independent poses' jitter, over the span: 2 sigma^2 / span^2 in velocity terms.
+    per_span = 2.0 / (spans * spans)
+    s_translation = sigma_translation * sigma_translation + per_span * jitter * jitter
+    s_heading = sigma_heading * sigma_heading + per_span * heading_jitter * heading_jitter
     # Across the line of sight, scaled by the range: |lever| = r, so lever lever^T = r^2 q q^T.
     lever_x = -(centers[:, 1] - sensor[1])
     lever_y = centers[:, 0] - sensor[0]
-    s_translation = sigma_translation * sigma_translation
-    s_heading = sigma_heading * sigma_heading
     sxx = s_translation + s_heading * lever_x * lever_x
     sxy = s_heading * lever_x * lever_y
     syy = s_translation + s_heading * lever_y * lever_y

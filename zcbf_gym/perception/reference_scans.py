@@ -256,6 +256,25 @@ class ReferenceScans:
             valid[kalman],
         )
 
+    def evidence_spans(self, rows: np.ndarray, time: float) -> np.ndarray:
+        """Time ``(r,)`` [s] between now and the reference scan that :meth:`measure` (to be
+        called first, before :meth:`remember`) registered each of ``rows`` onto for the
+        evidence: the oldest kept scan in which the track was detected, else the oldest
+        kept (inf without any). The young rows' fallback onto the previous scan is not
+        seen here (the span is then over-estimated).
+
+        The same rule as both backends of :meth:`measure`, from the bookkeeping that both
+        keep (``_slot_times``, ``_kept_slots``, ``_cluster_history``).
+        """
+        span_slots = self.config.motion_span
+        ring = (self._slot + 1 + np.arange(span_slots)) % span_slots
+        usable = ring[self._kept_slots[ring] & (self._slot_times[ring] < time)]
+        if usable.shape[0] == 0 or rows.shape[0] == 0:
+            return np.full(rows.shape[0], np.inf)
+        detected = self._cluster_history[rows[:, None], usable] >= 0
+        oldest = np.where(detected.any(axis=1), usable[detected.argmax(axis=1)], usable[0])
+        return time - self._slot_times[oldest]
+
     def remember(self, rows: np.ndarray, cols: np.ndarray, surface: ScanSurface) -> None:
         """Store this scan as the newest registration reference (ring of motion_span):
         track row ``rows[i]`` was detected as cluster ``cols[i]`` of ``surface``."""

@@ -73,6 +73,13 @@ class TrackTable:
         self.evidence = MotionEvidence(config)
         self.filters = TrackFilters(config)
         self.references = ReferenceScans(config)
+        self._pose_errors = (
+            config.pose_translation_error,
+            config.pose_heading_error,
+            config.pose_heading_error_per_metre,
+            config.pose_jitter,
+            config.pose_heading_jitter,
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -160,7 +167,7 @@ class TrackTable:
         )
         self.time_registration = perf_counter() - start
         evidence_velocity, information, measured, velocity, covariance, registered = measurements
-        information = self._with_pose_error(information, matched, origin, dt)
+        information = self._with_pose_error(information, matched, origin, dt, rows, time)
         turned_static = self._classify(
             rows, matched, jumped, evidence_velocity, information, measured, dynamic
         )
@@ -213,25 +220,25 @@ class TrackTable:
         return np.where(self.is_dynamic, c.association_gate + extra, c.association_gate)
 
     def _with_pose_error(
-        self, information: np.ndarray, matched: np.ndarray, origin: np.ndarray | None, dt: float
+        self,
+        information: np.ndarray,
+        matched: np.ndarray,
+        origin: np.ndarray | None,
+        dt: float,
+        rows: np.ndarray,
+        time: float,
     ) -> np.ndarray:
-        """The evidence's information with the relative pose error of a moving sensor
+        """The evidence's information with the relative pose error of the sensor
         (:mod:`zcbf_gym.perception.pose_error`); ``origin`` must be the pose ``(3,)``."""
         if origin is None or origin.shape[0] < 3:
             return information
         speed, yaw_rate = robot_rates(origin, self._pose, dt)
         self._pose = origin.copy()
-        c = self.config
-        return with_pose_error(
-            information,
-            matched[:, :2],
-            origin,
-            speed,
-            yaw_rate,
-            c.pose_translation_error,
-            c.pose_heading_error,
-            c.pose_heading_error_per_metre,
-        )
+        errors = self._pose_errors
+        if not any(errors):
+            return information
+        spans = self.references.evidence_spans(rows, time)
+        return with_pose_error(information, matched[:, :2], origin, speed, yaw_rate, spans, errors)
 
     def _candidates(self, detections: np.ndarray, origin: np.ndarray | None) -> np.ndarray:
         """Indices (ascending) of the detections that may continue or start a track.
