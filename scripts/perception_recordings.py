@@ -2,8 +2,9 @@
 
 Replays the shared real recordings (``../shared/data`` next to the repository) through the
 perception as before this change ("main": the 10 Hz defaults with a fixed association
-gate, ``association_speed=0``), with the 10 Hz defaults ("10 Hz"), with ``for_scan_period`` only ("period") and with the config
-for the recording's own scan period and recorded poses ("after":
+gate, ``association_speed=0``), with the 10 Hz defaults ("10 Hz"), with
+``for_scan_period`` only ("period") and with the config for the recording's own scan
+period and recorded poses ("after":
 ``PerceptionConfig.for_scan_period(median period, **RECORDED_POSE_ERROR)``), interleaved
 scan by scan so that the timings compare:
 

@@ -35,13 +35,14 @@ RECORDED_POSE_ERROR = {
     "pose_heading_jitter": 0.005,
 }
 """Pose error settings for recorded (SLAM-corrected or /tf) poses. Measured
-(``PYTHONPATH=. python scripts/perception_report.py --seeds 0 --recordings``, with
-:meth:`PerceptionConfig.for_scan_period`): dynamic track-frames of the static buildings of
-the CARMEN logs freiburg-079 (first 2000 scans) 3.0 % without them, 1.2 % with the
-motion-proportional terms only, 1.1 % with the jitter only, 0.5 % with both; aces 0.05 %
-and 0 %. On the stationary bag (no pose motion, only the jitter acts) the people stay
-dynamic (60 tracks dynamic for >= 2 s, 95 % of them at 0.3-2 m/s, against 57 and 96.5 %
-without)."""
+(``PYTHONPATH=. python scripts/perception_report.py --seeds 0 --recordings``, section "real
+recordings", all with :meth:`PerceptionConfig.for_scan_period`): dynamic track-frames of
+the static buildings of the CARMEN logs freiburg-079 (first 2000 scans) 16.1 % without
+them, 0.48 % with them (22.3 % before either, at the 10 Hz defaults); aces 0.08 % and 0 %
+(2.7 % before). On the stationary bag (the robot stands, only the jitter acts) the people
+stay dynamic: 60 tracks dynamic for >= 2 s, 95.0 % of them at 0.3-2 m/s (57 and 96.5 %
+without), walls 99.6 % static (98.8 %). The jitter alone or the motion terms alone
+left 1.1 % and 1.2 % on freiburg (same command with the terms zeroed)."""
 
 
 @dataclass(frozen=True)
@@ -181,9 +182,9 @@ class PerceptionConfig:
             between two scans' poses, as a share of the robot's translation between them
             [-] (>= 0). The motion test adds the pose error to each track's evidence
             (:mod:`zcbf_gym.perception.pose_error`). 0 by default: exact poses (the
-            simulator; a standing robot is unaffected anyway), where any pose error term
-            delays slow movers (measured: 0.05 delayed the 0.09 m/s movers of
-            ``paper-dynamic`` from <= 1 s to 2.1 s). For recorded poses use
+            simulator), where any pose error term delays slow movers (measured with
+            ``tests/perception/test_accuracy_env.py``: 0.05 delayed the 0.09 m/s movers
+            of ``paper-dynamic`` from <= 1 s to 2.1 s). For recorded poses use
             :data:`RECORDED_POSE_ERROR`.
         pose_heading_error: standard deviation of the relative heading error per radian
             the robot turned between the scans [-] (>= 0); 0 by default, as above.
