@@ -3,8 +3,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+import importlib.util
 import math
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +16,17 @@ import pytest
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.perception import LocalPerception, PerceptionConfig
 from zcbf_gym.perception.association import associate
-from zcbf_gym.perception.config import SCAN_COUNT_SECONDS
+from zcbf_gym.perception.config import RECORDED_POSE_ERROR, SCAN_COUNT_SECONDS
 from zcbf_gym.perception.pose_error import robot_rates, with_pose_error
+
+_REPORT = Path(__file__).resolve().parents[2] / "scripts" / "perception_report.py"
+if "perception_report" in sys.modules:
+    report = sys.modules["perception_report"]
+else:
+    _spec = importlib.util.spec_from_file_location("perception_report", _REPORT)
+    report = importlib.util.module_from_spec(_spec)
+    sys.modules["perception_report"] = report
+    _spec.loader.exec_module(report)
 
 
 def _covariance(centers: np.ndarray, sensor: np.ndarray, st: float, sh: float) -> np.ndarray:
@@ -123,3 +136,28 @@ def test_slow_scans_warn_once_and_results_say_which_tracks_were_seen() -> None:
     assert len(caught) == 1 and "for_scan_period" in str(caught[0].message)
     assert seen.seen.all() and not seen.coasting.any() and seen.num_tracks >= 1
     assert coasting.coasting.all() and not coasting.seen.any()
+
+
+def _at_speed(velocities: np.ndarray, speed: float) -> np.ndarray:
+    norm = np.hypot(velocities[:, 0], velocities[:, 1])[:, None]
+    return np.where(norm > 0, velocities / np.maximum(norm, 1e-12) * speed, 0.0)
+
+
+@pytest.mark.parametrize(("seed", "speed"), [(0, 0.5), (1, 1.0)])
+def test_walking_obstacles_turn_dynamic_within_1s_next_to_a_fast_robot(
+    seed: int, speed: float
+) -> None:
+    # The recorded-pose settings must not buy static walls with missed people: the robot
+    # drives at 1 m/s (the held-out hallway recording's speed), the movers at walking pace.
+    # Measured: latencies 0.8/0.7/0.6 s at 0.5 m/s, 0.5/0.6/0.3 s at 1 m/s (seeds 0-2;
+    # 0.7/0.5/0.3 and the same without the pose error terms).
+    scene = report.make_scene("dynamic", seed)
+    scene = dataclasses.replace(
+        scene,
+        robot_speed=1.0,
+        circle_velocities=_at_speed(scene.circle_velocities, speed),
+        box_velocities=_at_speed(scene.box_velocities, speed),
+    )
+    metrics = report.run_scene(scene, PerceptionConfig(**RECORDED_POSE_ERROR), seed=seed)
+    assert len(metrics.latencies) >= 1 and max(metrics.latencies) <= 1.0 + 1e-9
+    assert metrics.static_share >= 0.98

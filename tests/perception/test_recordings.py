@@ -72,13 +72,13 @@ def test_freiburg_walls_stay_static_with_the_pose_error_term() -> None:
     share, _ = _run(scans, _config(scans))
     without, _ = _run(scans, _config(scans, **dict.fromkeys(RECORDED_POSE_ERROR, 0.0)))
     assert share <= 0.01
-    # Measured 0.22 % against 9.7 %: the pose error terms are what keeps them static.
+    # Measured 0.33 % against 9.7 %: the pose error terms are what keeps them static.
     assert share < 0.1 * without
 
 
 @pytest.mark.slow
 def test_freiburg_first_2000_scans_mostly_static() -> None:
-    # Measured 0.48 % (17 % without the pose error terms; the report's "real recordings").
+    # Measured 0.85 % (16 % without the pose error terms; the report's "real recordings").
     scans = _scans("freiburg-079-corrected.log.gz", 2000)
     share, _ = _run(scans, _config(scans))
     assert share <= 0.01

@@ -28,9 +28,9 @@ SCAN_COUNT_SECONDS = {
 scans)``; :meth:`PerceptionConfig.for_scan_period` turns the durations into counts."""
 
 RECORDED_POSE_ERROR = {
-    "pose_translation_error": 0.1,
-    "pose_heading_error": 0.1,
-    "pose_heading_error_per_metre": 0.02,
+    "pose_translation_error": 0.05,
+    "pose_heading_error": 0.05,
+    "pose_heading_error_per_metre": 0.01,
     "pose_jitter": 0.01,
     "pose_heading_jitter": 0.005,
 }
@@ -38,11 +38,12 @@ RECORDED_POSE_ERROR = {
 (``PYTHONPATH=. python scripts/perception_report.py --seeds 0 --recordings``, section "real
 recordings", all with :meth:`PerceptionConfig.for_scan_period`): dynamic track-frames of
 the static buildings of the CARMEN logs freiburg-079 (first 2000 scans) 16.1 % without
-them, 0.48 % with them (22.3 % before either, at the 10 Hz defaults); aces 0.08 % and 0 %
-(2.7 % before). On the stationary bag (the robot stands, only the jitter acts) the people
-stay dynamic: 60 tracks dynamic for >= 2 s, 95.0 % of them at 0.3-2 m/s (57 and 96.5 %
-without), walls 99.6 % static (98.8 %). The jitter alone or the motion terms alone
-left 1.1 % and 1.2 % on freiburg (same command with the terms zeroed)."""
+them, 0.85 % with them (22.3 % before either, at the 10 Hz defaults); aces 0.08 % and
+0.05 % (2.7 % before). On the stationary bag (the robot stands, only the jitter acts) the
+people stay dynamic: 60 tracks dynamic for >= 2 s, 95.0 % of them at 0.3-2 m/s (57 and
+96.5 % without), walls 99.6 % static (98.8 %). Twice the motion terms left 0.48 % on
+freiburg but missed a 0.3 m/s mover next to a robot at 1 m/s in the simulator scenes
+(``tests/perception/test_pose_error.py`` keeps movers at 0.5-1 m/s within 1 s there)."""
 
 
 @dataclass(frozen=True)
