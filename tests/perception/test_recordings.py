@@ -57,7 +57,10 @@ def test_aces_building_stays_static_and_the_backends_agree() -> None:
     scans = _scans("aces-corrected.log.gz", None)
     share, frames = _run(scans, _config(scans))
     assert share <= 0.01
-    _, reference = _run(scans, _config(scans, backend="numpy"))
+    _assert_same(frames, _run(scans, _config(scans, backend="numpy"))[1])
+
+
+def _assert_same(frames: list, reference: list) -> None:
     for (ids, dynamic, labels, ellipses), (ids_r, dynamic_r, labels_r, ellipses_r) in zip(
         frames, reference, strict=True
     ):
@@ -69,7 +72,9 @@ def test_aces_building_stays_static_and_the_backends_agree() -> None:
 
 def test_freiburg_walls_stay_static_with_the_pose_error_term() -> None:
     scans = _scans("freiburg-079-corrected.log.gz", 400)
-    share, _ = _run(scans, _config(scans))
+    share, frames = _run(scans, _config(scans))
+    # 4 Hz: motion_span 2, so the evidence spans differ between tracks (and backends agree).
+    _assert_same(frames, _run(scans, _config(scans, backend="numpy"))[1])
     without, _ = _run(scans, _config(scans, **dict.fromkeys(RECORDED_POSE_ERROR, 0.0)))
     assert share <= 0.01
     # Measured 0.33 % against 9.7 %: the pose error terms are what keeps them static.

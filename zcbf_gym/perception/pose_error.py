@@ -32,8 +32,53 @@ a wall chunk, whose normal it keeps). On a standing robot only the jitter acts.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
+
+from zcbf_gym.perception.config import PerceptionConfig
+
+
+class PoseErrorModel:
+    """The pose error settings of a config and the sensor's last pose, for
+    :meth:`apply` once per scan (:class:`~zcbf_gym.perception.tracking.TrackTable`).
+
+    Args:
+        config: the perception parameters (``pose_*``).
+    """
+
+    def __init__(self, config: PerceptionConfig) -> None:
+        self.errors = (
+            config.pose_translation_error,
+            config.pose_heading_error,
+            config.pose_heading_error_per_metre,
+            config.pose_jitter,
+            config.pose_heading_jitter,
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """No last pose."""
+        self._pose: np.ndarray | None = None
+
+    def apply(
+        self,
+        information: np.ndarray,
+        centers: np.ndarray,
+        pose: np.ndarray | None,
+        dt: float,
+        spans: Callable[[], np.ndarray],
+    ) -> np.ndarray:
+        """:func:`with_pose_error` for the sensor at ``pose (3,)`` (``None`` or a position
+        ``(2,)``: no pose error), ``dt`` [s] after the last one; ``spans()`` gives the
+        evidence's spans [s] (asked only when a term is set)."""
+        if pose is None or pose.shape[0] < 3:
+            return information
+        speed, yaw_rate = robot_rates(pose, self._pose, dt)
+        self._pose = pose.copy()
+        if not any(self.errors):
+            return information
+        return with_pose_error(information, centers, pose, speed, yaw_rate, spans(), self.errors)
 
 
 def robot_rates(pose: np.ndarray, previous: np.ndarray | None, dt: float) -> tuple[float, float]:

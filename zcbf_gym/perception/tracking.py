@@ -43,7 +43,7 @@ from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.kernels import kalman as kalman_kernels
 from zcbf_gym.perception.kernels import tracking as kernels
 from zcbf_gym.perception.motion import MotionEvidence
-from zcbf_gym.perception.pose_error import robot_rates, with_pose_error
+from zcbf_gym.perception.pose_error import PoseErrorModel
 from zcbf_gym.perception.reference_scans import ReferenceScans
 from zcbf_gym.perception.surfaces import ScanSurface
 from zcbf_gym.perception.track_filter import TrackFilters
@@ -73,20 +73,14 @@ class TrackTable:
         self.evidence = MotionEvidence(config)
         self.filters = TrackFilters(config)
         self.references = ReferenceScans(config)
-        self._pose_errors = (
-            config.pose_translation_error,
-            config.pose_heading_error,
-            config.pose_heading_error_per_metre,
-            config.pose_jitter,
-            config.pose_heading_jitter,
-        )
+        self.pose_error = PoseErrorModel(config)
         self.reset()
 
     def reset(self) -> None:
         """Forget every track and restart ids at 0."""
         self._next_id = 0
         self._time: float | None = None
-        self._pose: np.ndarray | None = None
+        self.pose_error.reset()
         self.ids = np.zeros(0, dtype=np.int64)
         self.ellipses = np.zeros((0, 5))
         self.is_dynamic = np.zeros(0, dtype=bool)
@@ -167,7 +161,14 @@ class TrackTable:
         )
         self.time_registration = perf_counter() - start
         evidence_velocity, information, measured, velocity, covariance, registered = measurements
-        information = self._with_pose_error(information, matched, origin, dt, rows, time)
+        # The pose error of a moving sensor (origin is then the pose (3,)).
+        information = self.pose_error.apply(
+            information,
+            matched[:, :2],
+            origin,
+            dt,
+            lambda: self.references.evidence_spans(rows, time),
+        )
         turned_static = self._classify(
             rows, matched, jumped, evidence_velocity, information, measured, dynamic
         )
@@ -218,27 +219,6 @@ class TrackTable:
         if extra == 0.0 or not self.is_dynamic.any():
             return c.association_gate
         return np.where(self.is_dynamic, c.association_gate + extra, c.association_gate)
-
-    def _with_pose_error(
-        self,
-        information: np.ndarray,
-        matched: np.ndarray,
-        origin: np.ndarray | None,
-        dt: float,
-        rows: np.ndarray,
-        time: float,
-    ) -> np.ndarray:
-        """The evidence's information with the relative pose error of the sensor
-        (:mod:`zcbf_gym.perception.pose_error`); ``origin`` must be the pose ``(3,)``."""
-        if origin is None or origin.shape[0] < 3:
-            return information
-        speed, yaw_rate = robot_rates(origin, self._pose, dt)
-        self._pose = origin.copy()
-        errors = self._pose_errors
-        if not any(errors):
-            return information
-        spans = self.references.evidence_spans(rows, time)
-        return with_pose_error(information, matched[:, :2], origin, speed, yaw_rate, spans, errors)
 
     def _candidates(self, detections: np.ndarray, origin: np.ndarray | None) -> np.ndarray:
         """Indices (ascending) of the detections that may continue or start a track.
