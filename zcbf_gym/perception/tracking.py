@@ -212,8 +212,11 @@ class TrackTable:
         dynamic tracks grown at ``association_speed`` for the time beyond ``scan_period``
         (a late or dropped scan). Static tracks keep ``d_max``: they do not move, and a
         wider gate would let wall chunks swap detections (measured on the CARMEN log aces,
-        0.5 Hz at the 10 Hz defaults: one gate for all raised the dynamic track-frames
-        from 0.05 % to 5.4 %)."""
+        0.5 Hz, at the 10 Hz defaults with pose error terms 0.05/0.05/0.01: one grown gate
+        for all raised the dynamic track-frames from 0.05 % to 5.4 %). Even so, at the
+        10 Hz defaults on a slow sensor the grown gates of wrongly dynamic wall chunks cost
+        a little (aces 2.7 -> 3.5 %, freiburg-079 22.3 -> 23.7 %, ``perception_report.py
+        --recordings``): build the config with ``for_scan_period`` (the warning says so)."""
         c = self.config
         extra = c.association_speed * max(dt - c.scan_period, 0.0)
         if extra == 0.0 or not self.is_dynamic.any():
