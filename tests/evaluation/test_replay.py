@@ -6,6 +6,7 @@ import csv
 import json
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -107,3 +108,19 @@ def test_replay_command_writes_the_summary_and_names_bad_input(
     with pytest.raises(SystemExit) as exit_info:
         main(["replay", str(moving_robot_bag), "--command", "fast"])
     assert exit_info.value.code == 2
+
+
+def test_the_config_follows_the_recording(moving_robot_bag: Path, tmp_path: Path) -> None:
+    from zcbf_gym.evaluation.replay import recording_config
+    from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
+    from zcbf_gym.perception.recording import read_recording
+
+    scans = list(read_recording(moving_robot_bag))
+    config = recording_config(scans, any_pose=True, backend="numpy")
+    assert config.scan_period == pytest.approx(0.1)
+    assert config.backend == "numpy"
+    assert config.pose_jitter == RECORDED_POSE_ERROR["pose_jitter"]
+    # Without recorded poses and at 10 Hz: the defaults.
+    plain = recording_config(scans, any_pose=False)
+    assert plain.scan_period == pytest.approx(0.1)
+    assert replace(plain, scan_period=0.1) == PerceptionConfig.for_scan_period(0.1)

@@ -9,9 +9,11 @@ writes ``scans.csv`` (one row per scan: points, clusters, tracks, dynamic tracks
 extra, ``tracks.png`` and ``tracks.gif``: the scan points with the tracked ellipses, green
 static and red dynamic.
 
-A recording without any pose (the shared bag of a standing robot) is replayed at
-``default_pose``; in a recording with poses, a scan whose pose is missing (before the
-first transform, in a gap) is skipped and counted.
+The perception is configured for the recording (:func:`recording_config`: its scan
+period, and pose-error terms for recorded poses). A recording without any pose (the
+shared bag of a standing robot) is replayed at ``default_pose``; in a recording with
+poses, a scan whose pose is missing (before the first transform, in a gap) is skipped and
+counted.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
-from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
 from zcbf_gym.perception.pipeline import LocalPerception
 from zcbf_gym.perception.recording import RecordedScan, read_recording
 from zcbf_gym.perception.types import PerceptionResult
@@ -69,13 +71,15 @@ def replay(
     figures: bool = True,
     frames: int = 150,
     reader_options: dict[str, Any] | None = None,
+    backend: str = "numba",
 ) -> ReplayReport:
     """Run every scan of the recording at ``path`` through the perception; write to ``out``.
 
     Args:
         path: a ROS bag or CARMEN log.
         out: output folder (created).
-        config: perception parameters (``PerceptionConfig()`` when ``None``).
+        config: perception parameters; ``None`` builds them for the recording
+            (:func:`recording_config`).
         robot: the robot for the filter (needed with ``command``).
         command: a constant nominal ``(v [m/s], w [rad/s])`` to filter, or ``None`` for
             perception only.
@@ -84,17 +88,19 @@ def replay(
         figures: write ``tracks.png`` and ``tracks.gif`` (needs matplotlib and pillow).
         frames: most animation frames (>= 1); scans are subsampled evenly to fit.
         reader_options: keywords for the reader (e.g. ``{"world_frame": "map"}``).
+        backend: the perception backend of a config built here.
     """
     if max_scans is not None and (isinstance(max_scans, bool) or max_scans < 1):
         raise ValueError(f"max_scans must be an int >= 1 or None, got {max_scans!r}")
     if command is not None and robot is None:
         raise ValueError("robot is needed to filter a command")
-    config = PerceptionConfig() if config is None else config
     scans = list(_first(read_recording(path, **(reader_options or {})), max_scans))
     if not scans:
         raise ValueError(f"{path} holds no scans")
-    step = _stepper(config, robot, command)
     any_pose = any(s.pose is not None for s in scans)
+    if config is None:
+        config = recording_config(scans, any_pose, backend)
+    step = _stepper(config, robot, command)
     start_stamp = scans[0].stamp
     rows, frames_kept, skipped = [], [], 0
     keep_every = max(1, len(scans) // max(1, frames))
@@ -116,6 +122,21 @@ def replay(
 
         write_figures(out, frames_kept)
     return ReplayReport(out=out, summary=summary, rows=rows)
+
+
+def recording_config(
+    scans: list[RecordedScan], any_pose: bool, backend: str = "numba"
+) -> PerceptionConfig:
+    """Perception parameters for a recording: its median scan period
+    (:meth:`PerceptionConfig.for_scan_period`, so a 4 Hz or 0.5 Hz log keeps the 10 Hz
+    defaults' durations) and, where the poses are recorded ones (SLAM, odometry, /tf),
+    the pose-error terms of :data:`~zcbf_gym.perception.config.RECORDED_POSE_ERROR`."""
+    stamps = np.array([s.stamp for s in scans])
+    steps = np.diff(stamps)
+    steps = steps[steps > 0.0]
+    period = float(np.median(steps)) if steps.size else PerceptionConfig().scan_period
+    overrides: dict[str, Any] = dict(RECORDED_POSE_ERROR) if any_pose else {}
+    return PerceptionConfig.for_scan_period(period, backend=backend, **overrides)
 
 
 def _first(scans: Any, limit: int | None) -> Any:

@@ -64,7 +64,6 @@ def run_replay(args: argparse.Namespace) -> int:
     from zcbf_gym.common import ROBOT_PRESETS
     from zcbf_gym.evaluation.command import check_out, fail
     from zcbf_gym.evaluation.replay import replay
-    from zcbf_gym.perception.config import PerceptionConfig
 
     path = Path(args.recording)
     if args.robot not in ROBOT_PRESETS:
@@ -79,7 +78,7 @@ def run_replay(args: argparse.Namespace) -> int:
         report = replay(
             path,
             args.out,
-            config=PerceptionConfig(backend=args.backend),
+            backend=args.backend,
             robot=ROBOT_PRESETS[args.robot],
             command=args.command,
             max_scans=args.max_scans,
