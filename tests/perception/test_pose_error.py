@@ -104,6 +104,8 @@ def test_for_scan_period_keeps_the_durations(period: float) -> None:
         assert config == PerceptionConfig(motion_chi2=9.0)
     with pytest.raises(ValueError, match="scan_period"):
         PerceptionConfig.for_scan_period(0.0)
+    with pytest.raises(TypeError, match="scan_period"):
+        PerceptionConfig.for_scan_period("0.1")  # type: ignore[arg-type]
 
 
 def test_per_track_gates_are_the_same_in_both_backends() -> None:

@@ -367,10 +367,11 @@ class PerceptionConfig:
         (also the counts).
 
         Raises:
-            ValueError: ``scan_period`` is not a finite number > 0.
+            TypeError: ``scan_period`` is not a real number.
+            ValueError: ``scan_period`` is not finite and > 0.
         """
         if isinstance(scan_period, bool) or not isinstance(scan_period, (int, float)):
-            raise ValueError(f"scan_period must be a number > 0 [s], got {scan_period!r}")
+            raise TypeError(f"scan_period must be a number > 0 [s], got {scan_period!r}")
         if not (math.isfinite(scan_period) and scan_period > 0.0):
             raise ValueError(f"scan_period must be finite and > 0 [s], got {scan_period}")
         counts = {
