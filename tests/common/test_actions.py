@@ -43,6 +43,7 @@ REFUSED = [
     (0.5, ValueError, "shape"),
     ([np.nan, 0.0], ValueError, "finite"),
     (np.array([0.0, -np.inf]), ValueError, "finite"),
+    ([10**400, 0], ValueError, "finite"),  # found by tests/fuzz: was an OverflowError
 ]
 
 

@@ -42,6 +42,7 @@ def test_to_points_in_sensor_and_world_frames():
         ({"range_min": -0.1}, "range_min"),
         ({"range_max": 0.05}, "range_max"),
         ({"angle_min": np.nan}, "angle_min"),
+        ({"range_max": 10**400}, "range_max"),  # found by tests/fuzz: was an OverflowError
     ],
 )
 def test_malformed_scans_name_the_field(kwargs, field):

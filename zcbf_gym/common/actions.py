@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from zcbf_gym.common.reals import as_float
+
 ACTION_SHAPE = (2,)
 _REAL_KINDS = "iuf"  # signed and unsigned ints, floats; not bool, complex, str, object
 
@@ -41,7 +43,7 @@ def validate_action(action: Any, owner: str = "action") -> np.ndarray:
                 )
         if len(action) != 2:
             raise ValueError(f"{owner} must have shape {ACTION_SHAPE}, got ({len(action)},)")
-        first, second = float(action[0]), float(action[1])
+        first, second = as_float(action[0]), as_float(action[1])
     else:
         array = np.asarray(action)
         if array.dtype.kind not in _REAL_KINDS:

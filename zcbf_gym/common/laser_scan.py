@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from zcbf_gym.common.reals import is_finite
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +47,7 @@ class LaserScan:
                 value, bool
             ):
                 raise TypeError(f"LaserScan.{name} must be a real number, got {value!r}")
-            if not math.isfinite(value):  # math, not numpy: ~0.7 us less per field
+            if not is_finite(value):  # math, not numpy: ~0.7 us less per field
                 raise ValueError(f"LaserScan.{name} must be finite, got {value}")
             object.__setattr__(self, name, float(value))
         if self.angle_increment == 0.0:

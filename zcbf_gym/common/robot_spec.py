@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from zcbf_gym.common.reals import as_float
+
 SPEC_LIMITS: dict[str, float] = {"radius": 2.0, "v_max": 10.0, "w_max": 20.0}
 """Upper bounds of :class:`RobotSpec`'s radius [m], v_max [m/s] and w_max [rad/s]."""
 
@@ -16,7 +18,7 @@ def _real(name: str, value: object) -> float:
     """``value`` as a finite float, or a TypeError/ValueError naming ``RobotSpec.<name>``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"RobotSpec.{name} must be a real number, got {value!r}")
-    result = float(value)
+    result = as_float(value)
     if not math.isfinite(result):
         raise ValueError(f"RobotSpec.{name} must be finite, got {result}")
     return result

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
+from zcbf_gym.common.reals import is_finite
 from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.control.validation import require_int
@@ -14,6 +14,17 @@ from zcbf_gym.perception.config import BACKENDS, PerceptionConfig
 
 BACKUP_MPC_TOLERANCE = 1e-4
 """Default solver tolerance of the backup MPC (see ``FilterConfig.mpc``)."""
+
+INT_RANGES: dict[str, tuple[int, int]] = {
+    "max_active": (1, 1024),
+    "qp_max_iter": (1, 10**7),
+    "mpc_max_obstacles": (1, 64),
+    "detour_directions": (4, 3600),
+}
+"""Allowed ``[low, high]`` of FilterConfig's counts. The upper bounds are far beyond use
+(defaults 16, 4000, 8, 36) and refuse typos: the QP is allocated with ``max_active`` rows
+and the backup MPC compiled with ``mpc_max_obstacles`` slots when the filter is built, and
+OSQP's iteration limit is a C int."""
 
 
 @dataclass(frozen=True)
@@ -42,13 +53,13 @@ class FilterConfig:
             Larger lets the robot approach faster; ``gamma dt`` well below 1 keeps the
             discrete-time behaviour close to the continuous one.
         distance_model: ``"radial"`` (the paper) or ``"exact"`` (signed point-to-ellipse).
-        max_active: padded CBF rows in the QP (>= 1); beyond it the most critical obstacles
-            (smallest ``h_hat``) are kept.
+        max_active: padded CBF rows in the QP (in [1, 1024], :data:`INT_RANGES`); beyond
+            it the most critical obstacles (smallest ``h_hat``) are kept.
         input_weights: weights of ``(v, w)`` in the QP objective (> 0), physical units.
         qp_eps_abs: OSQP absolute tolerance (> 0). OSQP's default 1e-3 violated the CBF
             condition by up to 2.4e-3 here; with 1e-6 and polishing it holds to 1e-6.
         qp_eps_rel: OSQP relative tolerance (> 0).
-        qp_max_iter: OSQP iteration limit (>= 1).
+        qp_max_iter: OSQP iteration limit (in [1, 1e7]).
         qp_polish: OSQP solution polishing.
         feasibility_tolerance: largest accepted constraint violation of a QP answer (> 0);
             larger sends the step to the fallback LP.
@@ -75,7 +86,7 @@ class FilterConfig:
             failed (a failure drops the warm start, so each next solve was cold again) and
             the robot never reached the goal. ``MPCConfig(jit=True)`` compiles the problem
             (1.7 ms per solve measured, after an ~18 s build).
-        mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the tracks with the
+        mpc_max_obstacles: ellipse slots of the backup MPC (in [1, 64]); the tracks with the
             smallest barrier values go in (``"mpc-max-obstacles"`` in the caps when some are
             left out). Unused slots still cost: with 5 obstacles a solver with 8 slots took
             1.33x and one with 12 slots 1.70x the time of one with 5 (``SafeMPC``, horizon
@@ -83,7 +94,7 @@ class FilterConfig:
             the paper's scenes.
         detour_reach: distance [m] (> 0) of the free waypoint the stuck robot's backup MPC
             heads for instead of the goal (``cbf-zone`` with a goal; see :mod:`detour`).
-        detour_directions: rays the detour planner tries (>= 4).
+        detour_directions: rays the detour planner tries (in [4, 3600]).
     """
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
@@ -153,16 +164,15 @@ class FilterConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise TypeError(f"FilterConfig.{name} must be a float, got {value!r}")
-            ok = math.isfinite(value) and (value >= low if inclusive else value > low)
+            ok = is_finite(value) and (value >= low if inclusive else value > low)
             if not ok:
                 bound = ">=" if inclusive else ">"
                 raise ValueError(
                     f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
                 )
             object.__setattr__(self, name, float(value))
-        require_int("FilterConfig", "detour_directions", self.detour_directions, 4)
-        for name in ("max_active", "qp_max_iter", "mpc_max_obstacles"):
-            require_int("FilterConfig", name, getattr(self, name), 1)
+        for name, (low, high) in INT_RANGES.items():
+            require_int("FilterConfig", name, getattr(self, name), low, high)
         if self.blend_profile not in BLEND_PROFILES:
             raise ValueError(
                 f"FilterConfig.blend_profile must be one of {BLEND_PROFILES}, "
@@ -174,7 +184,7 @@ class FilterConfig:
                 f"got {self.distance_model!r}"
             )
         weights = tuple(self.input_weights)
-        if len(weights) != 2 or not all(math.isfinite(w) and w > 0 for w in weights):
+        if len(weights) != 2 or not all(is_finite(w) and w > 0 for w in weights):
             raise ValueError(
                 f"FilterConfig.input_weights must be two finite values > 0, got {weights}"
             )

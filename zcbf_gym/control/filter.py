@@ -200,7 +200,8 @@ class SafetyFilter:
                 to make the backup track ``u_nom`` (a predictive safety filter).
 
         Raises:
-            TypeError: ``scan`` is not a LaserScan.
+            TypeError: ``scan`` is not a LaserScan, or a vector holds strings, booleans,
+                complex numbers or objects.
             ValueError: bad shapes, non-finite values, or time going backwards.
         """
         start = _time.perf_counter()

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
+from zcbf_gym.common.reals import as_float, is_finite
 from zcbf_gym.envs.generator import GeneratorConfig
 
 ENV_ARGUMENTS = frozenset(
@@ -57,7 +58,7 @@ class RewardConfig:
             value = getattr(self, item.name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
                 raise TypeError(f"RewardConfig.{item.name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value < 0:
+            if not is_finite(value) or value < 0:
                 raise ValueError(f"RewardConfig.{item.name} must be finite and >= 0, got {value}")
             object.__setattr__(self, item.name, float(value))
 
@@ -65,7 +66,7 @@ class RewardConfig:
 def positive_arg(name: str, value: Any, upper: float = math.inf) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
         raise TypeError(f"NavigationEnv {name} must be a number, got {value!r}")
-    value = float(value)
+    value = as_float(value)
     if not (0.0 < value <= upper):
         raise ValueError(f"NavigationEnv {name} must be in (0, {upper}], got {value}")
     return value

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from zcbf_gym.common.reals import as_float
 from zcbf_gym.envs.free_space import MAX_GRID_CELLS, grid_cells
 from zcbf_gym.envs.obstacle_draws import MOTION_KINDS, SHAPE_KINDS
 from zcbf_gym.envs.scenario import MAX_OBSTACLE_SPEED, Arena
@@ -179,7 +180,7 @@ class GeneratorConfig:
             value = getattr(self, name)
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
                 raise TypeError(f"GeneratorConfig.{name} must be a number, got {value!r}")
-            value = float(value)
+            value = as_float(value)
             if not math.isfinite(value) or value < 0.0 or (strict and value == 0.0):
                 bound = "> 0" if strict else ">= 0"
                 raise ValueError(f"GeneratorConfig.{name} must be finite and {bound}, got {value}")

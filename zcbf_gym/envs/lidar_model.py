@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zcbf_gym.common import LaserScan
+from zcbf_gym.common.reals import is_finite
 from zcbf_gym.envs.world import World
 
 TWO_PI = 2.0 * math.pi
@@ -85,7 +86,7 @@ class LidarConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
                 raise TypeError(f"LidarConfig.{name} must be a real number, got {value!r}")
-            if not math.isfinite(value):
+            if not is_finite(value):
                 raise ValueError(f"LidarConfig.{name} must be finite, got {value}")
         if not 0.0 < self.fov <= TWO_PI + 1e-12:
             raise ValueError(f"LidarConfig.fov must be in (0, 2 pi] [rad], got {self.fov}")

@@ -23,6 +23,8 @@ import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
+from zcbf_gym.common.reals import as_float
+
 Vec2 = tuple[float, float]
 Region = tuple[float, float, float, float]
 
@@ -37,7 +39,7 @@ def _real(owner: str, name: str, value: Any, *, finite: bool = True) -> float:
     """``value`` as a float; TypeError for non-numbers (and bools), ValueError for inf/NaN."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
-    result = float(value)
+    result = as_float(value)
     if finite and not math.isfinite(result):
         raise ValueError(f"{owner}.{name} must be finite, got {result}")
     return result

@@ -8,19 +8,28 @@ says why it was chosen; ``scripts/perception_report.py`` measures the consequenc
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
+from zcbf_gym.common.reals import is_finite
 from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 
 BACKENDS = ("numba", "numpy")
 """Implementations of the per-scan hot path: compiled kernels or the numpy reference."""
+MAX_COUNT = 2**31 - 1
+"""Largest value of an int field: the kernels take them as machine integers."""
+MAX_SCANS = 1000
+"""Largest ``motion_window`` / ``motion_span`` (100 s at 10 Hz): every track keeps arrays
+that long."""
 
 
 @dataclass(frozen=True)
 class PerceptionConfig:
     """All parameters of :class:`~zcbf_gym.perception.pipeline.LocalPerception`.
+
+    Every int field is at most :data:`MAX_COUNT`, ``motion_window`` and ``motion_span`` at
+    most :data:`MAX_SCANS`: larger values are typos that would crash or exhaust memory
+    inside the control loop rather than here.
 
     Args:
         backend: ``"numba"`` (compiled kernels of :mod:`zcbf_gym.perception.kernels`, the
@@ -214,7 +223,7 @@ class PerceptionConfig:
             elif item.type == "float":
                 if not isinstance(value, (int, float)) or isinstance(value, bool):
                     raise TypeError(f"PerceptionConfig.{item.name} must be a float, got {value!r}")
-                if not math.isfinite(value):
+                if not is_finite(value):
                     raise ValueError(f"PerceptionConfig.{item.name} must be finite, got {value}")
                 object.__setattr__(self, item.name, float(value))
         positive = (
@@ -257,6 +266,13 @@ class PerceptionConfig:
                 raise ValueError(
                     f"PerceptionConfig.{name} must be >= {lowest}, got {getattr(self, name)}"
                 )
+        for item in fields(self):
+            highest = MAX_SCANS if item.name in ("motion_window", "motion_span") else MAX_COUNT
+            if item.type == "int" and getattr(self, item.name) > highest:
+                raise ValueError(
+                    f"PerceptionConfig.{item.name} must be <= {highest}, "
+                    f"got {getattr(self, item.name)}"
+                )
         if self.motion_min_scans > self.motion_window:
             raise ValueError(
                 "PerceptionConfig.motion_min_scans must be <= motion_window "
@@ -287,7 +303,7 @@ class PerceptionConfig:
             raise TypeError(
                 f"PerceptionConfig.max_segment_length must be a float or None, got {value!r}"
             )
-        if not (math.isfinite(value) and value >= 0.0):
+        if not (is_finite(value) and value >= 0.0):
             raise ValueError(
                 "PerceptionConfig.max_segment_length must be finite and >= 0 (0 disables), "
                 f"got {value}"

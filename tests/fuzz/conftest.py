@@ -1,0 +1,24 @@
+"""Hypothesis profiles of the fuzz suite: ``ci`` (default here) and ``long``.
+
+``python -m pytest tests/fuzz`` runs the short, derandomized ``ci`` profile (the CI run:
+the same examples every time, no deadline since the machine's load varies);
+``python -m pytest tests/fuzz --hypothesis-profile=long`` runs >= 100,000 examples in
+total, with a random seed (a fresh search each run; hypothesis prints the seed and the
+minimal failing example). Each property takes :func:`fuzz_settings` ``(weight)``: its
+share of the profile's ``max_examples`` (the slow ones, such as the MPC methods, less).
+The profiles are applied per test, not loaded globally, so the rest of the suite keeps
+its own settings.
+"""
+
+from __future__ import annotations
+
+from hypothesis import HealthCheck, settings
+
+_COMMON = {
+    "deadline": None,
+    "suppress_health_check": (HealthCheck.too_slow, HealthCheck.data_too_large),
+    "print_blob": True,
+    "database": None,  # no .hypothesis folder in the repo; a failure prints its blob
+}
+settings.register_profile("ci", max_examples=20, derandomize=True, **_COMMON)
+settings.register_profile("long", max_examples=10_000, derandomize=False, **_COMMON)
