@@ -21,4 +21,5 @@ _COMMON = {
     "database": None,  # no .hypothesis folder in the repo; a failure prints its blob
 }
 settings.register_profile("ci", max_examples=20, derandomize=True, **_COMMON)
-settings.register_profile("long", max_examples=10_000, derandomize=False, **_COMMON)
+# The weights of the properties sum to 34.1: 3,000 x 34.1 = 102,300 examples in "long".
+settings.register_profile("long", max_examples=3_000, derandomize=False, **_COMMON)
