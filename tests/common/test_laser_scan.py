@@ -53,3 +53,9 @@ def test_malformed_scans_name_the_field(kwargs, field):
 def test_ranges_must_be_one_dimensional():
     with pytest.raises(ValueError, match="1-D"):
         make_scan([[1.0, 2.0]])
+
+
+def test_ranges_beyond_the_float_range_are_a_value_error():
+    # Found by tests/fuzz: np.array([10**400], dtype=float) raised OverflowError.
+    with pytest.raises(ValueError, match=r"LaserScan\.ranges"):
+        LaserScan(0.0, 0.1, 0.0, 5.0, [1.0, 10**400])

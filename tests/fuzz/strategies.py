@@ -104,7 +104,7 @@ def poses(max_coordinate: float = 1e6) -> st.SearchStrategy[np.ndarray]:
 def time_sequences(draw: st.DrawFn, n: int) -> list[float]:
     """``n`` non-decreasing stamps: equal, tiny and huge steps, ROS-like offsets."""
     start = draw(st.sampled_from((0.0, 1.7e9, 1e-300)) | st.floats(0.0, 1e9))
-    steps = st.sampled_from((0.0, 1e-9, 0.1, 1e3)) | st.floats(0.0, 10.0)
+    steps = st.sampled_from((0.0, 1e-9, 0.1, 1e3, 1e6)) | st.floats(0.0, 10.0)
     times = [start]
     for _ in range(n - 1):
         times.append(times[-1] + draw(steps))

@@ -35,6 +35,7 @@ from zcbf_gym.perception.config import PerceptionConfig
 
 gym.register_envs(zcbf_gym)
 DOCUMENTED = (ValueError, TypeError)
+WITH_FILES = (*DOCUMENTED, FileNotFoundError)  # a scenario path that does not exist
 
 
 @st.composite
@@ -46,11 +47,11 @@ def config_kwargs(draw, cls: type) -> dict:
     return {name: draw(field_values(defaults[name])) for name in names}
 
 
-def constructs_or_refuses(build) -> object | None:
+def constructs_or_refuses(build, documented: tuple = DOCUMENTED) -> object | None:
     """``build()``, or None if it raised a documented error; anything else propagates."""
     try:
         return build()
-    except DOCUMENTED:
+    except documented:
         return None
 
 
@@ -132,9 +133,11 @@ def test_env_kwargs_refuse_bad_values(kwargs, via_make) -> None:
         # gym.make reads render_mode itself first (and crashes with AttributeError on a
         # non-str one: gymnasium's registration, not this package), so only strings there.
         if via_make and isinstance(kwargs.get("render_mode"), (str, type(None))):
-            env = constructs_or_refuses(lambda: gym.make("zcbf_gym/Navigation-v0", **kwargs))
+            env = constructs_or_refuses(
+                lambda: gym.make("zcbf_gym/Navigation-v0", **kwargs), WITH_FILES
+            )
         else:
-            env = constructs_or_refuses(lambda: NavigationEnv(**kwargs))
+            env = constructs_or_refuses(lambda: NavigationEnv(**kwargs), WITH_FILES)
     if env is not None:
         env.close()
 

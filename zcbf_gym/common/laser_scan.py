@@ -36,7 +36,12 @@ class LaserScan:
     ranges: np.ndarray = field(repr=False)
 
     def __post_init__(self) -> None:
-        ranges = np.array(self.ranges, dtype=np.float64)
+        try:
+            ranges = np.array(self.ranges, dtype=np.float64)
+        except OverflowError:  # a Python int beyond the float range
+            raise ValueError(
+                "LaserScan.ranges must be float64 numbers, got an int too large"
+            ) from None
         if ranges.ndim != 1:
             raise ValueError(f"LaserScan.ranges must be 1-D, got shape {ranges.shape}")
         ranges.flags.writeable = False
