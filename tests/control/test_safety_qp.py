@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import warnings
 
 import numpy as np
 import pytest
@@ -145,3 +146,12 @@ def test_projection_stays_in_the_input_set() -> None:
         assert np.all(A @ projected <= b + 1e-15)
         if np.all(A @ u <= b):
             np.testing.assert_array_equal(projected, u)
+
+
+def test_projection_of_a_subnormal_component_warns_nothing() -> None:
+    # Found by tests/fuzz: b / load overflowed (a RuntimeWarning) in the rows np.where drops.
+    A, b = BURGER.input_set
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        projected = project_to_input_set(np.array([1.0, 5e-324]), A, b)
+    assert np.all(A @ projected <= b) and projected[0] == pytest.approx(BURGER.v_max)

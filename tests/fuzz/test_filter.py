@@ -9,7 +9,6 @@ property also requires that neither guard fired.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from fuzz.profiles import fuzz_settings
 from fuzz.strategies import scan_sequences
 from hypothesis import given
@@ -59,8 +58,9 @@ def run(safety: SafetyFilter, steps, u_noms, goal) -> list:
     ]
 
 
-@pytest.mark.parametrize("method", list(METHOD_WEIGHTS))
-def test_filter_returns_admissible_inputs(method) -> None:
+def admissible_inputs_test(method: str):
+    """The property for one method, its own test (so hypothesis reports its statistics)."""
+
     @fuzz_settings(METHOD_WEIGHTS[method])
     @given(
         robot=st.sampled_from(sorted(ROBOTS)),
@@ -68,14 +68,21 @@ def test_filter_returns_admissible_inputs(method) -> None:
         u_noms=st.lists(nominal, min_size=4, max_size=4),
         goal=goals,
     )
-    def check(robot, steps, u_noms, goal) -> None:
+    def test(robot, steps, u_noms, goal) -> None:
         A, b = ROBOTS[robot].input_set
         for u, diagnostics in run(shared_filter(robot, method), steps, u_noms, goal):
             assert u.shape == (2,) and np.all(np.isfinite(u))
             assert np.all(A @ u <= b + 1e-9), (u, A @ u - b)
             assert diagnostics.status not in GUARDS, diagnostics.status
 
-    check()
+    return test
+
+
+test_cbf_zone_returns_admissible_inputs = admissible_inputs_test("cbf-zone")
+test_cbf_all_returns_admissible_inputs = admissible_inputs_test("cbf-all")
+test_none_returns_admissible_inputs = admissible_inputs_test("none")
+test_mpc_zone_returns_admissible_inputs = admissible_inputs_test("mpc-zone")
+test_mpc_all_returns_admissible_inputs = admissible_inputs_test("mpc-all")
 
 
 @fuzz_settings(1.0)

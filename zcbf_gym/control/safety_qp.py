@@ -67,7 +67,8 @@ def project_to_input_set(u: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndar
     load = A @ u
     if not (load > b).any():  # the usual case, without the scaling's array operations
         return u * 1.0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # Every row is divided, also those np.where discards: a subnormal load there overflows.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratios = np.where(load > b, b / load, 1.0)
     scale = float(np.clip(ratios.min(), 0.0, 1.0))
     return u * scale
