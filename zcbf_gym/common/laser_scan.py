@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from zcbf_gym.common.reals import is_finite
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,7 +42,12 @@ class LaserScan:
     scan_time: float = 0.0
 
     def __post_init__(self) -> None:
-        ranges = np.array(self.ranges, dtype=np.float64)
+        try:
+            ranges = np.array(self.ranges, dtype=np.float64)
+        except OverflowError:  # a Python int beyond the float range
+            raise ValueError(
+                "LaserScan.ranges must be float64 numbers, got an int too large"
+            ) from None
         if ranges.ndim != 1:
             raise ValueError(f"LaserScan.ranges must be 1-D, got shape {ranges.shape}")
         ranges.flags.writeable = False
@@ -52,7 +58,7 @@ class LaserScan:
                 value, bool
             ):
                 raise TypeError(f"LaserScan.{name} must be a real number, got {value!r}")
-            if not math.isfinite(value):  # math, not numpy: ~0.7 us less per field
+            if not is_finite(value):  # math, not numpy: ~0.7 us less per field
                 raise ValueError(f"LaserScan.{name} must be finite, got {value}")
             object.__setattr__(self, name, float(value))
         if self.angle_increment == 0.0:
@@ -71,7 +77,7 @@ class LaserScan:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
                 raise TypeError(f"LaserScan.{name} must be a real number [s], got {value!r}")
-            if not (math.isfinite(value) and value >= 0.0):
+            if not (is_finite(value) and value >= 0.0):
                 raise ValueError(f"LaserScan.{name} must be finite and >= 0 [s], got {value}")
             object.__setattr__(self, name, float(value))
 

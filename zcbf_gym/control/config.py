@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from zcbf_gym.common.reals import is_finite
 from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.control.validation import require_int
@@ -19,6 +20,17 @@ MAX_MOUNT_OFFSET = 2.0
 
 BACKUP_MPC_TOLERANCE = 1e-4
 """Default solver tolerance of the backup MPC (see ``FilterConfig.mpc``)."""
+
+INT_RANGES: dict[str, tuple[int, int]] = {
+    "max_active": (1, 1024),
+    "qp_max_iter": (1, 10**7),
+    "mpc_max_obstacles": (1, 64),
+    "detour_directions": (4, 3600),
+}
+"""Allowed ``[low, high]`` of FilterConfig's counts. The upper bounds are far beyond use
+(defaults 16, 4000, 8, 36) and refuse typos: the QP is allocated with ``max_active`` rows
+and the backup MPC compiled with ``mpc_max_obstacles`` slots when the filter is built, and
+OSQP's iteration limit is a C int."""
 
 
 @dataclass(frozen=True)
@@ -47,13 +59,13 @@ class FilterConfig:
             Larger lets the robot approach faster; ``gamma dt`` well below 1 keeps the
             discrete-time behaviour close to the continuous one.
         distance_model: ``"radial"`` (the paper) or ``"exact"`` (signed point-to-ellipse).
-        max_active: padded CBF rows in the QP (>= 1); beyond it the most critical obstacles
-            (smallest ``h_hat``) are kept.
+        max_active: padded CBF rows in the QP (in [1, 1024], :data:`INT_RANGES`); beyond
+            it the most critical obstacles (smallest ``h_hat``) are kept.
         input_weights: weights of ``(v, w)`` in the QP objective (> 0), physical units.
         qp_eps_abs: OSQP absolute tolerance (> 0). OSQP's default 1e-3 violated the CBF
             condition by up to 2.4e-3 here; with 1e-6 and polishing it holds to 1e-6.
         qp_eps_rel: OSQP relative tolerance (> 0).
-        qp_max_iter: OSQP iteration limit (>= 1).
+        qp_max_iter: OSQP iteration limit (in [1, 1e7]).
         qp_polish: OSQP solution polishing.
         feasibility_tolerance: largest accepted constraint violation of a QP answer (> 0);
             larger sends the step to the fallback LP.
@@ -80,7 +92,7 @@ class FilterConfig:
             failed (a failure drops the warm start, so each next solve was cold again) and
             the robot never reached the goal. ``MPCConfig(jit=True)`` compiles the problem
             (1.7 ms per solve measured, after an ~18 s build).
-        mpc_max_obstacles: ellipse slots of the backup MPC (>= 1); the tracks with the
+        mpc_max_obstacles: ellipse slots of the backup MPC (in [1, 64]); the tracks with the
             smallest barrier values go in (``"mpc-max-obstacles"`` in the caps when some are
             left out). Unused slots still cost: with 5 obstacles a solver with 8 slots took
             1.33x and one with 12 slots 1.70x the time of one with 5 (``SafeMPC``, horizon
@@ -88,7 +100,7 @@ class FilterConfig:
             the paper's scenes.
         detour_reach: distance [m] (> 0) of the free waypoint the stuck robot's backup MPC
             heads for instead of the goal (``cbf-zone`` with a goal; see :mod:`detour`).
-        detour_directions: rays the detour planner tries (>= 4).
+        detour_directions: rays the detour planner tries (in [4, 3600]).
         sensor_mount: the LiDAR's pose ``(x [m], y [m], yaw [rad])`` in the robot frame
             (translation within :data:`MAX_MOUNT_OFFSET` of the centre). ``filter`` takes
             the robot's pose, as odometry gives it, and the scan in the sensor frame, as the
@@ -164,16 +176,15 @@ class FilterConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise TypeError(f"FilterConfig.{name} must be a float, got {value!r}")
-            ok = math.isfinite(value) and (value >= low if inclusive else value > low)
+            ok = is_finite(value) and (value >= low if inclusive else value > low)
             if not ok:
                 bound = ">=" if inclusive else ">"
                 raise ValueError(
                     f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
                 )
             object.__setattr__(self, name, float(value))
-        require_int("FilterConfig", "detour_directions", self.detour_directions, 4)
-        for name in ("max_active", "qp_max_iter", "mpc_max_obstacles"):
-            require_int("FilterConfig", name, getattr(self, name), 1)
+        for name, (low, high) in INT_RANGES.items():
+            require_int("FilterConfig", name, getattr(self, name), low, high)
         if self.blend_profile not in BLEND_PROFILES:
             raise ValueError(
                 f"FilterConfig.blend_profile must be one of {BLEND_PROFILES}, "
@@ -185,7 +196,7 @@ class FilterConfig:
                 f"got {self.distance_model!r}"
             )
         weights = tuple(self.input_weights)
-        if len(weights) != 2 or not all(math.isfinite(w) and w > 0 for w in weights):
+        if len(weights) != 2 or not all(is_finite(w) and w > 0 for w in weights):
             raise ValueError(
                 f"FilterConfig.input_weights must be two finite values > 0, got {weights}"
             )
@@ -202,10 +213,12 @@ class FilterConfig:
             )
         if any(isinstance(v, bool) or not isinstance(v, (int, float, np.number)) for v in mount):
             raise TypeError(f"FilterConfig.sensor_mount must hold real numbers, got {mount!r}")
+        if not all(is_finite(v) for v in mount):
+            raise ValueError(f"FilterConfig.sensor_mount must be finite, got {mount!r}")
         x, y, yaw = (float(v) for v in mount)
-        if not all(math.isfinite(v) for v in (x, y, yaw)) or math.hypot(x, y) > MAX_MOUNT_OFFSET:
+        if math.hypot(x, y) > MAX_MOUNT_OFFSET:
             raise ValueError(
-                "FilterConfig.sensor_mount must be finite with its translation within "
+                "FilterConfig.sensor_mount must have its translation within "
                 f"{MAX_MOUNT_OFFSET} m of the robot centre, got {mount!r}"
             )
         object.__setattr__(self, "sensor_mount", (x, y, yaw))

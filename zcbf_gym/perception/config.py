@@ -8,14 +8,19 @@ says why it was chosen; ``scripts/perception_report.py`` measures the consequenc
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
+from zcbf_gym.common.reals import is_finite
 from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 
 BACKENDS = ("numba", "numpy")
 """Implementations of the per-scan hot path: compiled kernels or the numpy reference."""
+MAX_COUNT = 2**31 - 1
+"""Largest value of an int field: the kernels take them as machine integers."""
+MAX_SCANS = 1000
+"""Largest ``motion_window`` / ``motion_span`` (100 s at 10 Hz): every track keeps arrays
+that long."""
 
 SCAN_COUNT_SECONDS = {
     "motion_window": (1.0, 2),
@@ -49,6 +54,10 @@ freiburg but missed a 0.3 m/s mover next to a robot at 1 m/s in the simulator sc
 @dataclass(frozen=True)
 class PerceptionConfig:
     """All parameters of :class:`~zcbf_gym.perception.pipeline.LocalPerception`.
+
+    Every int field is at most :data:`MAX_COUNT`, ``motion_window`` and ``motion_span`` at
+    most :data:`MAX_SCANS`: larger values are typos that would crash or exhaust memory
+    inside the control loop rather than here.
 
     Args:
         backend: ``"numba"`` (compiled kernels of :mod:`zcbf_gym.perception.kernels`, the
@@ -277,7 +286,7 @@ class PerceptionConfig:
             elif item.type == "float":
                 if not isinstance(value, (int, float)) or isinstance(value, bool):
                     raise TypeError(f"PerceptionConfig.{item.name} must be a float, got {value!r}")
-                if not math.isfinite(value):
+                if not is_finite(value):
                     raise ValueError(f"PerceptionConfig.{item.name} must be finite, got {value}")
                 object.__setattr__(self, item.name, float(value))
         positive = (
@@ -335,6 +344,13 @@ class PerceptionConfig:
                 raise ValueError(
                     f"PerceptionConfig.{name} must be >= {lowest}, got {getattr(self, name)}"
                 )
+        for item in fields(self):
+            highest = MAX_SCANS if item.name in ("motion_window", "motion_span") else MAX_COUNT
+            if item.type == "int" and getattr(self, item.name) > highest:
+                raise ValueError(
+                    f"PerceptionConfig.{item.name} must be <= {highest}, "
+                    f"got {getattr(self, item.name)}"
+                )
         if self.motion_min_scans > self.motion_window:
             raise ValueError(
                 "PerceptionConfig.motion_min_scans must be <= motion_window "
@@ -372,7 +388,7 @@ class PerceptionConfig:
         """
         if isinstance(scan_period, bool) or not isinstance(scan_period, (int, float)):
             raise TypeError(f"scan_period must be a number > 0 [s], got {scan_period!r}")
-        if not (math.isfinite(scan_period) and scan_period > 0.0):
+        if not (is_finite(scan_period) and scan_period > 0.0):
             raise ValueError(f"scan_period must be finite and > 0 [s], got {scan_period}")
         counts = {
             name: max(lowest, round(seconds / scan_period))
@@ -389,7 +405,7 @@ class PerceptionConfig:
             raise TypeError(
                 f"PerceptionConfig.max_segment_length must be a float or None, got {value!r}"
             )
-        if not (math.isfinite(value) and value >= 0.0):
+        if not (is_finite(value) and value >= 0.0):
             raise ValueError(
                 "PerceptionConfig.max_segment_length must be finite and >= 0 (0 disables), "
                 f"got {value}"
