@@ -23,3 +23,13 @@ _COMMON = {
 settings.register_profile("ci", max_examples=20, derandomize=True, **_COMMON)
 # The weights of the properties sum to 34.1: 3,000 x 34.1 = 102,300 examples in "long".
 settings.register_profile("long", max_examples=3_000, derandomize=False, **_COMMON)
+
+
+def pytest_collection_modifyitems(items: list) -> None:
+    """Fuzzed times jump by up to 1e6 s: the perception's slow-scan warning is expected."""
+    import pytest
+
+    expected = pytest.mark.filterwarnings("ignore:scans arrive:RuntimeWarning")
+    for item in items:
+        if "fuzz" in item.path.parts:
+            item.add_marker(expected)
