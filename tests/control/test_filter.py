@@ -511,3 +511,28 @@ def test_numba_and_numpy_backends_filter_alike(method: str) -> None:
         intervened += d.intervened
         pose = unicycle_step(pose, u_ref[0], u_ref[1], DT)
     assert intervened > 10
+
+
+def test_a_failing_backup_is_retried_with_back_off_and_the_qp_answers_meanwhile() -> None:
+    backup = FakeBackup(success=False)
+    filt = make_filter("mpc-all", backup, FilterConfig(backup_retry_time=0.5, backup_retry_max=2.0))
+    tracks = make_tracks([[1.0, 0.0, 0.2, 0.2, 0.0]])
+    diags = [filt.filter_tracks(np.array([0.2, 0.0]), tracks, np.zeros(3), k * DT)[1]
+             for k in range(40)]  # fmt: skip
+    tried = [k for k, d in enumerate(diags) if "mpc-backoff" not in d.caps]
+    assert tried == [0, 5, 15, 35]  # waits of 0.5, 1, 2, 2 s
+    assert len(backup.calls) == 4
+    assert all(d.status == "backup-failed-fallback" for d in diags)
+    filt.reset()
+    filt.filter_tracks(np.array([0.2, 0.0]), tracks, np.zeros(3), 0.0)
+    assert len(backup.calls) == 5  # reset() forgets the failures
+
+
+def test_the_backup_is_not_tried_inside_a_clearance() -> None:
+    backup = FakeBackup()
+    filt = make_filter("mpc-all", backup)
+    inside = make_tracks([[0.3, 0.0, 0.2, 0.2, 0.0], [2.0, 0.0, 0.2, 0.2, 0.0]])
+    u, diag = filt.filter_tracks(np.array([0.2, 0.0]), inside, np.zeros(3), 0.0)
+    assert diag.h_min < 0 and not backup.calls
+    assert "mpc-unsafe-start" in diag.caps and diag.status.startswith("backup-failed")
+    assert u[0] <= 0.0  # the QP backs away from the track it is inside

@@ -1,4 +1,5 @@
-"""What the safety filter hands its backup MPC: the most critical tracks' predicted ellipses."""
+"""What the safety filter hands its backup MPC (the most critical tracks' predicted ellipses)
+and when it tries it (:class:`BackupBackoff`)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from zcbf_gym.control.zones import TIME_SLACK
 from zcbf_gym.perception.types import PerceptionResult
 
 
@@ -35,3 +37,36 @@ def backup_obstacles(
             raise ValueError(f"predictions have shape {predicted.shape}")
         obstacles[:, 1:] = predicted[nearest]
     return obstacles, nearest.size < h.size
+
+
+class BackupBackoff:
+    """Skip the backup MPC for a while after it failed, waiting longer after each failure.
+
+    A failing backup solve runs to its iteration limit (100 FATROP iterations: 0.2-0.3 s
+    measured on ghost tracks left by random-point scans, against ~5 ms for a successful
+    one), and a failure drops its warm start, so retrying every step repeats the full cost
+    while the cause (e.g. tracks overlapping the robot's margin) persists. After a failure
+    the backup is not tried for ``first_wait`` [s], doubling per consecutive failure up to
+    ``max_wait`` [s]; a success ends the back-off. In between, the CBF-QP answers.
+    """
+
+    def __init__(self, first_wait: float, max_wait: float) -> None:
+        self.first_wait, self.max_wait = float(first_wait), float(max_wait)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget past failures (episode start)."""
+        self._wait = 0.0
+        self._resume_at = -np.inf
+
+    def allows(self, time: float) -> bool:
+        """Whether the backup may be tried at ``time`` [s]."""
+        return time >= self._resume_at - TIME_SLACK
+
+    def record(self, time: float, success: bool) -> None:
+        """Note the outcome of a backup solve tried at ``time`` [s]."""
+        if success:
+            self.reset()
+            return
+        self._wait = self.first_wait if self._wait == 0.0 else min(2 * self._wait, self.max_wait)
+        self._resume_at = time + self._wait

@@ -81,6 +81,22 @@ class FilterConfig:
             1.33x and one with 12 slots 1.70x the time of one with 5 (``SafeMPC``, horizon
             20, interleaved in one run). 8 covers the obstacles a 2 s horizon can reach in
             the paper's scenes.
+        backup_retry_time: after a failed backup solve the backup is not tried for this long
+            [s] (> 0), doubling per consecutive failure up to ``backup_retry_max`` [s]
+            (>= ``backup_retry_time``); the CBF-QP answers meanwhile (status
+            ``"backup-failed..."``, ``"mpc-backoff"`` in the caps). A failing solve runs to
+            the iteration limit (0.2-0.3 s measured on the ghost tracks of random-point
+            scans, where the backup failed at every step of a stuck period), so this bounds
+            how often that cost recurs: once per 0.5-4 s instead of every step.
+        max_scan_age: a scan older than this [s] (> 0) is not trusted: the filter brakes
+            (status ``"stale-scan-brake"``). Younger stale scans (repeated, late, missing)
+            are "held": the filter keeps filtering against the last tracks predicted
+            forward. 0.5 s: at the default input set the robot brakes from full speed
+            well within the 0.1 m buffer margin plus the zone width.
+        max_pose_jump: odometry jumps beyond what the input set allows in the elapsed time
+            plus this margin, ``(distance [m], angle [rad])`` (both > 0), brake the robot
+            (status ``"odometry-jump-brake"``) for that step: the tracks live in the world
+            frame of the odometry, so a jumped pose puts them in the wrong place.
         detour_reach: distance [m] (> 0) of the free waypoint the stuck robot's backup MPC
             heads for instead of the goal (``cbf-zone`` with a goal; see :mod:`detour`).
         detour_directions: rays the detour planner tries (>= 4).
@@ -110,6 +126,10 @@ class FilterConfig:
     override_tolerance: float = 1e-3
     mpc: MPCConfig | None = None
     mpc_max_obstacles: int = 8
+    backup_retry_time: float = 0.5
+    backup_retry_max: float = 4.0
+    max_scan_age: float = 0.5
+    max_pose_jump: tuple[float, float] = (0.1, 0.2)
     detour_reach: float = 1.0
     detour_directions: int = 36
 
@@ -148,6 +168,9 @@ class FilterConfig:
             "backup_hold_time": (0.0, False),
             "override_tolerance": (0.0, False),
             "detour_reach": (0.0, False),
+            "backup_retry_time": (0.0, False),
+            "backup_retry_max": (0.0, False),
+            "max_scan_age": (0.0, False),
         }
         for name, (low, inclusive) in rules.items():
             value = getattr(self, name)
@@ -160,6 +183,19 @@ class FilterConfig:
                     f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
                 )
             object.__setattr__(self, name, float(value))
+        if self.backup_retry_max < self.backup_retry_time:
+            raise ValueError(
+                f"FilterConfig.backup_retry_max must be >= backup_retry_time "
+                f"({self.backup_retry_time}), got {self.backup_retry_max}"
+            )
+        jump = tuple(self.max_pose_jump)
+        if len(jump) != 2 or not all(
+            isinstance(j, (int, float)) and math.isfinite(j) and j > 0 for j in jump
+        ):
+            raise ValueError(
+                f"FilterConfig.max_pose_jump must be two finite values > 0 (m, rad), got {jump}"
+            )
+        object.__setattr__(self, "max_pose_jump", (float(jump[0]), float(jump[1])))
         require_int("FilterConfig", "detour_directions", self.detour_directions, 4)
         for name in ("max_active", "qp_max_iter", "mpc_max_obstacles"):
             require_int("FilterConfig", name, getattr(self, name), 1)

@@ -45,13 +45,15 @@ import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
-from zcbf_gym.control.backup_inputs import backup_obstacles
+from zcbf_gym.control.backup_inputs import BackupBackoff, backup_obstacles
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.detour import DetourPlanner, detour_target
 from zcbf_gym.control.filter_diagnostics import (
+    CAP_BACKUP_BACKOFF,
     CAP_BACKUP_ITERATIONS,
     CAP_BACKUP_OBSTACLES,
+    CAP_BACKUP_UNSAFE_START,
     CAP_MAX_ACTIVE,
     CAP_QP_ITERATIONS,
     STATUS_INTERNAL_ERROR,
@@ -144,6 +146,7 @@ class SafetyFilter:
         )
         self._clearance = robot.radius + config.safe_distance + config.lookahead
         self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
+        self._backoff = BackupBackoff(config.backup_retry_time, config.backup_retry_max)
         self._last_time: float | None = None
         self._time_origin: float | None = None
         self._last_u = np.zeros(2)
@@ -174,6 +177,7 @@ class SafetyFilter:
         self._qp.reset()
         self._stuck.reset()
         self._detour.reset()
+        self._backoff.reset()
         self._last_time = None
         self._time_origin = None
         self._last_u = np.zeros(2)
@@ -336,9 +340,20 @@ class SafetyFilter:
         self._backup_in_use = use_backup
         if use_backup:
             margin = cfg.buffer_margin if method != "mpc-all" else 0.0
-            u_b, ok, backup_time = self._solve_backup(pose, target, u_nom, tracks, rows.value,
-                                                      margin, predict, caps)  # fmt: skip
-            solve_time += backup_time
+            ok, u_b = False, u_nom
+            # Inside a clearance (h < 0) the D-CBF rows demand an instant recovery: such
+            # solves failed at the iteration limit (220 of 220 in the soak scene, each
+            # 0.12-0.29 s; the 54 successes all started with h_hat >= 0.058 m).
+            if rows.value.min(initial=np.inf) < 0.0:
+                caps.add(CAP_BACKUP_UNSAFE_START)
+            elif not self._backoff.allows(time):
+                caps.add(CAP_BACKUP_BACKOFF)
+            else:
+                u_b, ok, backup_time = self._solve_backup(
+                    pose, target, u_nom, tracks, rows.value, margin, predict, caps
+                )
+                solve_time += backup_time
+                self._backoff.record(time, ok)
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
                 u_s, mode, status = u_b, "backup", STATUS_OK
             else:

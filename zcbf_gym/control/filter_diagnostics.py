@@ -36,8 +36,17 @@ CAP_MAX_ACTIVE = "qp-max-active"
 CAP_QP_ITERATIONS = "qp-max-iter"
 CAP_BACKUP_OBSTACLES = "mpc-max-obstacles"
 CAP_BACKUP_ITERATIONS = "mpc-max-iter"
+CAP_BACKUP_BACKOFF = "mpc-backoff"
+CAP_BACKUP_UNSAFE_START = "mpc-unsafe-start"
 #: The limits that can bound a step's work (see ``FilterDiagnostics.caps``).
-FILTER_CAPS = (CAP_MAX_ACTIVE, CAP_QP_ITERATIONS, CAP_BACKUP_OBSTACLES, CAP_BACKUP_ITERATIONS)
+FILTER_CAPS = (
+    CAP_MAX_ACTIVE,
+    CAP_QP_ITERATIONS,
+    CAP_BACKUP_OBSTACLES,
+    CAP_BACKUP_ITERATIONS,
+    CAP_BACKUP_BACKOFF,
+    CAP_BACKUP_UNSAFE_START,
+)
 _INTERVENTION_THRESHOLD = 1e-9
 
 
@@ -67,8 +76,9 @@ class FilterDiagnostics:
               no exact optimum could be certified; the LP gave the input.
             - ``"qp-fallback-brake"``: the LP failed too (or the rows were not finite):
               ``u = 0``.
-            - ``"backup-failed-fallback"``: the backup MPC failed (or raised); the CBF-QP
-              answer for the same constraints replaced it.
+            - ``"backup-failed-fallback"``: the backup MPC failed (or raised), or is not
+              tried (``"mpc-backoff"`` or ``"mpc-unsafe-start"`` in the caps);
+              the CBF-QP answer for the same constraints replaced it.
             - ``"backup-failed+<qp status>"``: the backup failed and the QP that replaced
               it fell back as well, e.g. ``"backup-failed+qp-infeasible-fallback"``.
             - ``"perception-failed-brake"``, ``"invalid-track-data-brake"`` (a non-finite
@@ -77,7 +87,12 @@ class FilterDiagnostics:
             ``"qp-max-active"`` (active rows beyond ``max_active`` left out),
             ``"qp-max-iter"`` (OSQP stopped at ``qp_max_iter``), ``"mpc-max-obstacles"``
             (tracks beyond ``mpc_max_obstacles`` left out of the backup MPC),
-            ``"mpc-max-iter"`` (the backup solver stopped at its ``max_iterations``).
+            ``"mpc-max-iter"`` (the backup solver stopped at its ``max_iterations``),
+            ``"mpc-backoff"`` (the backup was due but skipped: it failed recently, see
+            ``FilterConfig.backup_retry_time``), ``"mpc-unsafe-start"`` (the backup was due
+            but not tried: a track already violates its clearance, ``h < 0``, where the
+            backup's D-CBF rows demand an instant recovery and its solves failed at the
+            iteration limit; the CBF-QP, whose rows push the robot back out, answers).
         n_tracks: tracked obstacles.
         n_active: obstacles whose constraint was enforced.
         n_dropped: active obstacles left out beyond ``max_active`` / MPC slots.
