@@ -22,6 +22,13 @@ Failure handling inside an episode (never raises, the status says what happened)
   (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it and the status
   then names both (``"backup-failed+qp-infeasible-fallback"``).
 - Non-finite barrier data (a broken track): braking, ``u = 0`` (``"invalid-track-data-brake"``).
+- Stale scan (none, repeated, all ``NaN``, or late; :mod:`sensor_faults`): "hold", filtering
+  against the last tracks predicted forward at their velocity (``"stale-scan-hold"``, or the
+  fallback that acted), until the newest fresh scan is older than ``max_scan_age``: then
+  braking, ``u = 0`` (``"stale-scan-brake"``); ``FilterDiagnostics.scan_age`` tells its age.
+- Odometry jump beyond ``max_pose_jump``: braking for that step and forgetting the tracks
+  (they sit in the old odometry frame; the next scan builds them again),
+  ``"odometry-jump-brake"``.
 - Anything else unexpected: braking (``"internal-error-brake"``), logged with the traceback.
 
 Bounded work: at most ``max_active`` QP rows and ``mpc_max_obstacles`` backup slots (the
@@ -39,6 +46,7 @@ from __future__ import annotations
 import logging
 import time as _time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -58,14 +66,18 @@ from zcbf_gym.control.filter_diagnostics import (
     CAP_QP_ITERATIONS,
     STATUS_INTERNAL_ERROR,
     STATUS_INVALID_TRACKS,
+    STATUS_ODOMETRY_JUMP,
     STATUS_PERCEPTION_FAILED,
+    STATUS_STALE_HOLD,
+    STATUS_STALE_SCAN,
     FilterDiagnostics,
     backup_failed_status,
     constant_velocity_predictor,
     step_diagnostics,
 )
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
-from zcbf_gym.control.validation import as_vector
+from zcbf_gym.control.sensor_faults import SensorMonitor, tracks_at
+from zcbf_gym.control.validation import as_vector, check_time
 from zcbf_gym.control.zones import StuckDetector, activate_zones
 from zcbf_gym.perception.types import PerceptionResult
 
@@ -147,6 +159,9 @@ class SafetyFilter:
         self._clearance = robot.radius + config.safe_distance + config.lookahead
         self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
         self._backoff = BackupBackoff(config.backup_retry_time, config.backup_retry_max)
+        speed = max(robot.v_max, -robot.v_min)
+        self._monitor = SensorMonitor(speed, robot.w_max, config.max_pose_jump)
+        self._held: PerceptionResult | None = None
         self._last_time: float | None = None
         self._time_origin: float | None = None
         self._last_u = np.zeros(2)
@@ -178,6 +193,8 @@ class SafetyFilter:
         self._stuck.reset()
         self._detour.reset()
         self._backoff.reset()
+        self._monitor.reset()
+        self._held = None
         self._last_time = None
         self._time_origin = None
         self._last_u = np.zeros(2)
@@ -190,34 +207,62 @@ class SafetyFilter:
         pose: np.ndarray,
         time: float,
         goal: np.ndarray | None = None,
+        *,
+        scan_time: float | None = None,
     ) -> tuple[np.ndarray, FilterDiagnostics]:
         """One control step: perceive, then filter ``u_nom``.
 
         Args:
             u_nom: nominal input ``(v [m/s], w [rad/s])``; projected into U if outside.
-            scan: this step's LiDAR sweep (sensor frame = robot frame).
+            scan: the latest LiDAR sweep (sensor frame = robot frame), or None when none
+                arrived; a stale one (repeated, all ``NaN``) is detected, see the class doc.
             pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
             time: time [s], finite, not earlier than the previous call's (else ``reset()``).
                 Any origin (ROS stamps ~1.7e9 s too): the filter and its perception count
                 time from the first call after ``reset()``.
             goal: world-frame goal ``(x, y)`` [m] for the goal-seeking backup MPC, or None
                 to make the backup track ``u_nom`` (a predictive safety filter).
+            scan_time: acquisition time of ``scan`` [s] (its stamp), same clock as
+                ``time`` and not later; defaults to ``time``.
 
         Raises:
-            TypeError: ``scan`` is not a LaserScan.
+            TypeError: ``scan`` is not a LaserScan or None.
             ValueError: bad shapes, non-finite values, or time going backwards.
         """
         start = _time.perf_counter()
-        if not isinstance(scan, LaserScan):
-            raise TypeError(f"scan must be a LaserScan, got {type(scan).__name__}")
+        if scan is not None and not isinstance(scan, LaserScan):
+            raise TypeError(f"scan must be a LaserScan or None, got {type(scan).__name__}")
+        scan_time = time if scan_time is None else scan_time
+        check_time("scan_time", scan_time)
+        if scan_time > time:
+            raise ValueError(f"scan_time must not be later than time ({time}), got {scan_time}")
         u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
-        try:
-            tracks = self._perception.update(scan, pose, time)
-        except Exception:
-            logger.exception("perception failed inside the control loop; braking")
-            return self._brake(u_nom, None, STATUS_PERCEPTION_FAILED, start)
+        assert self._time_origin is not None
+        scan_time = float(scan_time) - self._time_origin
+        check = self._monitor.check(scan, scan_time, pose, time)
+        if check.pose_jump:  # the tracks sit in the old odometry frame: forget them
+            self._perception.reset()
+            self._held = None
+            return self._brake(u_nom, None, STATUS_ODOMETRY_JUMP, start)
         predict = self._perception.predict
-        return self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
+        if check.fresh:
+            try:
+                self._held = self._perception.update(scan, pose, scan_time)
+            except Exception:
+                logger.exception("perception failed inside the control loop; braking")
+                self._held = None
+                return self._brake(u_nom, None, STATUS_PERCEPTION_FAILED, start)
+        tracks = self._held
+        if tracks is None or check.scan_age > self.config.max_scan_age:
+            return self._brake(u_nom, tracks, STATUS_STALE_SCAN, start, check.scan_age)
+        if check.scan_age > 0.0:  # hold: the last tracks, predicted to now
+            tracks = tracks_at(tracks, time)
+            predict = constant_velocity_predictor(tracks)
+        u, diagnostics = self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
+        if check.scan_age > 0.0:
+            status = STATUS_STALE_HOLD if diagnostics.status == STATUS_OK else diagnostics.status
+            diagnostics = replace(diagnostics, status=status, scan_age=check.scan_age)
+        return u, diagnostics
 
     def filter_tracks(
         self,
@@ -247,10 +292,7 @@ class SafetyFilter:
     ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
         u_nom = as_vector(u_nom, 2, "u_nom")
         pose = as_vector(pose, 3, "pose")
-        if isinstance(time, bool) or not isinstance(time, (int, float, np.integer, np.floating)):
-            raise ValueError(f"time must be a real number [s], got {time!r}")
-        if not np.isfinite(time):
-            raise ValueError(f"time must be finite, got {time}")
+        check_time("time", time)
         if self._last_time is not None and time < self._last_time:
             raise ValueError(
                 f"time must not go backwards ({time} < {self._last_time}); call reset() first"
@@ -405,14 +447,19 @@ class SafetyFilter:
         return u, ok, _time.perf_counter() - start
 
     def _brake(
-        self, u_given: np.ndarray, tracks: PerceptionResult | None, status: str, start: float
+        self,
+        u_given: np.ndarray,
+        tracks: PerceptionResult | None,
+        status: str,
+        start: float,
+        scan_age: float = 0.0,
     ) -> tuple[np.ndarray, FilterDiagnostics]:
         n = 0 if tracks is None else tracks.num_tracks
         h = np.full(n, np.nan)
         u = np.zeros(2)
         return self._finish(u, step_diagnostics(
             self.method, "exploration", status, tracks, 0, 0, u_given, u, h, 0.0, 0.0, start,
-            np.zeros(n, dtype=bool),
+            np.zeros(n, dtype=bool), scan_age=scan_age,
         ))  # fmt: skip
 
     def _finish(

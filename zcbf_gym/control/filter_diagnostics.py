@@ -21,6 +21,9 @@ STATUS_PERCEPTION_FAILED = "perception-failed-brake"
 STATUS_INVALID_TRACKS = "invalid-track-data-brake"
 STATUS_INTERNAL_ERROR = "internal-error-brake"
 STATUS_BACKUP_FAILED = "backup-failed-fallback"
+STATUS_STALE_HOLD = "stale-scan-hold"
+STATUS_STALE_SCAN = "stale-scan-brake"
+STATUS_ODOMETRY_JUMP = "odometry-jump-brake"
 _QP_FALLBACKS = tuple(status for status in QP_STATUSES if status != STATUS_OK)
 #: Every status a step can report (see :class:`FilterDiagnostics`).
 FILTER_STATUSES = (
@@ -31,6 +34,9 @@ FILTER_STATUSES = (
     STATUS_PERCEPTION_FAILED,
     STATUS_INVALID_TRACKS,
     STATUS_INTERNAL_ERROR,
+    STATUS_STALE_HOLD,
+    STATUS_STALE_SCAN,
+    STATUS_ODOMETRY_JUMP,
 )
 CAP_MAX_ACTIVE = "qp-max-active"
 CAP_QP_ITERATIONS = "qp-max-iter"
@@ -83,6 +89,13 @@ class FilterDiagnostics:
               it fell back as well, e.g. ``"backup-failed+qp-infeasible-fallback"``.
             - ``"perception-failed-brake"``, ``"invalid-track-data-brake"`` (a non-finite
               barrier row), ``"internal-error-brake"``: braking, ``u = 0``.
+            - ``"stale-scan-hold"``: no fresh scan at this call (none, repeated, all
+              ``NaN``) or a late one; the controller in charge answered against the last
+              tracks predicted to now (a fallback, if one acted, is named instead).
+            - ``"stale-scan-brake"``: the newest fresh scan is older than
+              ``FilterConfig.max_scan_age`` (or none came yet): braking, ``u = 0``.
+            - ``"odometry-jump-brake"``: the pose jumped beyond ``FilterConfig.max_pose_jump``
+              since the last call: braking, ``u = 0``, and the tracks are forgotten.
         caps: the work limits that acted at this step (:data:`FILTER_CAPS`):
             ``"qp-max-active"`` (active rows beyond ``max_active`` left out),
             ``"qp-max-iter"`` (OSQP stopped at ``qp_max_iter``), ``"mpc-max-obstacles"``
@@ -105,7 +118,9 @@ class FilterDiagnostics:
         total_time: the whole step including perception [s].
         h: barrier per track [m], ``(n_tracks,)``.
         active: enforced tracks, ``(n_tracks,)`` bool.
-        perception: the perception output of this step.
+        perception: the perception output of this step (predicted to now when stale).
+        scan_age: age of the newest fresh scan behind the tracks [s] (0 for a scan taken
+            at this call's time; ``inf`` before the first).
     """
 
     mode: str
@@ -125,6 +140,7 @@ class FilterDiagnostics:
     active: np.ndarray
     perception: PerceptionResult | None
     caps: tuple[str, ...] = ()
+    scan_age: float = 0.0
 
 
 def step_diagnostics(
@@ -142,6 +158,7 @@ def step_diagnostics(
     start: float,
     active: np.ndarray,
     caps: tuple[str, ...] = (),
+    scan_age: float = 0.0,
 ) -> FilterDiagnostics:
     """The diagnostics of one step (arrays copied; ``total_time`` measured from ``start``)."""
     finite = h[np.isfinite(h)]
@@ -163,6 +180,7 @@ def step_diagnostics(
         active=active.copy(),
         perception=tracks,
         caps=caps,
+        scan_age=float(scan_age),
     )
 
 

@@ -25,3 +25,11 @@ def require_int(owner: str, name: str, value: object, low: int) -> None:
     """
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise ValueError(f"{owner}.{name} must be an int >= {low}, got {value!r}")
+
+
+def check_time(name: str, value: object) -> None:
+    """ValueError unless ``value`` is a finite real number (a time [s]; ``bool`` rejected)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number [s], got {value!r}")
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")

@@ -32,7 +32,10 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Each step the wrapper maps the policy's normalized action onto ``(v, w)``, runs the
     :class:`~zcbf_gym.control.filter.SafetyFilter` on the env's latest LiDAR scan and
     odometry pose (never the simulator's ground truth: the filter sees what a real robot
-    would), and steps the env with the safe action. Observation and action spaces are
+    would), and steps the env with the safe action. Scan, pose and (if any) the scan's
+    stamp ``scan_time`` are read through the wrapper chain, so a wrapper below this one
+    that alters them (:class:`~zcbf_gym.wrappers.sensor_faults.SensorFaultWrapper`) is
+    honoured. Observation and action spaces are
     unchanged, so it drops into any training or evaluation loop; the tracker, stuck log and
     MPC warm starts are reset with the env.
 
@@ -119,9 +122,13 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         base = self.env.unwrapped
         u_nom = self._robot.action_to_input(nominal_action)
         goal = base.current_goal if self.use_goal else None
+        # Through the wrapper chain, not from ``unwrapped``: a wrapper below (e.g.
+        # SensorFaultWrapper) may change what the robot's sensors deliver.
+        sensors = self.env.get_wrapper_attr
         u_safe, diagnostics = self.safety_filter.filter(
-            u_nom, base.scan, base.odometry_pose, base.sim_time, goal
-        )
+            u_nom, sensors("scan"), sensors("odometry_pose"), base.sim_time, goal,
+            scan_time=self._scan_time(),
+        )  # fmt: skip
         self.last_diagnostics = diagnostics
         safe_action = self._robot.input_to_action(u_safe)
         if base.render_mode is not None:
@@ -129,6 +136,13 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         observation, reward, terminated, truncated, info = self.env.step(safe_action)
         info.update(_step_info(diagnostics, np.clip(nominal_action, -1, 1), safe_action))
         return observation, reward, terminated, truncated, info
+
+    def _scan_time(self) -> float | None:
+        """The scan's stamp [s] if a wrapper below reports one (else: taken now)."""
+        try:
+            return self.env.get_wrapper_attr("scan_time")
+        except AttributeError:
+            return None
 
 
 def _idle_info() -> dict[str, Any]:
