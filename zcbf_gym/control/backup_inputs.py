@@ -3,12 +3,34 @@ and when it tries it (:class:`BackupBackoff`)."""
 
 from __future__ import annotations
 
+import logging
+import time as _time
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.control.filter_diagnostics import CAP_BACKUP_ITERATIONS, CAP_BACKUP_OBSTACLES
+from zcbf_gym.control.safety_qp import project_to_input_set
 from zcbf_gym.control.zones import TIME_SLACK
 from zcbf_gym.perception.types import PerceptionResult
+
+if TYPE_CHECKING:
+    from zcbf_gym.control.config import FilterConfig
+
+logger = logging.getLogger(__name__)
+
+
+class BackupProblem(NamedTuple):
+    """One backup solve's robot-side data: pose, target (None: track ``u_reference``), the
+    reference and the previous input ``(v, w)``, and the clearance [m]."""
+
+    pose: np.ndarray
+    goal: np.ndarray | None
+    u_reference: np.ndarray
+    u_previous: np.ndarray
+    clearance: float
 
 
 def backup_obstacles(
@@ -70,3 +92,39 @@ class BackupBackoff:
             return
         self._wait = self.first_wait if self._wait == 0.0 else min(2 * self._wait, self.max_wait)
         self._resume_at = time + self._wait
+
+
+def solve_backup(
+    backup: Any,
+    problem: BackupProblem,
+    tracks: PerceptionResult,
+    h: np.ndarray,
+    predict: Callable[[int, float], np.ndarray],
+    config: FilterConfig,
+    robot: RobotSpec,
+    caps: set[str],
+) -> tuple[np.ndarray, bool, float]:
+    """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time [s])``.
+
+    The tracks with the smallest barrier values ``h`` fill the ``mpc_max_obstacles`` slots
+    (``caps`` gains the names of the limits that acted). Never raises: an exception is a
+    failed solve; a successful ``u`` is clipped and projected into the input set.
+    """
+    start = _time.perf_counter()
+    try:
+        obstacles, capped = backup_obstacles(tracks, h, predict, config.mpc.horizon,
+                                             config.mpc.dt, config.mpc_max_obstacles)  # fmt: skip
+        if capped:
+            caps.add(CAP_BACKUP_OBSTACLES)
+        pose, goal, u_reference, u_previous, clearance = problem
+        solution = backup.solve(pose, goal, u_reference, obstacles, clearance, u_previous)
+        if getattr(solution, "capped", False):
+            caps.add(CAP_BACKUP_ITERATIONS)
+        u = np.asarray(solution.u, dtype=np.float64)
+        ok = bool(solution.success) and u.shape == (2,) and bool(np.all(np.isfinite(u)))
+    except Exception:
+        logger.exception("backup MPC raised inside the control loop")
+        u, ok = np.zeros(2), False
+    if ok:
+        u = project_to_input_set(np.clip(u, robot.u_low, robot.u_high), *robot.input_set)
+    return u, ok, _time.perf_counter() - start

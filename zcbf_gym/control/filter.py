@@ -53,14 +53,12 @@ import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
-from zcbf_gym.control.backup_inputs import BackupBackoff, backup_obstacles
+from zcbf_gym.control.backup_inputs import BackupBackoff, BackupProblem, solve_backup
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.detour import DetourPlanner, detour_target
 from zcbf_gym.control.filter_diagnostics import (
     CAP_BACKUP_BACKOFF,
-    CAP_BACKUP_ITERATIONS,
-    CAP_BACKUP_OBSTACLES,
     CAP_BACKUP_UNSAFE_START,
     CAP_MAX_ACTIVE,
     CAP_QP_ITERATIONS,
@@ -391,9 +389,11 @@ class SafetyFilter:
             elif not self._backoff.allows(time):
                 caps.add(CAP_BACKUP_BACKOFF)
             else:
-                u_b, ok, backup_time = self._solve_backup(
-                    pose, target, u_nom, tracks, rows.value, margin, predict, caps
-                )
+                clearance = self.robot.radius + cfg.safe_distance + margin
+                u_b, ok, backup_time = solve_backup(
+                    self._backup, BackupProblem(pose, target, u_nom, self._last_u, clearance),
+                    tracks, rows.value, predict, cfg, self.robot, caps,
+                )  # fmt: skip
                 solve_time += backup_time
                 self._backoff.record(time, ok)
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
@@ -408,43 +408,6 @@ class SafetyFilter:
             self.method, mode, status, tracks, order.size, n_dropped, u_given, u_star,
             rows.value, rho_bar, solve_time, start, active, tuple(sorted(caps)),
         ))  # fmt: skip
-
-    def _solve_backup(
-        self,
-        pose: np.ndarray,
-        goal: np.ndarray | None,
-        u_nom: np.ndarray,
-        tracks: PerceptionResult,
-        h: np.ndarray,
-        margin: float,
-        predict: Callable[[int, float], np.ndarray],
-        caps: set[str],
-    ) -> tuple[np.ndarray, bool, float]:
-        """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time)``.
-
-        The tracks with the smallest barrier values fill the ``mpc_max_obstacles`` slots
-        (``caps`` gains the names of the limits that acted).
-        """
-        start = _time.perf_counter()
-        try:
-            cfg = self.config
-            obstacles, capped = backup_obstacles(tracks, h, predict, cfg.mpc.horizon,
-                                                 cfg.mpc.dt, cfg.mpc_max_obstacles)  # fmt: skip
-            if capped:
-                caps.add(CAP_BACKUP_OBSTACLES)
-            clearance = self.robot.radius + self.config.safe_distance + margin
-            solution = self._backup.solve(pose, goal, u_nom, obstacles, clearance, self._last_u)
-            if getattr(solution, "capped", False):
-                caps.add(CAP_BACKUP_ITERATIONS)
-            u = np.asarray(solution.u, dtype=np.float64)
-            ok = bool(solution.success) and u.shape == (2,) and bool(np.all(np.isfinite(u)))
-        except Exception:
-            logger.exception("backup MPC raised inside the control loop")
-            u, ok = np.zeros(2), False
-        if ok:
-            u = project_to_input_set(np.clip(u, self.robot.u_low, self.robot.u_high),
-                                     self._A, self._b)  # fmt: skip
-        return u, ok, _time.perf_counter() - start
 
     def _brake(
         self,
