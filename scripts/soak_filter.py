@@ -6,9 +6,9 @@ probability ``--random-share`` per step, a scan of uniformly random ranges (the 
 many clusters that change every scan, tracks created and dropped all the time). Part 2
 feeds ``LocalPerception.update`` random-point scans only. Every ``--every`` calls it prints
 the resident set size (``/proc/self/statm``, Linux), the median / p99 / max wall time per
-call over the window, the median process CPU time (free of the waits for a core on a loaded
-machine) and the track count; at the end, the least-squares slope of RSS and of the median
-CPU time over calls (the first row is left out: it holds imports, allocations and
+call over the window, the median / p99 / max process CPU time (free of the waits for a core
+on a loaded machine) and the track count; at the end, the least-squares slope of RSS and of
+the median CPU time over calls (the first row is left out: it holds imports, allocations and
 compilation). A leak shows as a positive RSS slope that does not flatten; unbounded state
 (tracks that are never dropped) as a growing time slope.
 
@@ -49,7 +49,8 @@ def soak(label: str, calls: int, every: int, call: Callable[[int], int]) -> None
     print(f"\n## {label}: {calls} calls, a row every {every}")
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
     print(f"{'calls':>9} {'RSS MB':>8} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
-          f"{'cpu med ms':>10} {'tracks':>6} {'tracks max':>10}")  # fmt: skip
+          f"{'cpu med ms':>10} {'cpu p99':>8} {'cpu max':>8} {'tracks':>6} "
+          f"{'tracks max':>10}")  # fmt: skip
     rows, window, cpu_window, tracks_max = [], np.empty(every), np.empty(every), 0
     for k in range(calls):
         start, cpu_start = perf_counter(), process_time()
@@ -59,11 +60,13 @@ def soak(label: str, calls: int, every: int, call: Callable[[int], int]) -> None
         tracks_max = max(tracks_max, n_tracks)
         if (k + 1) % every == 0 or k + 1 == calls:
             times = 1e3 * window[: (k % every) + 1]
-            cpu = 1e3 * np.median(cpu_window[: (k % every) + 1])
+            cpu_times = 1e3 * cpu_window[: (k % every) + 1]
+            cpu, cpu_p99 = np.percentile(cpu_times, [50, 99])
             median, p99 = np.percentile(times, [50, 99])
             rows.append((k + 1, rss_mb(), cpu))
             print(f"{k + 1:9d} {rows[-1][1]:8.1f} {median:9.3f} {p99:8.3f} {times.max():8.3f} "
-                  f"{cpu:10.3f} {n_tracks:6d} {tracks_max:10d}")  # fmt: skip
+                  f"{cpu:10.3f} {cpu_p99:8.3f} {cpu_times.max():8.3f} {n_tracks:6d} "
+                  f"{tracks_max:10d}")  # fmt: skip
     if len(rows) >= 3:
         calls_done, rss, median = (np.array(column) for column in zip(*rows[1:], strict=True))
         rss_slope = np.polyfit(calls_done, rss, 1)[0]
