@@ -213,7 +213,7 @@ class SafetyFilter:
         Args:
             u_nom: nominal input ``(v [m/s], w [rad/s])``; projected into U if outside.
             scan: the latest LiDAR sweep (sensor frame = robot frame), or None when none
-                arrived; a stale one (repeated, all ``NaN``) is detected, see the class doc.
+                arrived; a stale one (repeated, all ``NaN``) is detected (see the module doc).
             pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
             time: time [s], finite, not earlier than the previous call's (else ``reset()``).
                 Any origin (ROS stamps ~1.7e9 s too): the filter and its perception count

@@ -14,7 +14,7 @@ it), how old the newest scan behind the tracks is, and whether the pose jumped:
 - odometry jump: the pose moved farther (or turned more) than the input set allows in the
   elapsed time, plus the ``max_pose_jump`` margin.
 
-What the filter does about them is documented at :class:`~zcbf_gym.control.filter.SafetyFilter`.
+What the filter does about them is documented in :mod:`zcbf_gym.control.filter`.
 """
 
 from __future__ import annotations
