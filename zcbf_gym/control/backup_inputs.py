@@ -64,10 +64,12 @@ def backup_obstacles(
 class BackupBackoff:
     """Skip the backup MPC for a while after it failed, waiting longer after each failure.
 
-    A failing backup solve runs to its iteration limit (100 FATROP iterations: 0.2-0.3 s
-    measured on ghost tracks left by random-point scans, against ~5 ms for a successful
-    one), and a failure drops its warm start, so retrying every step repeats the full cost
-    while the cause (e.g. tracks overlapping the robot's margin) persists. After a failure
+    A failing backup solve runs to its iteration limit (100 FATROP iterations: 0.12-0.29 s
+    wall, median 127 ms, on ghost tracks left by random-point scans, against a median of
+    7.9 ms for a successful one; soak scene of ``scripts/soak_filter.py``, 2000 steps,
+    ``np.add`` on 8 floats 0.52 us), and a failure drops its warm start, so retrying every
+    step repeats the full cost while the cause (e.g. tracks overlapping the robot's margin)
+    persists. After a failure
     the backup is not tried for ``first_wait`` [s], doubling per consecutive failure up to
     ``max_wait`` [s]; a success ends the back-off. In between, the CBF-QP answers.
     """

@@ -85,7 +85,7 @@ class FilterConfig:
             [s] (> 0), doubling per consecutive failure up to ``backup_retry_max`` [s]
             (>= ``backup_retry_time``); the CBF-QP answers meanwhile (status
             ``"backup-failed..."``, ``"mpc-backoff"`` in the caps). A failing solve runs to
-            the iteration limit (0.2-0.3 s measured on the ghost tracks of random-point
+            the iteration limit (0.12-0.29 s measured on the ghost tracks of random-point
             scans, where the backup failed at every step of a stuck period), so this bounds
             how often that cost recurs: once per 0.5-4 s instead of every step.
         max_scan_age: a scan older than this [s] (> 0) is not trusted: the filter brakes
