@@ -22,6 +22,13 @@ Failure handling inside an episode (never raises, the status says what happened)
   (``"backup-failed-fallback"``); the QP's own fallbacks apply beneath it and the status
   then names both (``"backup-failed+qp-infeasible-fallback"``).
 - Non-finite barrier data (a broken track): braking, ``u = 0`` (``"invalid-track-data-brake"``).
+- Stale scan (none, repeated, all ``NaN``, or late; :mod:`sensor_faults`): "hold", filtering
+  against the last tracks predicted forward at their velocity (``"stale-scan-hold"``, or the
+  fallback that acted), until the newest fresh scan is older than ``max_scan_age``: then
+  braking, ``u = 0`` (``"stale-scan-brake"``); ``FilterDiagnostics.scan_age`` tells its age.
+- Odometry jump beyond ``max_pose_jump``: braking for that step and forgetting the tracks
+  (they sit in the old odometry frame; the next scan builds them again),
+  ``"odometry-jump-brake"``.
 - Anything else unexpected: braking (``"internal-error-brake"``), logged with the traceback.
 
 Bounded work: at most ``max_active`` QP rows and ``mpc_max_obstacles`` backup slots (the
@@ -40,31 +47,36 @@ import logging
 import math
 import time as _time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
-from zcbf_gym.control.backup_inputs import backup_obstacles
+from zcbf_gym.control.backup_inputs import BackupBackoff, BackupProblem, solve_backup
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.detour import DetourPlanner, detour_target
 from zcbf_gym.control.filter_diagnostics import (
-    CAP_BACKUP_ITERATIONS,
-    CAP_BACKUP_OBSTACLES,
+    CAP_BACKUP_BACKOFF,
+    CAP_BACKUP_UNSAFE_START,
     CAP_MAX_ACTIVE,
     CAP_QP_ITERATIONS,
     STATUS_INTERNAL_ERROR,
     STATUS_INVALID_TRACKS,
+    STATUS_ODOMETRY_JUMP,
     STATUS_PERCEPTION_FAILED,
+    STATUS_STALE_HOLD,
+    STATUS_STALE_SCAN,
     FilterDiagnostics,
     backup_failed_status,
     constant_velocity_predictor,
     step_diagnostics,
 )
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
-from zcbf_gym.control.validation import as_vector
+from zcbf_gym.control.sensor_faults import SensorMonitor, tracks_at
+from zcbf_gym.control.validation import as_vector, check_time
 from zcbf_gym.control.zones import StuckDetector, activate_zones
 from zcbf_gym.perception.types import PerceptionResult
 
@@ -145,6 +157,10 @@ class SafetyFilter:
         )
         self._clearance = robot.radius + config.safe_distance + config.lookahead
         self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
+        self._backoff = BackupBackoff(config.backup_retry_time, config.backup_retry_max)
+        speed = max(robot.v_max, -robot.v_min)
+        self._monitor = SensorMonitor(speed, robot.w_max, config.max_pose_jump)
+        self._held: PerceptionResult | None = None
         self._last_time: float | None = None
         self._time_origin: float | None = None
         self._last_u = np.zeros(2)
@@ -189,6 +205,9 @@ class SafetyFilter:
         self._qp.reset()
         self._stuck.reset()
         self._detour.reset()
+        self._backoff.reset()
+        self._monitor.reset()
+        self._held = None
         self._last_time = None
         self._time_origin = None
         self._last_u = np.zeros(2)
@@ -201,36 +220,64 @@ class SafetyFilter:
         pose: np.ndarray,
         time: float,
         goal: np.ndarray | None = None,
+        *,
+        scan_time: float | None = None,
     ) -> tuple[np.ndarray, FilterDiagnostics]:
         """One control step: perceive, then filter ``u_nom``.
 
         Args:
             u_nom: nominal input ``(v [m/s], w [rad/s])``; projected into U if outside.
-            scan: this step's LiDAR sweep, in the sensor frame (the robot frame moved by
-                ``config.sensor_mount``).
+            scan: the latest LiDAR sweep, in the sensor frame (the robot frame moved by
+                ``config.sensor_mount``), or None when none arrived; a stale one (repeated,
+                all ``NaN``) is detected (see the module doc).
             pose: robot pose ``(x [m], y [m], theta [rad])`` in the world frame.
             time: time [s], finite, not earlier than the previous call's (else ``reset()``).
                 Any origin (ROS stamps ~1.7e9 s too): the filter and its perception count
                 time from the first call after ``reset()``.
             goal: world-frame goal ``(x, y)`` [m] for the goal-seeking backup MPC, or None
                 to make the backup track ``u_nom`` (a predictive safety filter).
+            scan_time: acquisition time of ``scan`` [s] (its stamp), same clock as
+                ``time`` and not later; defaults to ``time``.
 
         Raises:
-            TypeError: ``scan`` is not a LaserScan, or a vector holds strings, booleans,
-                complex numbers or objects.
+            TypeError: ``scan`` is not a LaserScan or None, or a vector holds strings,
+                booleans, complex numbers or objects.
             ValueError: bad shapes, non-finite values, or time going backwards.
         """
         start = _time.perf_counter()
-        if not isinstance(scan, LaserScan):
-            raise TypeError(f"scan must be a LaserScan, got {type(scan).__name__}")
+        if scan is not None and not isinstance(scan, LaserScan):
+            raise TypeError(f"scan must be a LaserScan or None, got {type(scan).__name__}")
+        scan_time = time if scan_time is None else scan_time
+        check_time("scan_time", scan_time)
+        if scan_time > time:
+            raise ValueError(f"scan_time must not be later than time ({time}), got {scan_time}")
         u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
-        try:
-            tracks = self._perception.update(scan, self._sensor_pose(pose), time)
-        except Exception:
-            logger.exception("perception failed inside the control loop; braking")
-            return self._brake(u_nom, None, STATUS_PERCEPTION_FAILED, start)
+        assert self._time_origin is not None
+        scan_time = float(scan_time) - self._time_origin
+        check = self._monitor.check(scan, scan_time, pose, time)
+        if check.pose_jump:  # the tracks sit in the old odometry frame: forget them
+            self._perception.reset()
+            self._held = None
+            return self._brake(u_nom, None, STATUS_ODOMETRY_JUMP, start)
         predict = self._perception.predict
-        return self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
+        if check.fresh:
+            try:
+                self._held = self._perception.update(scan, self._sensor_pose(pose), scan_time)
+            except Exception:
+                logger.exception("perception failed inside the control loop; braking")
+                self._held = None
+                return self._brake(u_nom, None, STATUS_PERCEPTION_FAILED, start)
+        tracks = self._held
+        if tracks is None or check.scan_age > self.config.max_scan_age:
+            return self._brake(u_nom, tracks, STATUS_STALE_SCAN, start, check.scan_age)
+        if check.scan_age > 0.0:  # hold: the last tracks, predicted to now
+            tracks = tracks_at(tracks, time)
+            predict = constant_velocity_predictor(tracks)
+        u, diagnostics = self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
+        if check.scan_age > 0.0:
+            status = STATUS_STALE_HOLD if diagnostics.status == STATUS_OK else diagnostics.status
+            diagnostics = replace(diagnostics, status=status, scan_age=check.scan_age)
+        return u, diagnostics
 
     def filter_tracks(
         self,
@@ -260,10 +307,7 @@ class SafetyFilter:
     ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
         u_nom = as_vector(u_nom, 2, "u_nom")
         pose = as_vector(pose, 3, "pose")
-        if isinstance(time, bool) or not isinstance(time, (int, float, np.integer, np.floating)):
-            raise ValueError(f"time must be a real number [s], got {time!r}")
-        if not np.isfinite(time):
-            raise ValueError(f"time must be finite, got {time}")
+        check_time("time", time)
         if self._last_time is not None and time < self._last_time:
             raise ValueError(
                 f"time must not go backwards ({time} < {self._last_time}); call reset() first"
@@ -353,9 +397,22 @@ class SafetyFilter:
         self._backup_in_use = use_backup
         if use_backup:
             margin = cfg.buffer_margin if method != "mpc-all" else 0.0
-            u_b, ok, backup_time = self._solve_backup(pose, target, u_nom, tracks, rows.value,
-                                                      margin, predict, caps)  # fmt: skip
-            solve_time += backup_time
+            ok, u_b = False, u_nom
+            # Inside a clearance (h < 0) the D-CBF rows demand an instant recovery: such
+            # solves failed at the iteration limit (220 of 220 in the soak scene, each
+            # 0.12-0.29 s; the 54 successes all started with h_hat >= 0.058 m).
+            if rows.value.min(initial=np.inf) < 0.0:
+                caps.add(CAP_BACKUP_UNSAFE_START)
+            elif not self._backoff.allows(time):
+                caps.add(CAP_BACKUP_BACKOFF)
+            else:
+                clearance = self.robot.radius + cfg.safe_distance + margin
+                u_b, ok, backup_time = solve_backup(
+                    self._backup, BackupProblem(pose, target, u_nom, self._last_u, clearance),
+                    tracks, rows.value, predict, cfg, self.robot, caps,
+                )  # fmt: skip
+                solve_time += backup_time
+                self._backoff.record(time, ok)
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
                 u_s, mode, status = u_b, "backup", STATUS_OK
             else:
@@ -369,52 +426,20 @@ class SafetyFilter:
             rows.value, rho_bar, solve_time, start, active, tuple(sorted(caps)),
         ))  # fmt: skip
 
-    def _solve_backup(
-        self,
-        pose: np.ndarray,
-        goal: np.ndarray | None,
-        u_nom: np.ndarray,
-        tracks: PerceptionResult,
-        h: np.ndarray,
-        margin: float,
-        predict: Callable[[int, float], np.ndarray],
-        caps: set[str],
-    ) -> tuple[np.ndarray, bool, float]:
-        """Backup MPC on the nearest tracks' predicted ellipses: ``(u, success, time)``.
-
-        The tracks with the smallest barrier values fill the ``mpc_max_obstacles`` slots
-        (``caps`` gains the names of the limits that acted).
-        """
-        start = _time.perf_counter()
-        try:
-            cfg = self.config
-            obstacles, capped = backup_obstacles(tracks, h, predict, cfg.mpc.horizon,
-                                                 cfg.mpc.dt, cfg.mpc_max_obstacles)  # fmt: skip
-            if capped:
-                caps.add(CAP_BACKUP_OBSTACLES)
-            clearance = self.robot.radius + self.config.safe_distance + margin
-            solution = self._backup.solve(pose, goal, u_nom, obstacles, clearance, self._last_u)
-            if getattr(solution, "capped", False):
-                caps.add(CAP_BACKUP_ITERATIONS)
-            u = np.asarray(solution.u, dtype=np.float64)
-            ok = bool(solution.success) and u.shape == (2,) and bool(np.all(np.isfinite(u)))
-        except Exception:
-            logger.exception("backup MPC raised inside the control loop")
-            u, ok = np.zeros(2), False
-        if ok:
-            u = project_to_input_set(np.clip(u, self.robot.u_low, self.robot.u_high),
-                                     self._A, self._b)  # fmt: skip
-        return u, ok, _time.perf_counter() - start
-
     def _brake(
-        self, u_given: np.ndarray, tracks: PerceptionResult | None, status: str, start: float
+        self,
+        u_given: np.ndarray,
+        tracks: PerceptionResult | None,
+        status: str,
+        start: float,
+        scan_age: float = 0.0,
     ) -> tuple[np.ndarray, FilterDiagnostics]:
         n = 0 if tracks is None else tracks.num_tracks
         h = np.full(n, np.nan)
         u = np.zeros(2)
         return self._finish(u, step_diagnostics(
             self.method, "exploration", status, tracks, 0, 0, u_given, u, h, 0.0, 0.0, start,
-            np.zeros(n, dtype=bool),
+            np.zeros(n, dtype=bool), scan_age=scan_age,
         ))  # fmt: skip
 
     def _finish(

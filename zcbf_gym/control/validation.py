@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from zcbf_gym.common.reals import is_finite
+
 
 def as_vector(value: object, size: int, name: str) -> np.ndarray:
     """``value`` as a finite float64 array of shape ``(size,)``, else an error naming it.
@@ -42,3 +44,11 @@ def require_int(owner: str, name: str, value: object, low: int, high: int | None
     if isinstance(value, bool) or not isinstance(value, int) or value < low or too_big:
         allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
         raise ValueError(f"{owner}.{name} must be an int {allowed}, got {value!r}")
+
+
+def check_time(name: str, value: object) -> None:
+    """ValueError unless ``value`` is a finite real number (a time [s]; ``bool`` rejected)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number [s], got {value!r}")
+    if not is_finite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
