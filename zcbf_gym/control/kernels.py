@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from zcbf_gym.common.jit import kernel
+from zcbf_gym.common.kernels import unicycle_arc_kernel
 
 # As barriers._DEGENERATE_DISTANCE: below this the direction centre -> point is undefined.
 _DEGENERATE_DISTANCE = 1e-12
@@ -79,22 +80,6 @@ def radial_cbf_rows(
 
 
 @kernel
-def _arc(
-    x: float, y: float, theta: float, v: float, w: float, dt: float
-) -> tuple[float, float, float]:
-    """:func:`zcbf_gym.common.robot_spec.unicycle_arc`, the same operations compiled."""
-    dtheta = w * dt
-    if abs(dtheta) < 1e-9:
-        forward = v * dt * (1.0 - dtheta * dtheta / 6.0)
-        lateral = v * dt * (dtheta / 2.0)
-    else:
-        forward = v / w * math.sin(dtheta)
-        lateral = v / w * 2.0 * math.sin(0.5 * dtheta) ** 2
-    c, s = math.cos(theta), math.sin(theta)
-    return x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta
-
-
-@kernel
 def unicycle_rollout(pose: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
     """Poses ``(N+1, 3)`` from ``pose`` under ``inputs`` ``(N, 2)`` (:func:`mpc_guess.rollout`)."""
     n = inputs.shape[0]
@@ -102,7 +87,7 @@ def unicycle_rollout(pose: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndar
     x, y, theta = pose[0], pose[1], pose[2]
     out[0, 0], out[0, 1], out[0, 2] = x, y, theta
     for k in range(n):
-        x, y, theta = _arc(x, y, theta, inputs[k, 0], inputs[k, 1], dt)
+        x, y, theta = unicycle_arc_kernel(x, y, theta, inputs[k, 0], inputs[k, 1], dt)
         out[k + 1, 0], out[k + 1, 1], out[k + 1, 2] = x, y, theta
     return out
 
@@ -135,6 +120,6 @@ def pursuit_rollout(
             v, w = 0.0, 0.5 * w_max * (1.0 if bearing >= 0 else -1.0)
         v, w = min(max(v, v_low), v_high), min(max(w, -w_max), w_max)
         inputs[k, 0], inputs[k, 1] = v, w
-        x, y, theta = _arc(x, y, theta, v, w, dt)
+        x, y, theta = unicycle_arc_kernel(x, y, theta, v, w, dt)
         poses[k + 1, 0], poses[k + 1, 1], poses[k + 1, 2] = x, y, theta
     return inputs, poses

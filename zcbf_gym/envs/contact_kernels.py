@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from zcbf_gym.common.jit import kernel
+from zcbf_gym.common.kernels import unicycle_arc_kernel
 
 
 @kernel
@@ -81,20 +82,6 @@ def signed_clearance(
         distance = math.hypot(centres[owner, 0] - px, centres[owner, 1] - py)
         best = min(best, distance - circle_radius[j])
     return best
-
-
-@kernel
-def _arc(x: float, y: float, theta: float, v: float, w: float, dt: float) -> tuple:
-    """:func:`zcbf_gym.common.unicycle_arc`, for the samples inside a substep."""
-    dtheta = w * dt
-    if abs(dtheta) < 1e-9:
-        forward = v * dt * (1.0 - dtheta * dtheta / 6.0)
-        lateral = v * dt * (dtheta / 2.0)
-    else:
-        forward = v / w * math.sin(dtheta)
-        lateral = v / w * 2.0 * math.sin(0.5 * dtheta) ** 2
-    c, s = math.cos(theta), math.sin(theta)
-    return x + forward * c - lateral * s, y + forward * s + lateral * c, theta + dtheta
 
 
 @kernel
@@ -174,7 +161,9 @@ def first_contact(
             if j == samples:
                 x, y, theta = poses[k + 1, 0], poses[k + 1, 1], poses[k + 1, 2]
             else:
-                x, y, theta = _arc(poses[k, 0], poses[k, 1], poses[k, 2], v, w, j * dt / samples)
+                x, y, theta = unicycle_arc_kernel(
+                    poses[k, 0], poses[k, 1], poses[k, 2], v, w, j * dt / samples
+                )
             _place(centres, moving_rows, path, k, j / samples)
             clearance = (
                 signed_clearance(
