@@ -22,6 +22,7 @@ import csv
 import json
 import logging
 from dataclasses import dataclass, field
+from itertools import islice
 from pathlib import Path
 from typing import Any
 
@@ -94,7 +95,7 @@ def replay(
         raise ValueError(f"max_scans must be an int >= 1 or None, got {max_scans!r}")
     if command is not None and robot is None:
         raise ValueError("robot is needed to filter a command")
-    scans = list(_first(read_recording(path, **(reader_options or {})), max_scans))
+    scans = list(islice(read_recording(path, **(reader_options or {})), max_scans))
     if not scans:
         raise ValueError(f"{path} holds no scans")
     any_pose = any(s.pose is not None for s in scans)
@@ -137,13 +138,6 @@ def recording_config(
     period = float(np.median(steps)) if steps.size else PerceptionConfig().scan_period
     overrides: dict[str, Any] = dict(RECORDED_POSE_ERROR) if any_pose else {}
     return PerceptionConfig.for_scan_period(period, backend=backend, **overrides)
-
-
-def _first(scans: Any, limit: int | None) -> Any:
-    for index, recorded in enumerate(scans):
-        if limit is not None and index >= limit:
-            return
-        yield recorded
 
 
 def _stepper(config: PerceptionConfig, robot: RobotSpec | None, command: Any) -> Any:

@@ -299,7 +299,6 @@ class TrackTable:
             excess -= self.config.max_tracks
             if excess > 0:
                 drop, new = self._admit(excess, drop, new, detections, origin)
-                detection_ids[unmatched] = -1
             detection_ids[new] = np.arange(self._next_id, self._next_id + new.shape[0])
         if drop.any():
             self._drop(drop)
