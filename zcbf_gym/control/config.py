@@ -240,6 +240,31 @@ class FilterConfig:
             raise TypeError("FilterConfig.qp_polish must be a bool")
         self._validate_mount()
 
+    def body_clearance(self, robot_radius: float) -> float:
+        """``r + R_safe`` [m]: the distance from an ellipse the robot's centre must keep.
+
+        The one home of the zone geometry (see also :meth:`lookahead_clearance`,
+        :meth:`backup_clearance`, :meth:`zone_edges`): the filter, its backup, the detour
+        planner, the overlays and the figures all read it here.
+        """
+        return robot_radius + self.safe_distance
+
+    def lookahead_clearance(self, robot_radius: float) -> float:
+        """``r + R_safe + L`` [m]: the clearance of the barriers, which sit on the look-ahead
+        point ``z = p + L (cos th, sin th)`` (``h = 0`` on this contour)."""
+        return self.body_clearance(robot_radius) + self.lookahead
+
+    def backup_clearance(self, robot_radius: float, zones: bool) -> float:
+        """The backup MPC's clearance [m]: ``r + R_safe``, plus ``buffer_margin`` for the
+        zone methods (their QP keeps ``h_hat = h - c_k >= 0``, and so does their backup)."""
+        margin = self.buffer_margin if zones else 0.0
+        return self.body_clearance(robot_radius) + margin
+
+    def zone_edges(self) -> tuple[float, float]:
+        """``(c_k, c_k + d_k)`` [m]: the barrier values ``h`` at the inner edge of the buffer
+        zone (the QP's constraint ``h_hat = 0``) and at its outer edge (where it activates)."""
+        return self.buffer_margin, self.buffer_margin + self.buffer_width
+
     def _validate_mount(self) -> None:
         mount = self.sensor_mount
         if not isinstance(mount, (tuple, list, np.ndarray)) or len(mount) != 3:

@@ -1,0 +1,89 @@
+"""The one validation rule: TypeError for the wrong kind, ValueError for a wrong value."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from zcbf_gym.common.validation import (
+    check_bool,
+    check_choice,
+    check_instance,
+    check_int,
+    check_real,
+    check_reals,
+    is_real,
+)
+
+
+@pytest.mark.parametrize("value", ["1.0", None, True, np.True_, 1 + 2j, [1.0], object()])
+def test_real_of_the_wrong_kind_is_a_type_error(value: object) -> None:
+    with pytest.raises(TypeError, match=r"Cfg\.gain must be a real number > 0"):
+        check_real("Cfg", "gain", value, low=0.0, low_inclusive=False)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, 10**400, 0.0, -1.0])
+def test_real_out_of_range_or_not_finite_is_a_value_error(value: object) -> None:
+    with pytest.raises(ValueError, match=r"Cfg\.gain must be"):
+        check_real("Cfg", "gain", value, low=0.0, low_inclusive=False)
+
+
+def test_real_returns_a_float_and_names_both_bounds() -> None:
+    assert check_real("Cfg", "x", np.int64(3), low=0, high=3) == 3.0
+    assert type(check_real("Cfg", "x", np.float32(0.5))) is float
+    with pytest.raises(ValueError, match=r"in \[0, 3\), got 3"):
+        check_real("Cfg", "x", 3, low=0, high=3, high_inclusive=False)
+    with pytest.raises(ValueError, match=r"^x must be a real number <= 1, got 2$"):
+        check_real("", "x", 2, high=1)
+
+
+@pytest.mark.parametrize("value", [3.0, True, "3", None, np.float64(3)])
+def test_int_of_the_wrong_kind_is_a_type_error(value: object) -> None:
+    with pytest.raises(TypeError, match=r"Cfg\.count must be an int in \[1, 10\]"):
+        check_int("Cfg", "count", value, low=1, high=10)
+
+
+def test_int_out_of_range_is_a_value_error_and_numpy_ints_are_ints() -> None:
+    with pytest.raises(ValueError, match=r"got 11"):
+        check_int("Cfg", "count", 11, low=1, high=10)
+    with pytest.raises(ValueError, match=r"must be an int >= 1, got 0"):
+        check_int("Cfg", "count", 0, low=1)
+    assert type(check_int("Cfg", "count", np.int32(4), low=1)) is int
+
+
+def test_bool_choice_and_instance() -> None:
+    assert check_bool("Cfg", "flag", np.True_) is True
+    with pytest.raises(TypeError, match=r"Cfg\.flag must be a bool, got 1"):
+        check_bool("Cfg", "flag", 1)
+    assert check_choice("Cfg", "mode", "a", ("a", "b")) == "a"
+    with pytest.raises(ValueError, match=r"one of 'a', 'b', got 'c'"):
+        check_choice("Cfg", "mode", "c", ("a", "b"))
+    with pytest.raises(TypeError, match=r"one of 'a', 'b', got 1"):
+        check_choice("Cfg", "mode", 1, ("a", "b"))
+    assert check_instance("Cfg", "inner", None, int, allow_none=True) is None
+    with pytest.raises(TypeError, match=r"Cfg\.inner must be a int or None, got str"):
+        check_instance("Cfg", "inner", "x", int, allow_none=True)
+
+
+def test_reals_checks_length_kind_and_each_entry() -> None:
+    assert check_reals("Cfg", "w", [1, 2.5], 2, low=0.0) == (1.0, 2.5)
+    assert check_reals("Cfg", "w", np.array([1.0, 2.0]), 2) == (1.0, 2.0)
+    with pytest.raises(TypeError, match=r"Cfg\.w must be a sequence of 2 real numbers"):
+        check_reals("Cfg", "w", "ab", 2)
+    with pytest.raises(TypeError, match=r"Cfg\.w must be a sequence"):
+        check_reals("Cfg", "w", 1.0, 2)
+    with pytest.raises(ValueError, match=r"Cfg\.w must hold 2 real numbers"):
+        check_reals("Cfg", "w", (1.0, 2.0, 3.0), 2)
+    with pytest.raises(ValueError, match=r"Cfg\.w must hold 2 real numbers"):
+        check_reals("Cfg", "w", np.ones((2, 1)), 2)
+    with pytest.raises(TypeError, match=r"Cfg\.w\[1\] must be a real number"):
+        check_reals("Cfg", "w", (1.0, "2"), 2)
+    with pytest.raises(ValueError, match=r"Cfg\.w\[0\] must be a real number >= 0"):
+        check_reals("Cfg", "w", (-1.0, 2.0), 2, low=0.0)
+
+
+def test_is_real() -> None:
+    assert is_real(1) and is_real(np.float32(1)) and is_real(10**400)
+    assert not any(is_real(v) for v in (True, np.bool_(False), "1", 1j, None))

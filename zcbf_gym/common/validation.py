@@ -1,0 +1,213 @@
+"""Argument checks for every config and API boundary of the package, with one rule.
+
+The rule, as in Python and numpy themselves:
+
+- ``TypeError`` when the value is not of the required *kind*: a string, ``None``, a
+  complex number or an object where a real number is needed, a float where a count is
+  needed, a ``bool`` where a number is needed (``True`` as a gain or a count is a caller's
+  bug although ``bool`` subclasses ``int``), a non-string where a name is needed, a
+  container of the wrong type.
+- ``ValueError`` when the kind is right but the value is not allowed: out of range, NaN or
+  inf, a name that is not among the choices, a sequence or array of the wrong length or
+  shape.
+
+Every message names the field as ``"<owner>.<name>"`` (just ``<name>`` for a function
+argument, ``owner=""``), says what is allowed and shows what was given, e.g.
+``"FilterConfig.gamma must be a real number > 0, got -1.0"``.
+
+The checks return the normalised value (``float`` for reals, ``int`` for counts, a tuple
+of floats for fixed-length sequences), so a frozen dataclass stores what it checked::
+
+    object.__setattr__(self, "gamma", check_real("FilterConfig", "gamma", self.gamma, low=0.0,
+                                                 low_inclusive=False))
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Collection, Sequence
+
+import numpy as np
+
+from zcbf_gym.common.reals import as_float, is_finite
+
+__all__ = [
+    "check_bool",
+    "check_choice",
+    "check_instance",
+    "check_int",
+    "check_real",
+    "check_reals",
+    "field_name",
+    "is_real",
+]
+
+
+def field_name(owner: str, name: str) -> str:
+    """``"owner.name"``, or ``name`` alone when ``owner`` is empty (a function argument)."""
+    return f"{owner}.{name}" if owner else name
+
+
+def is_real(value: object) -> bool:
+    """Whether ``value`` is a real number (int, float, numpy integer/floating), not a bool."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    return isinstance(value, numbers.Real)
+
+
+def _range_text(
+    low: float | None, high: float | None, low_inclusive: bool, high_inclusive: bool
+) -> str:
+    low_op = ">=" if low_inclusive else ">"
+    high_op = "<=" if high_inclusive else "<"
+    if low is not None and high is not None:
+        left = "[" if low_inclusive else "("
+        right = "]" if high_inclusive else ")"
+        return f" in {left}{low}, {high}{right}"
+    if low is not None:
+        return f" {low_op} {low}"
+    if high is not None:
+        return f" {high_op} {high}"
+    return ""
+
+
+def _in_range(
+    value: float,
+    low: float | None,
+    high: float | None,
+    low_inclusive: bool,
+    high_inclusive: bool,
+) -> bool:
+    if low is not None and not (value >= low if low_inclusive else value > low):
+        return False
+    return high is None or (value <= high if high_inclusive else value < high)
+
+
+def check_real(
+    owner: str,
+    name: str,
+    value: object,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+) -> float:
+    """``value`` as a finite ``float`` within the bounds (None: unbounded on that side).
+
+    Raises:
+        TypeError: not a real number (``bool`` included).
+        ValueError: NaN, inf (an int beyond the float range counts as inf) or out of range.
+    """
+    where = field_name(owner, name)
+    allowed = "a real number" + _range_text(low, high, low_inclusive, high_inclusive)
+    if not is_real(value):
+        raise TypeError(f"{where} must be {allowed}, got {value!r}")
+    if not is_finite(value):
+        raise ValueError(f"{where} must be finite ({allowed}), got {value!r}")
+    number = as_float(value)
+    if not _in_range(number, low, high, low_inclusive, high_inclusive):
+        raise ValueError(f"{where} must be {allowed}, got {value!r}")
+    return number
+
+
+def check_int(
+    owner: str, name: str, value: object, *, low: int | None = None, high: int | None = None
+) -> int:
+    """``value`` as an ``int`` in ``[low, high]`` (None: unbounded on that side).
+
+    Upper bounds refuse counts that would allocate or loop absurdly, or not fit a solver's
+    C integers, long before they are used.
+
+    Raises:
+        TypeError: not an integer (a float such as ``3.0`` included, and ``bool``).
+        ValueError: out of range.
+    """
+    where = field_name(owner, name)
+    allowed = "an int" + _range_text(low, high, True, True)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{where} must be {allowed}, got {value!r}")
+    number = int(value)
+    if not _in_range(number, low, high, True, True):
+        raise ValueError(f"{where} must be {allowed}, got {value!r}")
+    return number
+
+
+def check_bool(owner: str, name: str, value: object) -> bool:
+    """``value`` if it is a ``bool`` (numpy's too); TypeError otherwise (``1`` included)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{field_name(owner, name)} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def check_choice(owner: str, name: str, value: object, choices: Collection[str]) -> str:
+    """``value`` if it is one of the string ``choices``.
+
+    Raises:
+        TypeError: not a string.
+        ValueError: a string that is not among the choices (the message lists them).
+    """
+    where = field_name(owner, name)
+    listed = ", ".join(repr(choice) for choice in choices)
+    if not isinstance(value, str):
+        raise TypeError(f"{where} must be one of {listed}, got {value!r}")
+    if value not in choices:
+        raise ValueError(f"{where} must be one of {listed}, got {value!r}")
+    return value
+
+
+def check_reals(
+    owner: str,
+    name: str,
+    value: object,
+    size: int,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+) -> tuple[float, ...]:
+    """``value`` (a sequence or 1-D array of ``size`` reals) as a tuple of floats in range.
+
+    Raises:
+        TypeError: not a sequence or array (a string included), or an entry not real.
+        ValueError: a length other than ``size``, or an entry non-finite or out of range.
+    """
+    where = field_name(owner, name)
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+        raise TypeError(f"{where} must be a sequence of {size} real numbers, got {value!r}")
+    entries = list(np.ravel(value)) if isinstance(value, np.ndarray) else list(value)
+    if len(entries) != size or (isinstance(value, np.ndarray) and value.ndim != 1):
+        raise ValueError(f"{where} must hold {size} real numbers, got {value!r}")
+    return tuple(
+        check_real(
+            owner,
+            f"{name}[{index}]",
+            entry,
+            low=low,
+            high=high,
+            low_inclusive=low_inclusive,
+            high_inclusive=high_inclusive,
+        )
+        for index, entry in enumerate(entries)
+    )
+
+
+def check_instance(
+    owner: str,
+    name: str,
+    value: object,
+    kind: type | tuple[type, ...],
+    *,
+    allow_none: bool = False,
+) -> object:
+    """``value`` if it is an instance of ``kind`` (or None when ``allow_none``); TypeError."""
+    if value is None and allow_none:
+        return value
+    if not isinstance(value, kind):
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        names = " or ".join(k.__name__ for k in kinds) + (" or None" if allow_none else "")
+        raise TypeError(
+            f"{field_name(owner, name)} must be a {names}, got {type(value).__name__} {value!r}"
+        )
+    return value
