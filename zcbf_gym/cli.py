@@ -33,9 +33,9 @@ import gymnasium as gym
 import numpy as np
 
 import zcbf_gym
+from zcbf_gym.envs.registration import MAX_EPISODE_STEPS
 from zcbf_gym.evaluation.command import add_evaluate_parser, check_out, fail, prepare_out
 from zcbf_gym.evaluation.replay_command import add_replay_parser
-from zcbf_gym.registration import MAX_EPISODE_STEPS
 
 logger = logging.getLogger(__name__)
 

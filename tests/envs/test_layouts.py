@@ -11,8 +11,8 @@ import pytest
 from zcbf_gym.envs.free_space import FreeSpaceGrid
 from zcbf_gym.envs.geometry import shapes_overlap, swept_shapes
 from zcbf_gym.envs.layouts import LAYOUT_NAMES, get_layout
+from zcbf_gym.envs.registration import CONVENIENCE_IDS
 from zcbf_gym.envs.scenario import Bounce, Box, Circle, Waypoints
-from zcbf_gym.registration import _CONVENIENCE_IDS
 
 EXPECTED = {  # name: (obstacles, moving, goals), as in the paper's Section V
     "paper-static-1": (1, 0, 1),
@@ -41,7 +41,7 @@ def test_names_and_counts():
 
 
 def test_registered_convenience_ids_use_known_layouts():
-    for kwargs in _CONVENIENCE_IDS.values():
+    for kwargs in CONVENIENCE_IDS.values():
         assert kwargs["scenario"] in (*LAYOUT_NAMES, "random")
 
 

@@ -9,9 +9,9 @@ import pytest
 
 import zcbf_gym
 from zcbf_gym.envs.navigation import NavigationEnv
-from zcbf_gym.registration import _CONVENIENCE_IDS, MAX_EPISODE_STEPS, register_envs
+from zcbf_gym.envs.registration import CONVENIENCE_IDS, MAX_EPISODE_STEPS, register_envs
 
-ALL_IDS = ["zcbf_gym/Navigation-v0", *_CONVENIENCE_IDS]
+ALL_IDS = ["zcbf_gym/Navigation-v0", *CONVENIENCE_IDS]
 
 
 def test_import_registers_every_id_once() -> None:

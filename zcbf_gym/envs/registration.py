@@ -1,4 +1,11 @@
-"""Gymnasium registration of the zcbf_gym environments."""
+"""Gymnasium registration of the zcbf_gym environments.
+
+:func:`register_envs` is called by ``import zcbf_gym`` whenever gymnasium is importable;
+call it yourself only after removing the ids from ``gym.registry``. Gymnasium 1.x loads no
+plugin entry points, so this import-time registration is what makes
+``gym.make("zcbf_gym/Navigation-v0")`` work (``gym.make("zcbf_gym:zcbf_gym/Navigation-v0")``
+imports the package itself).
+"""
 
 from __future__ import annotations
 
@@ -7,8 +14,8 @@ import gymnasium as gym
 ENTRY_POINT = "zcbf_gym.envs.navigation:NavigationEnv"
 MAX_EPISODE_STEPS = 3000  # 300 s at the default 0.1 s control period
 
-# Convenience ids: one per named layout, so ``gym.make`` needs no keyword arguments.
-_CONVENIENCE_IDS = {
+#: Convenience ids: one per named layout, so ``gym.make`` needs no keyword arguments.
+CONVENIENCE_IDS = {
     "zcbf_gym/NavigationRandom-v0": {"scenario": "random"},
     "zcbf_gym/NavigationPaperStatic1-v0": {"scenario": "paper-static-1"},
     "zcbf_gym/NavigationPaperStatic5-v0": {"scenario": "paper-static-5"},
@@ -20,7 +27,7 @@ _CONVENIENCE_IDS = {
 
 def register_envs() -> None:
     """Register ``zcbf_gym/Navigation-v0`` and the convenience ids; safe to call twice."""
-    ids = {"zcbf_gym/Navigation-v0": {}, **_CONVENIENCE_IDS}
+    ids = {"zcbf_gym/Navigation-v0": {}, **CONVENIENCE_IDS}
     for env_id, kwargs in ids.items():
         if env_id in gym.registry:
             continue
