@@ -17,7 +17,7 @@ nominal MPC's.
 
 A last section ("worst case") runs the real env instead: cluttered random worlds
 (12 x 12 m, 25 static + 4 moving obstacles, 1 cm range noise) with two nominal policies,
-the built-in :class:`~zcbf_gym.control.policies.MPCPolicy` and an adversarial one that
+the built-in :class:`~zcbf_gym.policies.MPCPolicy` and an adversarial one that
 drives at the nearest LiDAR return, through ``SafetyFilterWrapper(env, method=m)`` for every
 filter method and backend. Per row it prints the median, p95, p99 and max of a wrapped step
 (filter + env step; the policy is not timed), the median CPU time of one, the number and
@@ -49,8 +49,8 @@ from zcbf_gym.common import ROBOT_PRESETS, LaserScan
 from zcbf_gym.control import FilterConfig, SafetyFilter
 from zcbf_gym.control.filter import FILTER_METHODS
 from zcbf_gym.control.mpc import MPCConfig, NominalMPC, SafeMPC
-from zcbf_gym.control.policies import MPCPolicy
 from zcbf_gym.perception import PerceptionConfig
+from zcbf_gym.policies import MPCPolicy
 from zcbf_gym.wrappers import SafetyFilterWrapper
 
 ROBOT = ROBOT_PRESETS["turtlebot3_burger"]

@@ -14,7 +14,7 @@ from PIL import Image
 from zcbf_gym import cli
 from zcbf_gym.envs.scenario import Arena, Scenario
 from zcbf_gym.envs.scenario_io import save_scenario
-from zcbf_gym.evaluation import POLICIES, register_policy
+from zcbf_gym.policies import POLICIES, register_policy
 
 
 def run(tmp_path: Path, *extra: str) -> dict:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from zcbf_gym import cli
-from zcbf_gym.evaluation import POLICIES
+from zcbf_gym.policies import POLICIES
 
 DENSE = ["--n-static", "6", "--n-dynamic", "2", "--arena-size", "5", "5"]
 

@@ -28,7 +28,7 @@ CORE_MODULES = (
     "zcbf_gym.control.filter",
     "zcbf_gym.control.mpc",
     "zcbf_gym.control.learned_cbf",
-    # "zcbf_gym.policies",
+    "zcbf_gym.policies",
 )
 
 _SCRIPT = """

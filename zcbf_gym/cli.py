@@ -1,7 +1,7 @@
 """The ``zcbf-gym`` command: run one episode and save pictures and a summary.
 
 ``zcbf-gym run --scenario paper-dynamic --out out/ --gif`` drives the robot with a nominal
-policy from :data:`zcbf_gym.evaluation.POLICIES` (default ``mpc``, the paper's goal-seeking
+policy from :data:`zcbf_gym.policies.POLICIES` (default ``mpc``, the paper's goal-seeking
 MPC, which ignores obstacles) through the safety filter (``--filter``, default
 ``cbf-zone``, the paper's full method; ``none`` passes the policy's action through) and
 writes, in ``out/``: ``<scenario>.png`` (the last rendered frame with the driven path and
@@ -86,7 +86,7 @@ def _check_run_args(args: argparse.Namespace) -> None:
     """Every value of ``run``/``enjoy`` that argparse cannot check, before any output."""
     from zcbf_gym.common import ROBOT_PRESETS
     from zcbf_gym.control.filter import FILTER_METHODS
-    from zcbf_gym.evaluation import POLICIES
+    from zcbf_gym.policies import POLICIES
 
     if args.policy not in POLICIES:
         fail(args, f"--policy: unknown policy {args.policy!r}; known: {sorted(POLICIES)}")
@@ -101,7 +101,8 @@ def _check_run_args(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from zcbf_gym.evaluation import make_policy, run_episode
+    from zcbf_gym.evaluation import run_episode
+    from zcbf_gym.policies import make_policy
 
     _check_run_args(args)
     try:
@@ -175,7 +176,7 @@ def _list(args: argparse.Namespace) -> int:
 
     echo("scenarios: " + ", ".join([*LAYOUT_NAMES, "random", "<file.yaml|json>"]))
     from zcbf_gym.control.filter import FILTER_METHODS
-    from zcbf_gym.evaluation import POLICIES
+    from zcbf_gym.policies import POLICIES
 
     echo("policies: " + ", ".join(sorted(POLICIES)))
     echo("filters: " + ", ".join(FILTER_METHODS))
@@ -228,8 +229,8 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _enjoy(args: argparse.Namespace) -> int:
-    from zcbf_gym.evaluation import POLICIES
-    from zcbf_gym.training.policy import register_model_policy, trained_filter_method
+    from zcbf_gym.policies import POLICIES, register_model_policy
+    from zcbf_gym.training.policy import trained_filter_method
 
     model = Path(args.model)
     if not model.is_file():

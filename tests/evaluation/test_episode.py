@@ -10,7 +10,8 @@ import pytest
 
 import zcbf_gym
 from zcbf_gym.envs.scenario import Arena, Scenario
-from zcbf_gym.evaluation import GoToGoalPolicy, make_policy, run_episode
+from zcbf_gym.evaluation import run_episode
+from zcbf_gym.policies import GoToGoalPolicy, make_policy
 from zcbf_gym.wrappers import SafetyFilterWrapper
 
 gym.register_envs(zcbf_gym)

@@ -8,8 +8,9 @@ import pytest
 from matplotlib.colors import to_rgba
 
 import zcbf_gym
-from zcbf_gym.evaluation import make_policy, run_episode
+from zcbf_gym.evaluation import run_episode
 from zcbf_gym.evaluation.plots import MODE_COLORS, save_solve_times, solve_times_figure
+from zcbf_gym.policies import make_policy
 from zcbf_gym.wrappers import SafetyFilterWrapper
 
 gym.register_envs(zcbf_gym)

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from zcbf_gym import cli
-from zcbf_gym.evaluation import POLICIES, register_policy, runner
+from zcbf_gym.evaluation import runner
 from zcbf_gym.evaluation.runner import Job, episode_path, job_key, run_jobs, strip_timings
 from zcbf_gym.evaluation.suites import random_jobs
+from zcbf_gym.policies import POLICIES, register_policy
 
 STEPS = 25
 

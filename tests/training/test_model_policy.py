@@ -11,13 +11,9 @@ import pytest
 from stable_baselines3 import PPO
 
 import zcbf_gym  # noqa: F401  (registers the ids)
-from zcbf_gym.evaluation import POLICIES, make_policy, run_episode
-from zcbf_gym.training.policy import (
-    SB3Policy,
-    load_model_policy,
-    register_model_policy,
-    trained_filter_method,
-)
+from zcbf_gym.evaluation import run_episode
+from zcbf_gym.policies import POLICIES, make_policy, register_model_policy
+from zcbf_gym.training.policy import SB3Policy, load_model_policy, trained_filter_method
 
 
 @pytest.fixture(scope="module")

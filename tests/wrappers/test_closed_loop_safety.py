@@ -15,9 +15,9 @@ import pytest
 
 import zcbf_gym
 from zcbf_gym.control.filter_diagnostics import FILTER_STATUSES
-from zcbf_gym.control.policies import MPCPolicy
 from zcbf_gym.envs.layouts import LAYOUT_NAMES
 from zcbf_gym.envs.scenario import Arena, Box, Obstacle, Scenario
+from zcbf_gym.policies import MPCPolicy
 from zcbf_gym.wrappers import SafetyFilterWrapper
 
 gym.register_envs(zcbf_gym)

@@ -1,4 +1,7 @@
-"""Control: ellipse barriers, buffer zones, the CBF safety QP, CLF, MPCs, the filter, policies."""
+"""Control: ellipse barriers, buffer zones, the CBF safety QP, CLF, MPCs and the filter.
+
+The policies built on the CLF and the MPC are :mod:`zcbf_gym.policies`.
+"""
 
 from zcbf_gym.control.barriers import (
     DISTANCE_MODELS,
@@ -16,7 +19,6 @@ from zcbf_gym.control.clf import CLFConfig, CLFController, CLFSolution
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
 from zcbf_gym.control.mpc import MPCConfig, MPCSolution, NominalMPC, SafeMPC
-from zcbf_gym.control.policies import CLFPolicy, MPCPolicy
 from zcbf_gym.control.safety_qp import QPResult, SafetyQP, project_to_input_set
 from zcbf_gym.control.zones import (
     BLEND_PROFILES,
@@ -34,12 +36,10 @@ __all__ = [
     "CBFRows",
     "CLFConfig",
     "CLFController",
-    "CLFPolicy",
     "CLFSolution",
     "FilterConfig",
     "FilterDiagnostics",
     "MPCConfig",
-    "MPCPolicy",
     "MPCSolution",
     "NominalMPC",
     "QPResult",

@@ -1,13 +1,8 @@
-"""Running, recording and plotting episodes: the ``zcbf-gym run`` machinery."""
+"""Running, recording and plotting episodes: the ``zcbf-gym run`` machinery.
+
+The policies that drive the episodes, and their names, are :mod:`zcbf_gym.policies`.
+"""
 
 from zcbf_gym.evaluation.episode import EpisodeRecord, run_episode
-from zcbf_gym.evaluation.policies import POLICIES, GoToGoalPolicy, make_policy, register_policy
 
-__all__ = [
-    "POLICIES",
-    "EpisodeRecord",
-    "GoToGoalPolicy",
-    "make_policy",
-    "register_policy",
-    "run_episode",
-]
+__all__ = ["EpisodeRecord", "run_episode"]

@@ -133,7 +133,7 @@ def _density(text: str) -> tuple[int, int]:
 
 def _policy(args: argparse.Namespace, text: str) -> str:
     """``--policy``: a saved model (a path ending in .zip) or a registered policy name."""
-    from zcbf_gym.evaluation.policies import MODEL_POLICY_PREFIX, POLICIES
+    from zcbf_gym.policies import MODEL_POLICY_PREFIX, POLICIES
 
     if not text:
         return ""

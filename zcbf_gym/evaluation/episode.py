@@ -10,7 +10,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from zcbf_gym.evaluation.policies import Policy
+from zcbf_gym.policies import Policy
 
 
 @dataclass(frozen=True, eq=False)

@@ -53,7 +53,7 @@ class Job:
             empty for named layouts and files. With settings the env's scenario is
             ``"random"`` and ``scenario`` is only the label.
         policy: the nominal policy, replacing the method's own (``""``: keep it): a
-            :data:`~zcbf_gym.evaluation.POLICIES` name or ``"ppo:<model.zip>"`` for a
+            :data:`~zcbf_gym.policies.POLICIES` name or ``"ppo:<model.zip>"`` for a
             model saved by ``zcbf-gym train``. Only for the methods that filter a nominal
             input (``cbf-zone``, ``mpc-zone``, ``cbf-all``, ``none``).
     """
@@ -110,7 +110,7 @@ def nominal_methods() -> list[str]:
 
 def _policy_settings(policy: str) -> str:
     """A saved model's content hash: retraining into the same path changes the key."""
-    from zcbf_gym.evaluation.policies import MODEL_POLICY_PREFIX
+    from zcbf_gym.policies import MODEL_POLICY_PREFIX
 
     if not policy.startswith(MODEL_POLICY_PREFIX):
         return policy

@@ -18,7 +18,7 @@ policy that drives it:
 ``none``        the unfiltered nominal MPC (context: what the filters add).
 ==============  =====================================================================
 
-The nominal policy is the goal-seeking :class:`~zcbf_gym.control.policies.MPCPolicy` for
+The nominal policy is the goal-seeking :class:`~zcbf_gym.policies.MPCPolicy` for
 the filters that blend or filter it. ``mpc-base``, ``mpc-all`` and ``nmpc-cbf`` plan toward
 the goal themselves and never use the nominal input, so they get the cheap go-to-goal
 policy and its time is not counted as controller time (``nominal_counts``).
@@ -42,7 +42,7 @@ class MethodSpec:
     Attributes:
         name: the method's id (``--methods`` value, file names).
         label: the paper's name for tables and legends.
-        policy: nominal policy name (:data:`zcbf_gym.evaluation.POLICIES`).
+        policy: nominal policy name (:data:`zcbf_gym.policies.POLICIES`).
         nominal_counts: the nominal policy is part of the controller (its time is added to
             the filter's optimisation time in Table II).
         wrap: ``wrap(env, n_obstacles) -> env`` adds the method's safety layer.

@@ -142,8 +142,9 @@ def run_job(job_data: dict[str, Any]) -> dict[str, Any]:
     """
     import time as _time
 
-    from zcbf_gym.evaluation import make_policy, run_episode
+    from zcbf_gym.evaluation import run_episode
     from zcbf_gym.evaluation.methods import get_method
+    from zcbf_gym.policies import make_policy
 
     started = _time.perf_counter()
     job = Job.from_dict(job_data)

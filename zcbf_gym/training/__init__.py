@@ -8,7 +8,7 @@ from zcbf_gym.training.callbacks import SafetyMetricsCallback, TrainingCounters
 from zcbf_gym.training.config import LEARN_FROM, TRAIN_FILTERS, TrainConfig
 from zcbf_gym.training.envs import CollisionKindWrapper, make_training_env, nearest_obstacle_kind
 from zcbf_gym.training.executed_ppo import ExecutedActionPPO, ExecutedActionRolloutBuffer
-from zcbf_gym.training.policy import SB3Policy, load_model_policy, register_model_policy
+from zcbf_gym.training.policy import SB3Policy, load_model_policy, trained_filter_method
 from zcbf_gym.training.trainer import TrainResult, build_model, make_training_vec_env, train
 
 __all__ = [
@@ -27,6 +27,6 @@ __all__ = [
     "make_training_env",
     "make_training_vec_env",
     "nearest_obstacle_kind",
-    "register_model_policy",
     "train",
+    "trained_filter_method",
 ]

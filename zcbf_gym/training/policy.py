@@ -1,12 +1,14 @@
-"""Saved stable-baselines3 models as evaluation policies, next to the built-in ones.
+"""Saved stable-baselines3 models as policies: the loader behind ``"ppo:<model.zip>"``.
 
-``register_model_policy("runs/ppo/model.zip")`` makes the model selectable by the name it
-returns (``"ppo:runs/ppo/model.zip"``) in :data:`zcbf_gym.evaluation.POLICIES`, so
-``make_policy(name, env)`` and ``run_episode`` treat it like ``mpc`` or ``go-to-goal``.
+The name lookup is :mod:`zcbf_gym.policies`: ``register_model_policy("runs/ppo/model.zip")``
+there makes the model selectable by the name it returns (``"ppo:runs/ppo/model.zip"``), and
+``make_policy(name, env)`` calls :func:`load_model_policy` here, so ``run_episode`` treats
+it like ``mpc`` or ``go-to-goal``. This module needs the ``rl`` extra (stable-baselines3).
 """
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -14,14 +16,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from zcbf_gym.evaluation.policies import MODEL_POLICY_PREFIX
-
-__all__ = ["MODEL_POLICY_PREFIX", "SB3Policy", "load_model_policy", "register_model_policy",
-           "trained_filter_method"]  # fmt: skip
+__all__ = ["SB3Policy", "load_model_policy", "trained_filter_method"]
 
 
 class SB3Policy:
-    """A loaded SB3 model behind the :class:`~zcbf_gym.evaluation.policies.Policy` interface.
+    """A loaded SB3 model behind the :class:`~zcbf_gym.policies.Policy` interface.
 
     Args:
         model: any SB3 algorithm (``PPO``, ...) with ``predict``.
@@ -72,30 +71,12 @@ def load_model_policy(
     return SB3Policy(model, deterministic)
 
 
-def register_model_policy(path: str | os.PathLike, name: str | None = None) -> str:
-    """Register the saved model at ``path`` in ``POLICIES``; returns its policy name.
-
-    The model is loaded when the policy is built (``make_policy(name, env)``), against
-    that env's spaces. ``name`` defaults to ``"ppo:" + path``.
-    """
-    from zcbf_gym.evaluation import register_policy
-
-    file = Path(path)
-    if not file.is_file():
-        raise FileNotFoundError(f"model file {str(file)!r} does not exist")
-    policy_name = name if name is not None else f"{MODEL_POLICY_PREFIX}{file}"
-    register_policy(policy_name, lambda env: load_model_policy(file, env))
-    return policy_name
-
-
 def trained_filter_method(model_path: str | os.PathLike) -> str | None:
     """The ``filter_method`` a model was trained with, from the run's ``training.json``.
 
     Looks next to the model and one level up (checkpoints live in ``<run>/checkpoints``);
     ``None`` when neither holds a readable summary.
     """
-    import json
-
     model = Path(model_path)
     for folder in (model.parent, model.parent.parent):
         summary = folder / "training.json"
