@@ -65,12 +65,15 @@ def test_analytic_value_and_gradient_match_sklearn_and_finite_differences(
 
 def test_qp_filter_slows_the_robot_before_the_wall() -> None:
     lcbf = LearnedCBFFilter(ROBOT, LearnedCBFConfig(controller="qp"))
-    far = lcbf.filter(np.array([ROBOT.v_max, 0.0]), wall_scan(3.0), np.zeros(3))
-    assert not far.intervened and far.mode == "qp"
+    u_far, far = lcbf.filter(np.array([ROBOT.v_max, 0.0]), wall_scan(3.0), np.zeros(3), 0.0)
+    assert not far.intervened and far.mode == "goal-seeking" and far.rho == 1.0
+    np.testing.assert_array_equal(u_far, far.u_safe)
     for _ in range(40):
-        near = lcbf.filter(np.array([ROBOT.v_max, 0.0]), wall_scan(0.3), np.zeros(3))
+        u, near = lcbf.filter(np.array([ROBOT.v_max, 0.0]), wall_scan(0.3), np.zeros(3), 0.0)
     # h < gamma-scaled: the CBF condition  Lg h u >= -gamma h  caps the forward speed.
-    assert near.intervened and near.h < 0.15 and near.u_safe[0] < 0.5 * ROBOT.v_max
+    assert near.intervened and near.mode == "exploration" and near.status == "ok"
+    assert near.h_min < 0.15 and u[0] < 0.5 * ROBOT.v_max
+    assert near.method == "nmpc-cbf" and near.n_tracks == near.n_active == 1
 
 
 def test_nmpc_approaches_a_goal_behind_a_wall_without_touching_it() -> None:
@@ -78,13 +81,13 @@ def test_nmpc_approaches_a_goal_behind_a_wall_without_touching_it() -> None:
     pose, wall, modes = np.zeros(3), 0.6, []
     for _ in range(60):
         scan = wall_scan(wall - pose[0], pose[2])
-        step = lcbf.filter(np.zeros(2), scan, pose, goal=np.array([2.0, 0.0]))
+        u, step = lcbf.filter(np.zeros(2), scan, pose, 0.0, goal=np.array([2.0, 0.0]))
         modes.append(step.mode)
-        pose = unicycle_step(pose, step.u_safe[0], step.u_safe[1], 0.1)
+        pose = unicycle_step(pose, u[0], u[1], 0.1)
     # It drives toward the goal, then stops in front of the wall (the D-CBF keeps h >= 0 on
     # the learned barrier, which is ~0.05 m pessimistic near the surface).
     assert pose[0] > 0.15 and pose[0] + ROBOT.radius < wall
-    assert modes.count("nmpc") >= 50  # the QP fallback is the exception
+    assert modes.count("backup") >= 50  # the QP fallback is the exception
 
 
 def test_config_validation_names_the_field() -> None:
@@ -109,13 +112,13 @@ def test_nmpc_solver_is_built_once_per_structure_and_shared_exactly() -> None:
     def run(lcbf: LearnedCBFFilter, other: LearnedCBFFilter | None = None) -> list[np.ndarray]:
         pose, inputs = np.zeros(3), []
         for _ in range(8):
-            step = lcbf.filter(np.zeros(2), wall_scan(0.8 - pose[0], pose[2]), pose,
+            u, _ = lcbf.filter(np.zeros(2), wall_scan(0.8 - pose[0], pose[2]), pose, 0.0,
                                goal=np.array([2.0, 0.0]))  # fmt: skip
             if other is not None:  # another problem on the same solver in between
-                other.filter(np.zeros(2), wall_scan(0.5), np.array([0.1, 0.2, 0.3]),
+                other.filter(np.zeros(2), wall_scan(0.5), np.array([0.1, 0.2, 0.3]), 0.0,
                              goal=np.array([0.0, 2.0]))  # fmt: skip
-            inputs.append(step.u_safe)
-            pose = unicycle_step(pose, step.u_safe[0], step.u_safe[1], 0.1)
+            inputs.append(u)
+            pose = unicycle_step(pose, u[0], u[1], 0.1)
         return inputs
 
     shared = run(first, second)
@@ -123,3 +126,33 @@ def test_nmpc_solver_is_built_once_per_structure_and_shared_exactly() -> None:
     fresh = LearnedCBFFilter(ROBOT)
     assert fresh._mpc._solver is not first._mpc._solver
     np.testing.assert_array_equal(np.array(run(fresh)), np.array(shared))
+
+
+def test_a_failed_nmpc_is_reported_as_the_backup_failing_and_the_qp_acts() -> None:
+    # One IPOPT iteration cannot converge: every step falls back to the CBF-QP.
+    lcbf = LearnedCBFFilter(ROBOT, LearnedCBFConfig(max_iterations=1))
+    qp_only = LearnedCBFFilter(ROBOT, LearnedCBFConfig(max_iterations=1, controller="qp"))
+    u_nom = np.array([ROBOT.v_max, 0.0])
+    for _ in range(5):
+        u, step = lcbf.filter(u_nom, wall_scan(0.5), np.zeros(3), 0.0, goal=np.array([2.0, 0]))
+        u_qp, _ = qp_only.filter(u_nom, wall_scan(0.5), np.zeros(3), 0.0)
+        assert step.status.startswith("backup-failed") and step.mode != "backup"
+        np.testing.assert_array_equal(u, u_qp)  # the same QP on the same learned barrier
+
+
+def test_reset_forgets_the_learned_barrier_and_the_plan() -> None:
+    lcbf = LearnedCBFFilter(ROBOT)
+    for _ in range(5):
+        lcbf.filter(np.zeros(2), wall_scan(0.4), np.zeros(3), 0.0, goal=np.array([2.0, 0.0]))
+    points = np.array([[0.3, 0.0], [0.0, 0.0]])
+    assert np.all(lcbf.barrier.predict(points) < lcbf.config.label_cap - 0.05)
+    lcbf.reset()
+    np.testing.assert_array_equal(lcbf.barrier.predict(points), lcbf.config.label_cap)
+    assert lcbf.barrier.samples_seen == 0 and lcbf._mpc._guess is None
+
+
+def test_filter_arguments_of_the_wrong_kind_are_refused() -> None:
+    with pytest.raises(TypeError, match=r"LearnedCBFFilter\.robot must be a RobotSpec"):
+        LearnedCBFFilter("turtlebot3_burger")
+    with pytest.raises(TypeError, match=r"LearnedCBFFilter\.config must be a LearnedCBFConfig"):
+        LearnedCBFFilter(ROBOT, {"n_features": 8})

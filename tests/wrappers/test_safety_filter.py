@@ -1,12 +1,16 @@
-"""SafetyFilterWrapper: spaces, info keys, reset semantics, vector envs, overlays."""
+"""SafetyFilterWrapper: spaces, info keys, reset, vector envs, overlays, injected filters
+(the learned-CBF baseline), and sensor wrappers below it."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import zcbf_gym
+from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.envs.scenario import Arena, Circle, Obstacle, Scenario
 from zcbf_gym.wrappers import FILTER_INFO_KEYS, SafetyFilterWrapper
 
@@ -126,3 +130,53 @@ def test_a_ready_filter_can_be_injected():
     assert env.safety_filter is ready and env.method == "cbf-all"
     with pytest.raises(ValueError, match="not both"):
         SafetyFilterWrapper(inner, method="cbf-all", safety_filter=ready)
+
+
+def test_the_learned_cbf_filter_runs_behind_the_wrapper_with_the_same_info():
+    from zcbf_gym.control.filter_diagnostics import FILTER_STATUSES
+    from zcbf_gym.control.learned_cbf import LearnedCBFConfig, LearnedCBFFilter
+
+    reference = make()
+    _, reference_info = reference.reset(seed=0)
+    _, reference_info = reference.step(np.array([1.0, 0.0], dtype=np.float32))[::4]
+    inner = gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD)
+    learned = LearnedCBFFilter(inner.unwrapped.robot, LearnedCBFConfig(controller="qp"))
+    env = SafetyFilterWrapper(inner, safety_filter=learned)
+    assert env.safety_filter is learned and env.method == "nmpc-cbf"
+    env.reset(seed=0)
+    modes = set()
+    for _ in range(70):  # 1.54 m at full speed: into the disc (its surface 1.2 m ahead)
+        _, _, _, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        assert {k: np.shape(info[k]) for k in FILTER_INFO_KEYS} == {
+            k: np.shape(reference_info[k]) for k in FILTER_INFO_KEYS
+        }
+        assert info["filter_status"] in FILTER_STATUSES and not info["collision"]
+        expected = inner.unwrapped.robot.input_to_action(env.last_diagnostics.u_safe)
+        np.testing.assert_allclose(info["filter_action_safe"], expected, rtol=1e-6)
+        modes.add(info["filter_mode"])
+    assert modes == {"goal-seeking", "exploration"}  # free at first, then the QP slows it
+
+
+def test_an_object_without_the_filter_protocol_is_refused():
+    inner = gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD)
+    with pytest.raises(TypeError, match=r"filter protocol.*got str"):
+        SafetyFilterWrapper(inner, safety_filter="cbf-zone")
+
+
+class _Blindfold(gym.Wrapper):
+    """A user's sensor wrapper: every beam returns nothing (``+inf``)."""
+
+    @property
+    def scan(self) -> LaserScan:
+        scan = self.env.unwrapped.scan
+        return dataclasses.replace(scan, ranges=np.full_like(scan.ranges, np.inf))
+
+
+def test_a_scan_altering_wrapper_below_is_what_the_filter_sees():
+    blind = SafetyFilterWrapper(_Blindfold(gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD)))
+    seeing = make()
+    for env in (blind, seeing):
+        env.reset(seed=0)
+    _, _, _, _, blind_info = blind.step(np.array([1.0, 0.0], dtype=np.float32))
+    _, _, _, _, seeing_info = seeing.step(np.array([1.0, 0.0], dtype=np.float32))
+    assert seeing_info["filter_n_tracks"] >= 1 and blind_info["filter_n_tracks"] == 0

@@ -28,6 +28,7 @@ from sklearn.kernel_approximation import RBFSampler
 from sklearn.linear_model import SGDRegressor
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.validation import require_int
 
 CONTROLLERS = ("nmpc", "qp")
@@ -126,6 +127,13 @@ class LearnedCBFConfig:
             raise ValueError(
                 f"LearnedCBFConfig.safe_distance must be finite and >= 0, got {self.safe_distance}"
             )
+
+    def lookahead_clearance(self, robot_radius: float) -> float:
+        """``r + R_safe + L`` [m]: the learned ``f`` at the look-ahead point minus this is
+        ``h`` (``h = 0`` on this contour); the zone geometry's one home computes it
+        (:meth:`FilterConfig.lookahead_clearance`) from this config's distances."""
+        zones = FilterConfig(safe_distance=self.safe_distance, lookahead=self.lookahead)
+        return zones.lookahead_clearance(robot_radius)
 
 
 class LearnedBarrier:

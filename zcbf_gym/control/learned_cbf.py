@@ -25,14 +25,19 @@ from __future__ import annotations
 
 import hashlib
 import time as _time
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import check_instance
 from zcbf_gym.control.barriers import lookahead_point
+from zcbf_gym.control.filter_diagnostics import (
+    STATUS_BACKUP_FAILED,
+    FilterDiagnostics,
+    backup_failed_status,
+)
 from zcbf_gym.control.learned_barrier import CONTROLLERS, LearnedBarrier, LearnedCBFConfig
 from zcbf_gym.control.mpc_model import unicycle_transition
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
@@ -43,7 +48,6 @@ __all__ = [
     "LearnedBarrierMPC",
     "LearnedCBFConfig",
     "LearnedCBFFilter",
-    "LearnedCBFStep",
 ]
 
 
@@ -85,7 +89,7 @@ def _build_nmpc(
     n, d = config.horizon, config.n_features
     x_init, goal, u_prev = ca.SX.sym("x_init", 3), ca.SX.sym("goal", 2), ca.SX.sym("u_prev", 2)
     coef, intercept = ca.SX.sym("coef", d), ca.SX.sym("intercept")
-    clearance = radius + config.safe_distance + config.lookahead
+    clearance = config.lookahead_clearance(radius)
     W, c = ca.DM(weights), ca.DM(offsets)
 
     def h(state: ca.SX) -> ca.SX:
@@ -189,35 +193,38 @@ class LearnedBarrierMPC:
         return np.clip(u, self.robot.u_low, self.robot.u_high), True
 
 
-@dataclass(frozen=True, eq=False)
-class LearnedCBFStep:
-    """What :meth:`LearnedCBFFilter.filter` did at one step (seconds, metres, SI inputs)."""
-
-    u_safe: np.ndarray
-    mode: str
-    h: float
-    intervened: bool
-    status: str
-    learn_time: float
-    solve_time: float
-    total_time: float
-
-
 class LearnedCBFFilter:
-    """CBF-QP on the online-learned barrier: learn from the scan, then filter ``u_nom``.
+    """The NMPC-CBF baseline as a safety filter: learn the barrier from the scan, then act.
+
+    It has the protocol of :class:`~zcbf_gym.control.filter.SafetyFilter` (``filter``,
+    ``reset``, ``robot``, ``config``, ``method``), so
+    ``SafetyFilterWrapper(env, safety_filter=LearnedCBFFilter(robot))`` runs it in the env
+    with the same ``info`` keys as the paper's filters. Its
+    :class:`~zcbf_gym.control.filter_diagnostics.FilterDiagnostics` read: ``mode``
+    ``"backup"`` when the learned-barrier NMPC acted, ``"exploration"`` when the CBF-QP
+    changed ``u_nom`` and ``"goal-seeking"`` when it did not (``rho`` 1 then, else 0);
+    ``status`` ``"backup-failed-fallback"`` (or ``"backup-failed+<qp status>"``) when the
+    NMPC failed and the QP replaced it; one barrier (``n_tracks = n_active = 1``, ``h`` its
+    value [m]) and no perception (``perception = None``); ``solve_time`` and
+    ``total_time`` both count learning + NMPC/QP [s].
 
     Args:
         robot: footprint radius and input set.
         config: parameters; ``LearnedCBFConfig()`` when ``None``.
     """
 
+    #: The evaluation method this filter is (``FilterDiagnostics.method``).
+    method = "nmpc-cbf"
+
     def __init__(self, robot: RobotSpec, config: LearnedCBFConfig | None = None) -> None:
+        check_instance("LearnedCBFFilter", "robot", robot, RobotSpec)
+        check_instance("LearnedCBFFilter", "config", config, LearnedCBFConfig, allow_none=True)
         self.robot = robot
         self.config = LearnedCBFConfig() if config is None else config
         self.barrier = LearnedBarrier(self.config)
         self._A, self._b = robot.input_set
         self._qp = SafetyQP(self._A, self._b, 1)
-        self._clearance = robot.radius + self.config.safe_distance + self.config.lookahead
+        self._clearance = self.config.lookahead_clearance(robot.radius)
         self._mpc = (
             LearnedBarrierMPC(robot, self.config, self.barrier)
             if self.config.controller == "nmpc"
@@ -236,17 +243,25 @@ class LearnedCBFFilter:
         u_nom: np.ndarray,
         scan: LaserScan,
         pose: np.ndarray,
+        time: float,
         goal: np.ndarray | None = None,
-    ) -> LearnedCBFStep:
+        *,
+        scan_time: float | None = None,
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
         """Learn from ``scan`` at ``pose`` (world frame), then return the safe input.
 
         With the NMPC and a ``goal`` (world ``(x, y)`` [m]) the NMPC plans toward it
         (``u_nom`` is then unused unless the NMPC fails); otherwise ``u_nom`` is filtered
         by the CBF-QP. Never raises on solver failure: the QP fallback (then braking) acts.
+        ``time`` and ``scan_time`` [s] are part of the filter protocol; the learner takes
+        every scan as current (the original has no stale-scan handling), so it reads
+        neither.
+
+        Returns:
+            ``(u_safe, diagnostics)``: the input ``(v, w)`` and what this step did.
         """
         start = _time.perf_counter()
         self.barrier.update(scan, pose)
-        learned = _time.perf_counter()
         u_nom = project_to_input_set(
             np.clip(np.asarray(u_nom, dtype=np.float64), self.robot.u_low, self.robot.u_high),
             self._A,
@@ -254,32 +269,43 @@ class LearnedCBFFilter:
         )
         z, jacobian = lookahead_point(pose, self.config.lookahead)
         value, gradient = self.barrier.value_and_gradient(z)
-        h = value - self._clearance
-        mode, status = "qp", STATUS_OK
-        u = None
+        h = float(value - self._clearance)
+        u, status = None, STATUS_OK
         if self._mpc is not None and goal is not None:
             u_mpc, ok = self._mpc.solve(np.asarray(pose, dtype=np.float64),
                                         np.asarray(goal, dtype=np.float64), self._u_prev,
                                         self.barrier)  # fmt: skip
             if ok:
-                u, mode = u_mpc, "nmpc"
+                u = u_mpc
             else:
-                status = "nmpc-failed-fallback"
+                status = STATUS_BACKUP_FAILED
+        nmpc_acted = u is not None
         if u is None:
             lg = (gradient @ jacobian)[None, :]
             result = self._qp.solve(u_nom, lg, np.array([-self.config.gamma * h]))
             u = result.u
-            status = result.status if result.status != STATUS_OK else status
+            status = backup_failed_status(result.status) if status != STATUS_OK else result.status
         u = project_to_input_set(u, self._A, self._b)
         self._u_prev = u.copy()
-        end = _time.perf_counter()
-        return LearnedCBFStep(
-            u_safe=u,
+        elapsed = _time.perf_counter() - start
+        intervened = bool(np.linalg.norm(u - u_nom) > 1e-9)
+        mode = "backup" if nmpc_acted else "exploration" if intervened else "goal-seeking"
+        diagnostics = FilterDiagnostics(
             mode=mode,
-            h=float(h),
-            intervened=bool(np.linalg.norm(u - u_nom) > 1e-9),
+            method=self.method,
             status=status,
-            learn_time=learned - start,
-            solve_time=end - start,
-            total_time=end - start,
+            n_tracks=1,
+            n_active=1,
+            n_dropped=0,
+            intervened=intervened,
+            u_nominal=u_nom,
+            u_safe=u.copy(),
+            h_min=h,
+            rho=1.0 if mode == "goal-seeking" else 0.0,
+            solve_time=elapsed,
+            total_time=elapsed,
+            h=np.array([h]),
+            active=np.ones(1, dtype=bool),
+            perception=None,
         )
+        return u, diagnostics

@@ -86,9 +86,10 @@ def _mpc_base(env: gym.Env, n_obstacles: int) -> gym.Env:
 
 
 def _nmpc_cbf(env: gym.Env, n_obstacles: int) -> gym.Env:
-    from zcbf_gym.evaluation.baselines.learned import LearnedCBFWrapper
+    from zcbf_gym.control.learned_cbf import LearnedCBFFilter
+    from zcbf_gym.wrappers import SafetyFilterWrapper
 
-    return LearnedCBFWrapper(env)
+    return SafetyFilterWrapper(env, safety_filter=LearnedCBFFilter(env.unwrapped.robot))
 
 
 METHODS: dict[str, MethodSpec] = {

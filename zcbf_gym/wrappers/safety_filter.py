@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, SupportsFloat
+from typing import Any, Protocol, SupportsFloat, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
 
 from zcbf_gym.common.actions import validate_action
+from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.robot_spec import RobotSpec
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
 from zcbf_gym.wrappers.overlays import filter_overlays
@@ -25,6 +27,37 @@ FILTER_INFO_KEYS = (
     "filter_status",
     "filter_solve_time",
 )
+
+
+@runtime_checkable
+class FilterProtocol(Protocol):
+    """What the wrapper drives: :class:`SafetyFilter`, or a baseline with the same interface
+    (:class:`~zcbf_gym.control.learned_cbf.LearnedCBFFilter`, NMPC-CBF).
+
+    Attributes:
+        robot: the robot it filters for (input set, radius).
+        config: its parameters.
+        method: its method name (``FilterDiagnostics.method``, the wrapper's ``method``).
+    """
+
+    robot: RobotSpec
+    config: Any
+    method: str
+
+    def reset(self) -> None:
+        """Forget everything learned or tracked in the last episode."""
+
+    def filter(
+        self,
+        u_nom: np.ndarray,
+        scan: LaserScan,
+        pose: np.ndarray,
+        time: float,
+        goal: np.ndarray | None = None,
+        *,
+        scan_time: float | None = None,
+    ) -> tuple[np.ndarray, FilterDiagnostics]:
+        """The safe input ``(v, w)`` for ``u_nom`` and what the step did."""
 
 
 class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -59,10 +92,11 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         use_goal: give the backup MPC the env's current goal (the paper's goal-seeking
             backup). ``False`` makes the backup track the policy's action instead (a purely
             predictive safety filter that needs no task knowledge).
-        safety_filter: a ready :class:`SafetyFilter` to use instead of building one (for
-            example with an injected perception, as the ground-truth MPC-Base baseline
-            does); ``config`` and ``method`` are then taken from it and must be left at
-            their defaults.
+        safety_filter: a ready filter (:class:`FilterProtocol`) to use instead of building
+            one: a :class:`SafetyFilter` with an injected perception, as the ground-truth
+            MPC-Base baseline does, or the learned-CBF baseline
+            (:class:`~zcbf_gym.control.learned_cbf.LearnedCBFFilter`); ``config`` and
+            ``method`` are then taken from it and must be left at their defaults.
     """
 
     def __init__(
@@ -71,7 +105,7 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         config: FilterConfig | None = None,
         method: str = "cbf-zone",
         use_goal: bool = True,
-        safety_filter: SafetyFilter | None = None,
+        safety_filter: FilterProtocol | None = None,
     ) -> None:
         # An injected filter (solver handles, perception state) cannot be deep-copied into
         # the env spec; the spec then records only the plain arguments.
@@ -96,9 +130,10 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise TypeError(f"use_goal must be a bool, got {use_goal!r}")
         self._robot = base.robot
         if safety_filter is not None:
-            if not isinstance(safety_filter, SafetyFilter):
+            if not isinstance(safety_filter, FilterProtocol):
                 raise TypeError(
-                    f"safety_filter must be a SafetyFilter, got {type(safety_filter).__name__}"
+                    "safety_filter must have the filter protocol (robot, config, method, "
+                    f"reset, filter), got {type(safety_filter).__name__}"
                 )
             if config is not None or method != "cbf-zone":
                 raise ValueError("give either safety_filter or config/method, not both")
