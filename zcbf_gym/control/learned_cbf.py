@@ -287,10 +287,22 @@ class LearnedCBFFilter:
             status = backup_failed_status(result.status) if status != STATUS_OK else result.status
         u = project_to_input_set(u, self._A, self._b)
         self._u_prev = u.copy()
+        return u, self._diagnostics(u_nom, u, h, status, nmpc_acted, start)
+
+    def _diagnostics(
+        self,
+        u_nom: np.ndarray,
+        u: np.ndarray,
+        h: float,
+        status: str,
+        nmpc_acted: bool,
+        start: float,
+    ) -> FilterDiagnostics:
+        """The step in the filter's terms (the class docstring says how they map)."""
         elapsed = _time.perf_counter() - start
         intervened = bool(np.linalg.norm(u - u_nom) > 1e-9)
         mode = "backup" if nmpc_acted else "exploration" if intervened else "goal-seeking"
-        diagnostics = FilterDiagnostics(
+        return FilterDiagnostics(
             mode=mode,
             method=self.method,
             status=status,
@@ -308,4 +320,3 @@ class LearnedCBFFilter:
             active=np.ones(1, dtype=bool),
             perception=None,
         )
-        return u, diagnostics
