@@ -7,29 +7,21 @@ tests to check the named layouts the same way. The geometry comes from pymunk sh
 
 from __future__ import annotations
 
-import itertools
 import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pymunk
 from scipy import ndimage
 
-from zcbf_gym.envs.geometry import ORBIT_CHORDS, bounding_radius, world_vertices
-from zcbf_gym.envs.scenario import (
-    Arena,
-    Bounce,
-    Box,
-    Circle,
-    Obstacle,
-    Orbit,
-    RandomWalk,
-    Scenario,
-    Waypoints,
-    body_half_extents,
-)
+from zcbf_gym.envs.shapes import Box, Circle, body_half_extents, world_vertices
+from zcbf_gym.envs.swept_area import box_distance, polygon_distance, segment_distance
+
+if TYPE_CHECKING:
+    from zcbf_gym.envs.scenario import Arena, Obstacle, Scenario
 
 MAX_GRID_CELLS = 4_000_000
 """Most cells of a grid (a 100 m x 100 m arena at 0.05 m, ~100 MB of arrays while it is
@@ -169,73 +161,39 @@ def rasterize_obstacle(
 
 
 def swept_bounds(obstacle: Obstacle) -> tuple[tuple[float, float], tuple[float, float]]:
-    """``((x_min, y_min), (x_max, y_max))`` [m] around the obstacle's swept area (for an
-    orbit, around the annulus of :func:`distance_bounds`)."""
+    """``((x_min, y_min), (x_max, y_max))`` [m] around the obstacle's swept area: its
+    body's bounding box if static, else its motion's
+    :meth:`~zcbf_gym.envs.motion_base.Motion.swept_bounds` (for an orbit, around the annulus
+    of :func:`distance_bounds`)."""
     motion = obstacle.motion
+    if motion is not None:
+        return motion.swept_bounds(obstacle)
     px, py = obstacle.position
-    if motion is None:
-        hx, hy = body_half_extents(obstacle.shape, obstacle.angle)
-        return (px - hx, py - hy), (px + hx, py + hy)
-    if isinstance(motion, (Bounce, RandomWalk)):
-        x0, y0, x1, y1 = motion.region
-        return (x0, y0), (x1, y1)
-    rho = bounding_radius(obstacle.shape)
-    if isinstance(motion, Waypoints):
-        path = np.array([obstacle.position, *motion.points])
-        return tuple(path.min(axis=0) - rho), tuple(path.max(axis=0) + rho)  # type: ignore[return-value]
-    cx, cy = motion.center
-    outer = _orbit_radius(obstacle, motion) + rho + 2.0 * _orbit_sagitta(obstacle, motion)
-    return (cx - outer, cy - outer), (cx + outer, cy + outer)
+    hx, hy = body_half_extents(obstacle.shape, obstacle.angle)
+    return (px - hx, py - hy), (px + hx, py + hy)
 
 
 def distance_bounds(
     obstacle: Obstacle, x: np.ndarray, y: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds [m] on the distance from the points ``(x, y)`` (broadcast)
-    to the obstacle's swept area, 0 inside. Exact (the same array twice) for static
-    obstacles, bounce and random-walk regions and waypoint capsules. For an orbit the
-    chord capsules of :func:`~zcbf_gym.envs.geometry.swept_shapes` lie between the annuli
-    of half-width ``rho`` and ``rho + 2 s`` about the orbit circle (``rho`` the body's
-    bounding radius, ``s`` the chord sagitta): the distances to those bound it.
+    to the obstacle's swept area, 0 inside: exact (the same array twice) for a static
+    obstacle, else its motion's :meth:`~zcbf_gym.envs.motion_base.Motion.distance_bounds`
+    (exact for the pieces of its swept area by default; an orbit bounds its chord capsules
+    between two annuli about the orbit circle).
     """
     motion = obstacle.motion
+    if motion is not None:
+        return motion.distance_bounds(obstacle, x, y)
     px, py = obstacle.position
-    if motion is None:
-        shape = obstacle.shape
-        if isinstance(shape, Circle):
-            d = np.maximum(np.hypot(x - px, y - py) - shape.radius, 0.0)
-        elif isinstance(shape, Box):
-            d = _box_distance(x - px, y - py, obstacle.angle, 0.5 * shape.width, 0.5 * shape.height)
-        else:
-            d = _polygon_distance(x, y, world_vertices(obstacle))
-        return d, d
-    if isinstance(motion, (Bounce, RandomWalk)):
-        x0, y0, x1, y1 = motion.region
-        cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-        d = _box_distance(x - cx, y - cy, 0.0, 0.5 * (x1 - x0), 0.5 * (y1 - y0))
-        return d, d
-    rho = bounding_radius(obstacle.shape)
-    if isinstance(motion, Waypoints):
-        path = [obstacle.position, *motion.points]
-        d = np.min([_segment_distance(x, y, a, b) for a, b in itertools.pairwise(path)], axis=0)
-        d = np.maximum(d - rho, 0.0)
-        return d, d
-    if isinstance(motion, Orbit):
-        cx, cy = motion.center
-        off_circle = np.abs(np.hypot(x - cx, y - cy) - _orbit_radius(obstacle, motion))
-        lower = np.maximum(off_circle - rho - 2.0 * _orbit_sagitta(obstacle, motion), 0.0)
-        return lower, np.maximum(off_circle - rho, 0.0)
-    raise TypeError(f"unknown motion {type(motion).__name__}")
-
-
-def _orbit_radius(obstacle: Obstacle, motion: Orbit) -> float:
-    return math.dist(obstacle.position, motion.center)
-
-
-def _orbit_sagitta(obstacle: Obstacle, motion: Orbit) -> float:
-    # geometry.swept_shapes covers the orbit with ORBIT_CHORDS chords of capsule radius
-    # rho + s; the chords lie within s inside the circle, so all within rho + 2 s of it.
-    return _orbit_radius(obstacle, motion) * (1.0 - math.cos(math.pi / ORBIT_CHORDS))
+    shape = obstacle.shape
+    if isinstance(shape, Circle):
+        d = np.maximum(np.hypot(x - px, y - py) - shape.radius, 0.0)
+    elif isinstance(shape, Box):
+        d = box_distance(x - px, y - py, obstacle.angle, 0.5 * shape.width, 0.5 * shape.height)
+    else:
+        d = polygon_distance(x, y, world_vertices(obstacle))
+    return d, d
 
 
 def _window(
@@ -247,44 +205,6 @@ def _window(
     if c0 >= c1 or r0 >= r1:
         return None
     return (int(r0), int(r1), int(c0), int(c1)), xs[None, c0:c1], ys[r0:r1, None]
-
-
-def _box_distance(
-    x: np.ndarray, y: np.ndarray, angle: float, half_width: float, half_height: float
-) -> np.ndarray:
-    """Distance to a centred rectangle turned by ``angle`` (0 inside): separable."""
-    if angle != 0.0:
-        c, s = math.cos(angle), math.sin(angle)
-        x, y = c * x + s * y, c * y - s * x
-    du = np.maximum(np.abs(x) - half_width, 0.0)
-    dv = np.maximum(np.abs(y) - half_height, 0.0)
-    return np.sqrt(du * du + dv * dv)
-
-
-def _segment_distance(
-    x: np.ndarray, y: np.ndarray, a: Sequence[float], b: Sequence[float]
-) -> np.ndarray:
-    ex, ey = b[0] - a[0], b[1] - a[1]
-    px, py = x - a[0], y - a[1]
-    length2 = ex * ex + ey * ey
-    if length2 == 0.0:
-        return np.hypot(px, py)
-    t = np.clip((px * ex + py * ey) * (1.0 / length2), 0.0, 1.0)
-    return np.hypot(px - t * ex, py - t * ey)
-
-
-def _polygon_distance(x: np.ndarray, y: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Distance to a convex polygon (0 inside), vectorized over its edges."""
-    a = vertices[:, :, None, None]
-    e = (np.roll(vertices, -1, axis=0) - vertices)[:, :, None, None]
-    px, py = x[None] - a[:, 0], y[None] - a[:, 1]
-    ex, ey = e[:, 0], e[:, 1]
-    cross = ex * py - ey * px
-    area2 = float(np.sum(vertices[:, 0] * e[:, 1, 0, 0] - vertices[:, 1] * e[:, 0, 0, 0]))
-    inside = np.all(cross >= 0.0, axis=0) if area2 > 0.0 else np.all(cross <= 0.0, axis=0)
-    t = np.clip((px * ex + py * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-    edge = np.min(np.hypot(px - t * ex, py - t * ey), axis=0)
-    return np.where(inside, 0.0, edge)
 
 
 def rasterize_shape(
@@ -314,12 +234,12 @@ def rasterize_shape(
         cx, cy = body.local_to_world(shape.offset)
         distance = np.hypot(x - cx, y - cy)
     elif isinstance(shape, pymunk.Segment):
-        distance = _segment_distance(
+        distance = segment_distance(
             x, y, body.local_to_world(shape.a), body.local_to_world(shape.b)
         )
     elif isinstance(shape, pymunk.Poly):
         vertices = np.array([tuple(body.local_to_world(v)) for v in shape.get_vertices()])
-        distance = _polygon_distance(x, y, vertices)
+        distance = polygon_distance(x, y, vertices)
     else:
         raise TypeError(f"cannot rasterize a {type(shape).__name__}")
     mask[r0:r1, c0:c1] |= distance <= reach

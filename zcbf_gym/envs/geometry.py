@@ -14,75 +14,32 @@ therefore keep a strong reference to their body (``shape.owner_body``), so
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import numpy as np
 import pymunk
 from pymunk._chipmunk_cffi import lib as _chipmunk
 
-from zcbf_gym.envs.scenario import (
-    Bounce,
-    Box,
-    Circle,
-    Obstacle,
-    Orbit,
-    Polygon,
-    RandomWalk,
-    Shape,
-    Waypoints,
-)
+from zcbf_gym.envs.path_motions import ORBIT_CHORDS
+from zcbf_gym.envs.shapes import Circle, body_vertices, bounding_radius, world_vertices
+from zcbf_gym.envs.swept_area import Capsule, Piece, Rectangle
 
-ORBIT_CHORDS = 32
-"""Number of chord capsules that cover an :class:`Orbit` path (see :func:`swept_shapes`)."""
+if TYPE_CHECKING:
+    from zcbf_gym.envs.scenario import Obstacle
 
-
-def body_vertices(shape: Shape) -> np.ndarray | None:
-    """Counter-clockwise body-frame vertices of a polygonal shape.
-
-    Args:
-        shape: a scenario shape.
-
-    Returns:
-        ``(k, 2)`` float64 vertices [m] for :class:`Box` (corners, starting bottom-left)
-        and :class:`Polygon` (its vertices, reversed if given clockwise), ``None`` for a
-        :class:`Circle`.
-    """
-    if isinstance(shape, Circle):
-        return None
-    if isinstance(shape, Box):
-        hw, hh = 0.5 * float(shape.width), 0.5 * float(shape.height)
-        return np.array([[-hw, -hh], [hw, -hh], [hw, hh], [-hw, hh]], dtype=np.float64)
-    if isinstance(shape, Polygon):
-        return np.asarray(shape.vertices, dtype=np.float64).reshape(-1, 2)
-    raise TypeError(f"shape must be Circle, Box or Polygon, got {type(shape).__name__}")
-
-
-def bounding_radius(shape: Shape) -> float:
-    """Circumradius [m] of the shape about the body origin (the obstacle position)."""
-    if isinstance(shape, Circle):
-        return float(shape.radius)
-    vertices = body_vertices(shape)
-    assert vertices is not None
-    return float(np.max(np.hypot(vertices[:, 0], vertices[:, 1])))
-
-
-def world_vertices(obstacle: Obstacle, position: Sequence[float] | None = None) -> np.ndarray:
-    """World-frame vertices ``(k, 2)`` [m] of a polygonal obstacle at ``position``.
-
-    Args:
-        obstacle: an obstacle with a :class:`Box` or :class:`Polygon` shape.
-        position: centre to place it at [m]; defaults to ``obstacle.position`` (moving
-            obstacles translate only, so their angle stays ``obstacle.angle``).
-    """
-    vertices = body_vertices(obstacle.shape)
-    if vertices is None:
-        raise TypeError("world_vertices needs a Box or Polygon obstacle, got a Circle")
-    c, s = math.cos(obstacle.angle), math.sin(obstacle.angle)
-    px, py = obstacle.position if position is None else position
-    rotated = vertices @ np.array([[c, s], [-s, c]])
-    return rotated + np.array([px, py], dtype=np.float64)
+__all__ = [
+    "ORBIT_CHORDS",
+    "body_vertices",
+    "bounding_radius",
+    "obstacle_shapes",
+    "piece_shape",
+    "point_clearance",
+    "shapes_overlap",
+    "swept_shapes",
+    "union_bounding_box",
+    "world_vertices",
+]
 
 
 def obstacle_shapes(obstacle: Obstacle, body: pymunk.Body) -> list[pymunk.Shape]:
@@ -119,12 +76,12 @@ def swept_shapes(obstacle: Obstacle, body: pymunk.Body) -> list[pymunk.Shape]:
     fresh static body to get plain world coordinates); ``body`` is not moved.
 
     - static obstacle: its own shape at its pose;
-    - :class:`Bounce` / :class:`RandomWalk`: the ``region`` rectangle (the motion keeps the
-      body's bounding box inside it);
-    - :class:`Waypoints`: capsules (segments with the shape's bounding radius) along the
-      polyline ``position -> points...``;
-    - :class:`Orbit`: a ring of ``ORBIT_CHORDS`` chord capsules through the orbit path whose
-      radius is the bounding radius plus the chord sagitta, so they also cover the arcs.
+    - moving obstacle: the pieces of its motion's
+      :meth:`~zcbf_gym.envs.motion_base.Motion.swept_area` (:func:`piece_shape`), e.g.
+      the ``region`` rectangle of a :class:`~zcbf_gym.envs.region_motions.Bounce` or
+      :class:`~zcbf_gym.envs.region_motions.RandomWalk`, capsules of the shape's bounding
+      radius along a :class:`~zcbf_gym.envs.path_motions.Waypoints` polyline, a ring of
+      ``ORBIT_CHORDS`` chord capsules for an :class:`~zcbf_gym.envs.path_motions.Orbit`.
 
     Args:
         obstacle: the obstacle.
@@ -133,25 +90,23 @@ def swept_shapes(obstacle: Obstacle, body: pymunk.Body) -> list[pymunk.Shape]:
     motion = obstacle.motion
     if motion is None:
         shapes = _static_shapes_on(obstacle, body)
-    elif isinstance(motion, (Bounce, RandomWalk)):
-        x0, y0, x1, y1 = (float(v) for v in motion.region)
-        corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-        shapes = [pymunk.Poly(body, [_to_local(body, p) for p in corners])]
-    elif isinstance(motion, Waypoints):
-        radius = bounding_radius(obstacle.shape)
-        path = [tuple(obstacle.position), *(tuple(p) for p in motion.points)]
-        shapes = [
-            pymunk.Segment(body, _to_local(body, a), _to_local(body, b), radius)
-            for a, b in itertools.pairwise(path)
-        ]
-    elif isinstance(motion, Orbit):
-        shapes = _orbit_capsules(obstacle, motion, body)
     else:
-        raise TypeError(f"unknown motion type {type(motion).__name__}")
+        shapes = [piece_shape(piece, body) for piece in motion.swept_area(obstacle)]
     for shape in shapes:
         _keep_body(shape, body)
         shape.cache_bb()
     return shapes
+
+
+def piece_shape(piece: Piece, body: pymunk.Body) -> pymunk.Shape:
+    """The pymunk shape of a swept-area piece (world coordinates [m]) in ``body``'s frame:
+    a :class:`pymunk.Segment` with radius for a capsule, a :class:`pymunk.Poly` otherwise."""
+    if isinstance(piece, Capsule):
+        return pymunk.Segment(
+            body, _to_local(body, piece.a), _to_local(body, piece.b), piece.radius
+        )
+    corners = piece.corners() if isinstance(piece, Rectangle) else piece.vertices
+    return pymunk.Poly(body, [_to_local(body, p) for p in corners])
 
 
 def shapes_overlap(a: Sequence[pymunk.Shape], b: Sequence[pymunk.Shape], gap: float = 0.0) -> bool:
@@ -220,30 +175,6 @@ def _static_shapes_on(obstacle: Obstacle, body: pymunk.Body) -> list[pymunk.Shap
         return [pymunk.Circle(body, float(shape.radius), offset)]
     vertices = world_vertices(obstacle)
     return [pymunk.Poly(body, [_to_local(body, p) for p in vertices])]
-
-
-def _orbit_capsules(obstacle: Obstacle, motion: Orbit, body: pymunk.Body) -> list[pymunk.Shape]:
-    cx, cy = (float(v) for v in motion.center)
-    px, py = (float(v) for v in obstacle.position)
-    orbit_radius = math.hypot(px - cx, py - cy)
-    body_radius = bounding_radius(obstacle.shape)
-    if orbit_radius == 0.0:
-        centre = _to_local(body, (cx, cy))
-        return [pymunk.Segment(body, centre, centre, body_radius)]
-    start = math.atan2(py - cy, px - cx)
-    step = 2.0 * math.pi / ORBIT_CHORDS
-    sagitta = orbit_radius * (1.0 - math.cos(0.5 * step))
-    ring = [
-        _to_local(
-            body,
-            (
-                cx + orbit_radius * math.cos(start + k * step),
-                cy + orbit_radius * math.sin(start + k * step),
-            ),
-        )
-        for k in range(ORBIT_CHORDS + 1)
-    ]
-    return [pymunk.Segment(body, a, b, body_radius + sagitta) for a, b in itertools.pairwise(ring)]
 
 
 def _inflate(shape: pymunk.Shape, gap: float) -> pymunk.Shape:

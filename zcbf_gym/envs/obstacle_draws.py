@@ -8,7 +8,7 @@ decides acceptance and solvability.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,7 +32,6 @@ if TYPE_CHECKING:
     from zcbf_gym.envs.generator import GeneratorConfig
 
 SHAPE_KINDS = ("circle", "box", "polygon")
-MOTION_KINDS = ("bounce", "waypoints", "orbit", "random_walk")
 
 
 class GapField:
@@ -94,7 +93,7 @@ class GapField:
         return bool(self.lower.flat[cell] - self.half_diagonal > threshold)
 
 
-def _pick(kinds: tuple[str, ...], weights: tuple[float, ...], rng: np.random.Generator) -> str:
+def _pick(kinds: tuple[Any, ...], weights: tuple[float, ...], rng: np.random.Generator) -> Any:
     # Cheaper than rng.choice(p=...), which validates p on every call.
     threshold = float(rng.random()) * sum(weights)
     total = 0.0
@@ -170,50 +169,101 @@ def draw_moving(
     """A moving candidate inside ``inner`` where its motion allows (the generator checks
     waypoint and orbit paths against ``inner``), or None if the body cannot fit."""
     shape, angle = _draw_shape(config, rng)
-    hx, hy = body_half_extents(shape, angle)
-    kind = _pick(MOTION_KINDS, config.motion_mix, rng)
+    half_extents = body_half_extents(shape, angle)
+    kind = _pick(GENERATED_MOTIONS, config.motion_mix, rng)
     speed = float(rng.uniform(*config.speed_range))
     extent = float(rng.uniform(*config.motion_extent))
     heading = float(rng.uniform(-math.pi, math.pi))
-    name = f"moving{index}"
-    if kind in ("bounce", "random_walk"):
-        if kind == "bounce":
-            # Room along the velocity's axes, with a little slack across it.
-            travel = (
-                max(extent * abs(math.cos(heading)), 0.1),
-                max(extent * abs(math.sin(heading)), 0.1),
-            )
-        else:
-            travel = (extent / math.sqrt(2.0),) * 2
-        width, height = 2 * hx + travel[0], 2 * hy + travel[1]
-        if inner[2] - inner[0] <= width or inner[3] - inner[1] <= height:
-            return None
-        rx = float(rng.uniform(inner[0], inner[2] - width))
-        ry = float(rng.uniform(inner[1], inner[3] - height))
-        region = (rx, ry, rx + width, ry + height)
-        u, v = rng.uniform(0.05, 0.95, 2).tolist()
-        position = (rx + hx + u * travel[0], ry + hy + v * travel[1])
-        motion: Motion
-        if kind == "bounce":
-            motion = Bounce((speed * math.cos(heading), speed * math.sin(heading)), region)
-        else:
-            motion = RandomWalk(speed=speed, region=region)
-        return Obstacle(shape, position, angle, motion, name)
+    drawn = _MOTION_DRAWS[kind](kind, half_extents, inner, speed, extent, heading, rng)
+    if drawn is None:
+        return None
+    position, motion = drawn
+    return Obstacle(shape, position, angle, motion, f"moving{index}")
+
+
+Draw = tuple[tuple[float, float], Motion] | None
+
+
+def _draw_in_region(
+    kind: type[Motion],
+    half_extents: tuple[float, float],
+    inner: tuple[float, float, float, float],
+    speed: float,
+    extent: float,
+    heading: float,
+    rng: np.random.Generator,
+) -> Draw:
+    """A Bounce or RandomWalk region of room ``extent`` beyond the body, and a start in it."""
+    hx, hy = half_extents
+    if kind is Bounce:
+        # Room along the velocity's axes, with a little slack across it.
+        travel = (
+            max(extent * abs(math.cos(heading)), 0.1),
+            max(extent * abs(math.sin(heading)), 0.1),
+        )
+    else:
+        travel = (extent / math.sqrt(2.0),) * 2
+    width, height = 2 * hx + travel[0], 2 * hy + travel[1]
+    if inner[2] - inner[0] <= width or inner[3] - inner[1] <= height:
+        return None
+    rx = float(rng.uniform(inner[0], inner[2] - width))
+    ry = float(rng.uniform(inner[1], inner[3] - height))
+    region = (rx, ry, rx + width, ry + height)
+    u, v = rng.uniform(0.05, 0.95, 2).tolist()
+    position = (rx + hx + u * travel[0], ry + hy + v * travel[1])
+    if kind is Bounce:
+        return position, Bounce((speed * math.cos(heading), speed * math.sin(heading)), region)
+    return position, RandomWalk(speed=speed, region=region)
+
+
+def _draw_waypoints(
+    kind: type[Motion],
+    half_extents: tuple[float, float],
+    inner: tuple[float, float, float, float],
+    speed: float,
+    extent: float,
+    heading: float,
+    rng: np.random.Generator,
+) -> Draw:
+    """One or two legs of total length ``extent``, turning by 60-120 degrees."""
     x = float(rng.uniform(inner[0], inner[2]))
     y = float(rng.uniform(inner[1], inner[3]))
-    if kind == "waypoints":
-        legs = 1 + int(rng.integers(0, 2))
-        points = []
-        px, py, direction = x, y, heading
-        for _ in range(legs):
-            px += extent / legs * math.cos(direction)
-            py += extent / legs * math.sin(direction)
-            points.append((px, py))
-            direction += float(rng.choice((-1.0, 1.0)) * rng.uniform(math.pi / 3, 2 * math.pi / 3))
-        motion = Waypoints(points=tuple(points), speed=speed)
-    else:
-        radius = 0.5 * extent
-        center = (x - radius * math.cos(heading), y - radius * math.sin(heading))
-        sign = float(rng.choice((-1.0, 1.0)))
-        motion = Orbit(center=center, angular_speed=sign * speed / radius)
-    return Obstacle(shape, (x, y), angle, motion, name)
+    legs = 1 + int(rng.integers(0, 2))
+    points = []
+    px, py, direction = x, y, heading
+    for _ in range(legs):
+        px += extent / legs * math.cos(direction)
+        py += extent / legs * math.sin(direction)
+        points.append((px, py))
+        direction += float(rng.choice((-1.0, 1.0)) * rng.uniform(math.pi / 3, 2 * math.pi / 3))
+    return (x, y), Waypoints(points=tuple(points), speed=speed)
+
+
+def _draw_orbit(
+    kind: type[Motion],
+    half_extents: tuple[float, float],
+    inner: tuple[float, float, float, float],
+    speed: float,
+    extent: float,
+    heading: float,
+    rng: np.random.Generator,
+) -> Draw:
+    """An orbit of diameter ``extent`` through a uniform start, either way round."""
+    x = float(rng.uniform(inner[0], inner[2]))
+    y = float(rng.uniform(inner[1], inner[3]))
+    radius = 0.5 * extent
+    center = (x - radius * math.cos(heading), y - radius * math.sin(heading))
+    sign = float(rng.choice((-1.0, 1.0)))
+    return (x, y), Orbit(center=center, angular_speed=sign * speed / radius)
+
+
+GENERATED_MOTIONS: tuple[type[Motion], ...] = (Bounce, Waypoints, Orbit, RandomWalk)
+"""The motion kinds the generator draws, in the order of ``GeneratorConfig.motion_mix``
+(kinds registered later are not drawn: the generator has no distribution for them)."""
+MOTION_KINDS = tuple(kind.name for kind in GENERATED_MOTIONS)
+_MOTION_DRAWS = {
+    Bounce: _draw_in_region,
+    RandomWalk: _draw_in_region,
+    Waypoints: _draw_waypoints,
+    Orbit: _draw_orbit,
+}

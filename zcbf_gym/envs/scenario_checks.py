@@ -1,7 +1,9 @@
 """Whole-scenario geometry checks: obstacles in the arena and disjoint, start and goals clear.
 
 Moving obstacles count with everything they can ever sweep (their motion's swept shapes),
-so a valid scenario can never produce an overlap while it runs. Errors name the entries.
+so a valid scenario can never produce an overlap while it runs; a motion may check its own
+parameters against the arena too (:meth:`~zcbf_gym.envs.motion_base.Motion.check_arena`).
+Errors name the entries.
 :func:`warn_if_unreachable` adds the generator's connectivity test for hand-written files.
 """
 
@@ -10,16 +12,20 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import pymunk
 
+from zcbf_gym.envs.free_space import MAX_GRID_CELLS, FreeSpaceGrid, grid_cells
 from zcbf_gym.envs.geometry import (
     point_clearance,
     shapes_overlap,
     swept_shapes,
     union_bounding_box,
 )
-from zcbf_gym.envs.scenario import Bounce, Obstacle, RandomWalk, Region, Scenario
+
+if TYPE_CHECKING:
+    from zcbf_gym.envs.scenario import Obstacle, Region, Scenario
 
 
 def check_scenario_geometry(scenario: Scenario) -> None:
@@ -29,14 +35,8 @@ def check_scenario_geometry(scenario: Scenario) -> None:
     footprints = []
     bbs = []
     for i, obstacle in enumerate(scenario.obstacles):
-        motion = obstacle.motion
-        if isinstance(motion, (Bounce, RandomWalk)):
-            x0, y0, x1, y1 = motion.region
-            if x0 < arena.x_min or y0 < arena.y_min or x1 > arena.x_max or y1 > arena.y_max:
-                raise ValueError(
-                    f"{obstacle.label(i)}: motion region {motion.region} leaves the arena "
-                    f"{arena.bounds}"
-                )
+        if obstacle.motion is not None:
+            obstacle.motion.check_arena(obstacle.label(i), arena.bounds)
         shapes = swept_shapes(obstacle, body)
         bb = union_bounding_box(shapes)
         if bb[0] < arena.x_min or bb[1] < arena.y_min or bb[2] > arena.x_max or bb[3] > arena.y_max:
@@ -122,8 +122,6 @@ def unreachable_goals(scenario: Scenario) -> list[int]:
     reachable by waiting for a moving obstacle or through a very tight gap; one not
     listed is certainly reachable around the static obstacles and swept areas.
     """
-    from zcbf_gym.envs.free_space import MAX_GRID_CELLS, FreeSpaceGrid, grid_cells
-
     arena = scenario.arena
     resolution = REACHABILITY_RESOLUTION
     while grid_cells(arena, resolution) > MAX_GRID_CELLS:  # ceil() may need a second step

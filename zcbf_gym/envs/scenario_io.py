@@ -24,7 +24,10 @@ Shapes: ``{type: circle, radius}``, ``{type: box, width, height}``,
 Motions: ``{type: bounce, velocity: [vx, vy], region: [x_min, y_min, x_max, y_max]}``,
 ``{type: waypoints, points: [[x, y], ...], speed}``,
 ``{type: orbit, center: [x, y], angular_speed}``,
-``{type: random_walk, speed, region: [...], heading_noise}`` (``heading_noise`` optional).
+``{type: random_walk, speed, region: [...], heading_noise}`` (``heading_noise`` optional),
+or any kind registered with :func:`~zcbf_gym.envs.motion_registry.register_motion` (its
+``type`` is the class's ``name``, its keys are its fields; it reads and writes itself with
+:meth:`~zcbf_gym.envs.motion_base.Motion.from_dict` / ``to_dict``).
 
 Every problem raises ``ValueError`` naming the path of the offending entry, e.g.
 ``"obstacles[2].shape.type: unknown shape 'star' (allowed: circle, box, polygon)"``;
@@ -44,28 +47,13 @@ from typing import Any
 
 import yaml
 
-from zcbf_gym.envs.scenario import (
-    Arena,
-    Bounce,
-    Box,
-    Circle,
-    Obstacle,
-    Orbit,
-    Polygon,
-    RandomWalk,
-    Scenario,
-    Waypoints,
-)
+from zcbf_gym.envs.motion_base import check_keys, plain
+from zcbf_gym.envs.motion_registry import get_motion, motion_names
+from zcbf_gym.envs.scenario import Arena, Box, Circle, Motion, Obstacle, Polygon, Scenario
 from zcbf_gym.envs.scenario_checks import warn_if_unreachable
 
 SHAPE_NAMES: dict[str, type] = {"circle": Circle, "box": Box, "polygon": Polygon}
-MOTION_NAMES: dict[str, type] = {
-    "bounce": Bounce,
-    "waypoints": Waypoints,
-    "orbit": Orbit,
-    "random_walk": RandomWalk,
-}
-_TYPE_NAMES = {cls: name for name, cls in (*SHAPE_NAMES.items(), *MOTION_NAMES.items())}
+_SHAPE_TYPE_NAMES = {cls: name for name, cls in SHAPE_NAMES.items()}
 YAML_SUFFIXES = (".yaml", ".yml")
 JSON_SUFFIXES = (".json",)
 
@@ -125,12 +113,10 @@ def _mapping(data: Any, path: str) -> dict[str, Any]:
 
 
 def _check_keys(data: dict[str, Any], path: str, allowed: list[str], required: list[str]) -> None:
-    for key in data:
-        if key not in allowed:
-            raise ValueError(f"{path}: unknown key {key!r} (allowed: {', '.join(allowed)})")
-    for key in required:
-        if key not in data:
-            raise ValueError(f"{path}: missing key {key!r}")
+    try:
+        check_keys(data, allowed, required)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
 
 
 def _build(cls: type, data: dict[str, Any], path: str, extra: tuple[str, ...] = ()) -> Any:
@@ -150,22 +136,38 @@ def _build(cls: type, data: dict[str, Any], path: str, extra: tuple[str, ...] = 
         raise ValueError(f"{path}: {error}") from None
 
 
-def _typed(data: Any, path: str, kinds: dict[str, type], what: str) -> Any:
+def _shape_from_dict(data: Any, path: str) -> Any:
     data = _mapping(data, path)
     kind = data.get("type")
     if kind is None:
-        raise ValueError(f"{path}: missing key 'type' (allowed: {', '.join(kinds)})")
-    if kind not in kinds:
-        raise ValueError(f"{path}.type: unknown {what} {kind!r} (allowed: {', '.join(kinds)})")
-    return _build(kinds[kind], data, path, extra=("type",))
+        raise ValueError(f"{path}: missing key 'type' (allowed: {', '.join(SHAPE_NAMES)})")
+    if kind not in SHAPE_NAMES:
+        raise ValueError(f"{path}.type: unknown shape {kind!r} (allowed: {', '.join(SHAPE_NAMES)})")
+    return _build(SHAPE_NAMES[kind], data, path, extra=("type",))
+
+
+def _motion_from_dict(data: Any, path: str) -> Motion:
+    """The registered motion kind named by ``data["type"]`` reads the rest
+    (:meth:`~zcbf_gym.envs.motion_base.Motion.from_dict`)."""
+    data = _mapping(data, path)
+    if "type" not in data:
+        raise ValueError(f"{path}: missing key 'type' (allowed: {', '.join(motion_names())})")
+    try:
+        kind = get_motion(data["type"])
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}.type: {error}") from None
+    try:
+        return kind.from_dict(data)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}: {error}") from None
 
 
 def _obstacle_from_dict(data: Any, path: str) -> Obstacle:
     data = dict(_mapping(data, path))
     _check_keys(data, path, ["name", "shape", "position", "angle", "motion"], ["shape", "position"])
-    data["shape"] = _typed(data["shape"], f"{path}.shape", SHAPE_NAMES, "shape")
+    data["shape"] = _shape_from_dict(data["shape"], f"{path}.shape")
     if data.get("motion") is not None:
-        data["motion"] = _typed(data["motion"], f"{path}.motion", MOTION_NAMES, "motion")
+        data["motion"] = _motion_from_dict(data["motion"], f"{path}.motion")
     return _build(Obstacle, data, path)
 
 
@@ -195,16 +197,10 @@ def scenario_from_dict(data: Any) -> Scenario:
 
 
 # ---------------------------------------------------------------- Scenario -> dict
-def _plain(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    return value
-
-
-def _typed_to_dict(value: Any) -> dict[str, Any]:
-    out: dict[str, Any] = {"type": _TYPE_NAMES[type(value)]}
-    for f in dataclasses.fields(value):
-        out[f.name] = _plain(getattr(value, f.name))
+def _shape_to_dict(shape: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {"type": _SHAPE_TYPE_NAMES[type(shape)]}
+    for f in dataclasses.fields(shape):
+        out[f.name] = plain(getattr(shape, f.name))
     return out
 
 
@@ -216,10 +212,10 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         item: dict[str, Any] = {}
         if obstacle.name:
             item["name"] = obstacle.name
-        item["shape"] = _typed_to_dict(obstacle.shape)
+        item["shape"] = _shape_to_dict(obstacle.shape)
         item["position"] = list(obstacle.position)
         item["angle"] = obstacle.angle
-        item["motion"] = None if obstacle.motion is None else _typed_to_dict(obstacle.motion)
+        item["motion"] = None if obstacle.motion is None else obstacle.motion.to_dict()
         obstacles.append(item)
     return {
         "name": scenario.name,
