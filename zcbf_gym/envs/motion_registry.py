@@ -28,7 +28,15 @@ from zcbf_gym.envs.motion_base import Motion
 from zcbf_gym.envs.path_motions import Orbit, Waypoints
 from zcbf_gym.envs.region_motions import Bounce, RandomWalk
 
-__all__ = ["Motion", "get_motion", "motion_kinds", "motion_names", "register_motion"]
+__all__ = [
+    "Motion",
+    "get_motion",
+    "is_registered",
+    "motion_kinds",
+    "motion_names",
+    "register_motion",
+    "unregister_motion",
+]
 
 _NAME = re.compile(r"[a-z][a-z0-9_\-]*")
 _KINDS: dict[str, type[Motion]] = {}
@@ -66,6 +74,14 @@ def register_motion(kind: type[Motion], *, replace: bool = False) -> type[Motion
             f"{existing.__qualname__}); pass replace=True to replace it"
         )
     _KINDS[name] = kind
+    return kind
+
+
+def unregister_motion(name: str) -> type[Motion]:
+    """Remove the kind registered as ``name`` and return it (for a plugin's tests; existing
+    obstacles of that kind can no longer be stepped). ValueError if there is none."""
+    kind = get_motion(name)
+    del _KINDS[name]
     return kind
 
 

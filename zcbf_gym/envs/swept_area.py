@@ -5,8 +5,10 @@ A motion describes everywhere its obstacle can ever be as a union of :class:`Cap
 (:meth:`zcbf_gym.envs.motion_base.Motion.swept_area`). The pymunk geometry
 (:func:`zcbf_gym.envs.geometry.swept_shapes`) turns them into pymunk shapes for the overlap
 and clearance checks; the free-space grid (:mod:`zcbf_gym.envs.free_space`) rasterizes them
-with the vectorized distances here. Keeping them free of pymunk lets the scenario value
-types (and a motion plugin) describe sweeps without importing the physics engine.
+with the vectorized distances here (points are given as 2-D arrays ``x``, ``y`` that
+broadcast together, e.g. a row of cell-centre x and a column of y). Keeping them free of
+pymunk lets the scenario value types (and a motion plugin) describe sweeps without
+importing the physics engine.
 """
 
 from __future__ import annotations
