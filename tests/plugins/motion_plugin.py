@@ -28,6 +28,29 @@ from zcbf_gym.envs.scenario import Obstacle, body_half_extents
 from zcbf_gym.envs.swept_area import Piece, Rectangle
 
 
+class FigureEightStepper(MotionStepper):
+    """All figure-eights at once: one ``sin`` per axis over the whole block."""
+
+    def __init__(self, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator) -> None:
+        self.origin = np.array([o.position for o in obstacles], dtype=float)
+        self.amplitude = np.array([o.motion.amplitude for o in obstacles], dtype=float)
+        self.rate = np.array([2.0 * math.pi / o.motion.period for o in obstacles])
+
+    def fill(self, times: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
+        phase = times[:, None] * self.rate  # (size, n)
+        out[:, :, 0] = self.origin[:, 0] + self.amplitude[:, 0] * np.sin(phase)
+        out[:, :, 1] = self.origin[:, 1] + self.amplitude[:, 1] * np.sin(2.0 * phase)
+
+    def velocities(self, time: float, positions: np.ndarray) -> np.ndarray:
+        phase = time * self.rate
+        return np.column_stack(
+            (
+                self.amplitude[:, 0] * self.rate * np.cos(phase),
+                2.0 * self.amplitude[:, 1] * self.rate * np.cos(2.0 * phase),
+            )
+        )
+
+
 @register_motion
 @dataclass(frozen=True)
 class FigureEight(Motion):
@@ -35,6 +58,7 @@ class FigureEight(Motion):
     ``period`` [s] (> 0)."""
 
     name: ClassVar[str] = "figure_eight"
+    stepper_class: ClassVar[type[MotionStepper]] = FigureEightStepper
     amplitude: tuple[float, float]
     period: float
 
@@ -59,32 +83,3 @@ class FigureEight(Motion):
         (px, py), (ax, ay) = obstacle.position, self.amplitude
         hx, hy = body_half_extents(obstacle.shape, obstacle.angle)
         return (Rectangle(px - ax - hx, py - ay - hy, px + ax + hx, py + ay + hy),)
-
-    @classmethod
-    def stepper(
-        cls, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator
-    ) -> MotionStepper:
-        return FigureEightStepper(obstacles)
-
-
-class FigureEightStepper(MotionStepper):
-    """All figure-eights at once: one ``sin`` per axis over the whole block."""
-
-    def __init__(self, obstacles: Sequence[Obstacle]) -> None:
-        self.origin = np.array([o.position for o in obstacles], dtype=float)
-        self.amplitude = np.array([o.motion.amplitude for o in obstacles], dtype=float)
-        self.rate = np.array([2.0 * math.pi / o.motion.period for o in obstacles])
-
-    def fill(self, times: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
-        phase = times[:, None] * self.rate  # (size, n)
-        out[:, :, 0] = self.origin[:, 0] + self.amplitude[:, 0] * np.sin(phase)
-        out[:, :, 1] = self.origin[:, 1] + self.amplitude[:, 1] * np.sin(2.0 * phase)
-
-    def velocities(self, time: float, positions: np.ndarray) -> np.ndarray:
-        phase = time * self.rate
-        return np.column_stack(
-            (
-                self.amplitude[:, 0] * self.rate * np.cos(phase),
-                2.0 * self.amplitude[:, 1] * self.rate * np.cos(2.0 * phase),
-            )
-        )

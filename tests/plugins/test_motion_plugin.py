@@ -1,8 +1,13 @@
 """Acceptance test of the motion registry from outside the package: the figure-eight plugin
-(tests/plugins/motion_plugin.py) in Python, in files, in the env, the filter and the CLI."""
+(tests/plugins/motion_plugin.py) in Python, in files, in the env, the filter and the CLI.
+
+The plugin is imported (so registered) by a fixture for this module's tests only and
+unregistered after them: the other tests see the built-in kinds alone (some list them).
+"""
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 
@@ -11,12 +16,16 @@ import numpy as np
 import pymunk
 import pytest
 from gymnasium.utils.env_checker import check_env
-from plugins.motion_plugin import FigureEight
 
 import zcbf_gym  # noqa: F401  (registers the env)
 from zcbf_gym import cli
 from zcbf_gym.envs.geometry import point_clearance, swept_shapes, world_vertices
-from zcbf_gym.envs.motion_registry import get_motion, motion_names
+from zcbf_gym.envs.motion_registry import (
+    get_motion,
+    motion_names,
+    register_motion,
+    unregister_motion,
+)
 from zcbf_gym.envs.scenario import Arena, Box, Circle, Obstacle, Orbit, Scenario
 from zcbf_gym.envs.scenario_io import (
     load_scenario,
@@ -27,30 +36,44 @@ from zcbf_gym.envs.scenario_io import (
 from zcbf_gym.wrappers import SafetyFilterWrapper
 
 ENV_ID = "zcbf_gym/Navigation-v0"
-DISC = Obstacle(Circle(0.2), (3.5, 0.0), motion=FigureEight((0.8, 0.5), 12.0), name="eight")
-CRATE = Obstacle(Box(0.3, 0.2), (6.0, -1.8), 0.5, FigureEight((0.5, 0.3), 9.0), name="crate")
-SCENARIO = Scenario(
-    Arena(-1.0, -3.0, 9.0, 3.0),
-    (DISC, CRATE, Obstacle(Circle(0.15), (6.0, 2.0), motion=Orbit((6.0, 1.4), 0.3))),
-    (0.0, 0.0, 0.0),
-    ((7.5, 0.0),),
-    name="figure-eight",
-)
 
 
-def test_the_plugin_is_registered_under_its_file_name():
+@pytest.fixture(scope="module", autouse=True)
+def eight():
+    """The plugin's motion class, registered for the tests of this module."""
+    plugin = importlib.import_module("plugins.motion_plugin")  # registers on first import
+    register_motion(plugin.FigureEight)  # a no-op then; registers again after a teardown
+    yield plugin.FigureEight
+    unregister_motion("figure_eight")
+
+
+@pytest.fixture(scope="module")
+def scenario(eight):
+    disc = Obstacle(Circle(0.2), (3.5, 0.0), motion=eight((0.8, 0.5), 12.0), name="eight")
+    crate = Obstacle(Box(0.3, 0.2), (6.0, -1.8), 0.5, eight((0.5, 0.3), 9.0), name="crate")
+    orbiter = Obstacle(Circle(0.15), (6.0, 2.0), motion=Orbit((6.0, 1.4), 0.3))
+    return Scenario(
+        Arena(-1.0, -3.0, 9.0, 3.0),
+        (disc, crate, orbiter),
+        (0.0, 0.0, 0.0),
+        ((7.5, 0.0),),
+        name="figure-eight",
+    )
+
+
+def test_the_plugin_is_registered_under_its_file_name(eight):
     assert "figure_eight" in motion_names()
-    assert get_motion("figure_eight") is FigureEight
+    assert get_motion("figure_eight") is eight
     assert motion_names()[:4] == ("bounce", "waypoints", "orbit", "random_walk")
 
 
 @pytest.mark.parametrize("suffix", [".yaml", ".json"])
-def test_files_round_trip_the_plugin_motion(tmp_path, suffix):
-    path = save_scenario(SCENARIO, tmp_path / f"eight{suffix}")
+def test_files_round_trip_the_plugin_motion(eight, scenario, tmp_path, suffix):
+    path = save_scenario(scenario, tmp_path / f"eight{suffix}")
     assert "figure_eight" in path.read_text()
     loaded = load_scenario(path)
-    assert loaded == SCENARIO
-    assert loaded.obstacles[0].motion == FigureEight((0.8, 0.5), 12.0)
+    assert loaded == scenario
+    assert loaded.obstacles[0].motion == eight((0.8, 0.5), 12.0)
 
 
 def run(env: gym.Env, seed: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -67,8 +90,8 @@ def run(env: gym.Env, seed: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(observations), np.array(positions)
 
 
-def test_the_env_moves_the_obstacle_on_its_eight_inside_its_swept_area():
-    env = gym.make(ENV_ID, scenario=SCENARIO)
+def test_the_env_moves_the_obstacle_on_its_eight_inside_its_swept_area(scenario):
+    env = gym.make(ENV_ID, scenario=scenario)
     _, positions = run(env, seed=3, steps=150)
     period = env.unwrapped.control_period
     times = period * np.arange(len(positions))
@@ -76,7 +99,7 @@ def test_the_env_moves_the_obstacle_on_its_eight_inside_its_swept_area():
         (3.5 + 0.8 * np.sin(2 * math.pi * times / 12.0), 0.5 * np.sin(4 * math.pi * times / 12.0))
     )
     np.testing.assert_allclose(positions[:, 0], expected, atol=1e-12)
-    for index, obstacle in ((0, DISC), (1, CRATE)):
+    for index, obstacle in enumerate(scenario.obstacles[:2]):
         swept = swept_shapes(obstacle, pymunk.Body(body_type=pymunk.Body.STATIC))
         travelled = np.ptp(positions[:, index], axis=0)
         assert travelled.min() > 0.2  # it does move, in x and y
@@ -88,20 +111,20 @@ def test_the_env_moves_the_obstacle_on_its_eight_inside_its_swept_area():
                     assert point_clearance(swept, corner) <= 1e-9
 
 
-def test_same_seed_same_trajectory_from_the_object_and_from_a_file(tmp_path):
-    path = save_scenario(SCENARIO, tmp_path / "eight.yaml")
-    first = run(gym.make(ENV_ID, scenario=SCENARIO), seed=5, steps=60)
+def test_same_seed_same_trajectory_from_the_object_and_from_a_file(scenario, tmp_path):
+    path = save_scenario(scenario, tmp_path / "eight.yaml")
+    first = run(gym.make(ENV_ID, scenario=scenario), seed=5, steps=60)
     again = run(gym.make(ENV_ID, scenario=str(path)), seed=5, steps=60)
     for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a, b)
 
 
-def test_the_env_with_the_plugin_passes_gymnasiums_checker():
-    check_env(gym.make(ENV_ID, scenario=SCENARIO).unwrapped, skip_render_check=True)
+def test_the_env_with_the_plugin_passes_gymnasiums_checker(scenario):
+    check_env(gym.make(ENV_ID, scenario=scenario).unwrapped, skip_render_check=True)
 
 
-def test_the_safety_filter_tracks_and_avoids_the_plugin_obstacle():
-    env = SafetyFilterWrapper(gym.make(ENV_ID, scenario=SCENARIO, max_episode_steps=120))
+def test_the_safety_filter_tracks_and_avoids_the_plugin_obstacle(scenario):
+    env = SafetyFilterWrapper(gym.make(ENV_ID, scenario=scenario, max_episode_steps=120))
     env.reset(seed=0)
     tracks, clearances = [], []
     for _ in range(120):
@@ -115,9 +138,9 @@ def test_the_safety_filter_tracks_and_avoids_the_plugin_obstacle():
     assert min(clearances) > 0.0
 
 
-def test_cli_evaluate_runs_a_scenario_file_with_the_plugin_motion(tmp_path, capsys):
+def test_cli_evaluate_runs_a_scenario_file_with_the_plugin_motion(scenario, tmp_path, capsys):
     # No --plugin option on this branch: the plugin is imported in this (serial) process.
-    path = save_scenario(SCENARIO, tmp_path / "eight.yaml")
+    path = save_scenario(scenario, tmp_path / "eight.yaml")
     out = tmp_path / "results"
     argv = ["evaluate", "--scenarios", str(path), "--methods", "cbf-zone", "--seeds", "0",
             "--max-steps", "100", "--workers", "1", "--no-figures", "--out", str(out),
@@ -183,16 +206,16 @@ def test_bad_plugin_parameters_in_a_file_name_the_file_and_field(tmp_path, motio
     assert message in str(error.value)
 
 
-def test_bad_plugin_parameters_in_python_raise_by_kind():
+def test_bad_plugin_parameters_in_python_raise_by_kind(eight):
     with pytest.raises(TypeError, match=r"FigureEight\.period must be a real number"):
-        FigureEight((0.8, 0.5), "slow")  # type: ignore[arg-type]
+        eight((0.8, 0.5), "slow")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"FigureEight\.amplitude\[0\] must be a real number > 0"):
-        FigureEight((0.0, 0.5), 12.0)
+        eight((0.0, 0.5), 12.0)
 
 
-def test_the_swept_area_counts_in_the_scenario_checks():
+def test_the_swept_area_counts_in_the_scenario_checks(scenario):
     # The start sits where the eight passes (3.5 + 0.8, 0): inside its swept area.
-    data = scenario_to_dict(SCENARIO)
+    data = scenario_to_dict(scenario)
     data["start"] = [4.3, 0.0, 0.0]
     with pytest.raises(ValueError, match=r"start \(4.3, 0.0\) is inside the swept area of "
                                          r"obstacles\[0\] \(name 'eight'\)"):  # fmt: skip

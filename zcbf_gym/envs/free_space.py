@@ -144,8 +144,10 @@ def rasterize_obstacle(
     obstacle: Obstacle, mask: np.ndarray, xs: np.ndarray, ys: np.ndarray, pad: float
 ) -> None:
     """Set ``mask`` where the cell centre is within ``pad`` [m] of the area ``obstacle``
-    can ever occupy: exactly :func:`~zcbf_gym.envs.geometry.swept_shapes`, except for an
-    :class:`Orbit`, whose chord capsules are covered by an annulus (a superset).
+    can ever occupy (:func:`distance_bounds`' lower bound): exactly
+    :func:`~zcbf_gym.envs.geometry.swept_shapes`, except for a motion with a looser lower
+    bound, such as an :class:`~zcbf_gym.envs.path_motions.Orbit`, whose chord capsules are
+    covered by an annulus (a superset).
 
     Works from the obstacle description instead of pymunk shapes because that is several
     times faster (a box is one separable distance, an orbit one annulus instead of

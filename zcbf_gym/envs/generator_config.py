@@ -99,7 +99,8 @@ class GeneratorConfig:
         speed_range: ``(low, high)`` [m/s] of the moving obstacles' speed, high <= 5
             (:data:`~zcbf_gym.envs.scenario.MAX_OBSTACLE_SPEED`); by default at most half
             the TurtleBot3 Burger's 0.22 m/s.
-        motion_mix: relative weights of ``(bounce, waypoints, orbit, random_walk)``; a
+        motion_mix: relative weights of ``(bounce, waypoints, orbit, random_walk)`` (the
+            built-in kinds, :data:`~zcbf_gym.envs.obstacle_draws.GENERATED_MOTIONS`); a
             mapping is accepted too.
         motion_extent: ``(low, high)`` [m] of how far a moving obstacle travels: the
             length of a bounce region or a waypoint path, an orbit's diameter.

@@ -50,12 +50,16 @@ def check_speed(owner: str, name: str, value: float) -> float:
 class MotionStepper:
     """Centre trajectories of all obstacles of one motion kind, vectorized over them.
 
-    Built by :meth:`Motion.stepper` with the obstacles of the kind (in scenario order), the
-    physics substep ``dt`` [s] and the generator for randomness drawn at construction.
+    Built by :meth:`Motion.stepper` (by default ``stepper_class(obstacles, dt, rng)``) with
+    the obstacles of the kind (in scenario order), the physics substep ``dt`` [s] and the
+    generator for randomness drawn at construction.
     :class:`~zcbf_gym.envs.motions.ObstacleMotions` calls :meth:`fill` for a block of
     substeps at a time, so an implementation should compute the whole ``(size, n, 2)``
     block with array operations, not a Python loop over obstacles or substeps.
     """
+
+    def __init__(self, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator) -> None:
+        raise NotImplementedError
 
     def fill(self, times: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
         """Write the centres [m] at the times ``times`` [s] ``(size,)`` (the substeps after the
@@ -77,11 +81,15 @@ class MotionStepper:
 class Motion:
     """Base class of the obstacle motion kinds (see the module docstring).
 
-    Subclasses are frozen dataclasses and set the class attribute :attr:`name`.
+    Subclasses are frozen dataclasses and set the class attributes :attr:`name` and
+    :attr:`stepper_class` (or override :meth:`stepper`), and implement :meth:`centre_speed`
+    and :meth:`swept_area`.
     """
 
     name: ClassVar[str] = ""
     """File name of the kind: the ``type`` of its YAML/JSON mapping (e.g. ``"bounce"``)."""
+    stepper_class: ClassVar[type[MotionStepper]]
+    """The :class:`MotionStepper` that :meth:`stepper` builds."""
 
     # ------------------------------------------------------------ validation
     def check_fits(self, owner: str, obstacle: Obstacle) -> None:
@@ -124,7 +132,7 @@ class Motion:
     ) -> MotionStepper:
         """The stepper of ``obstacles`` (all with a motion of this kind), substep ``dt`` [s];
         ``rng`` is the world's generator, for randomness drawn at the start."""
-        raise NotImplementedError
+        return cls.stepper_class(obstacles, dt, rng)
 
     # ------------------------------------------------------------ file form
     def to_dict(self) -> dict[str, Any]:

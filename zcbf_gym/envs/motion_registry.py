@@ -53,7 +53,8 @@ def register_motion(kind: type[Motion], *, replace: bool = False) -> type[Motion
         replace: allow replacing the kind registered under the same name.
 
     Raises:
-        TypeError: ``kind`` is not a Motion subclass or not a frozen dataclass.
+        TypeError: ``kind`` is not a Motion subclass, not a frozen dataclass, or does not
+            define ``centre_speed``, ``swept_area`` and ``stepper_class`` (or ``stepper``).
         ValueError: a malformed name, or a name already registered (without ``replace``).
     """
     if not (isinstance(kind, type) and issubclass(kind, Motion)) or kind is Motion:
@@ -61,6 +62,18 @@ def register_motion(kind: type[Motion], *, replace: bool = False) -> type[Motion
     params = getattr(kind, "__dataclass_params__", None)
     if not dataclasses.is_dataclass(kind) or params is None or not params.frozen:
         raise TypeError(f"register_motion kind {kind.__name__} must be a frozen dataclass")
+    missing = [
+        method
+        for method in ("centre_speed", "swept_area")
+        if getattr(kind, method) is getattr(Motion, method)
+    ]
+    if (
+        getattr(kind, "stepper_class", None) is None
+        and kind.stepper.__func__ is Motion.stepper.__func__
+    ):
+        missing.append("stepper_class (or stepper)")
+    if missing:
+        raise TypeError(f"register_motion kind {kind.__name__} must define {', '.join(missing)}")
     name = kind.name
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise ValueError(

@@ -45,47 +45,8 @@ ORBIT_CHORDS = 32
 
 
 # ---------------------------------------------------------------- waypoints
-@dataclass(frozen=True)
-class Waypoints(Motion):
-    """Back and forth along the polyline ``position -> points[0] -> ... -> points[-1]``.
-
-    The centre moves at ``speed`` [m/s] (in ``(0, 5]``) and reverses at both ends; ``points`` has
-    at least one entry and the polyline has non-zero length.
-
-    File form: ``{type: waypoints, points: [[x, y], ...], speed}``.
-    """
-
-    name: ClassVar[str] = "waypoints"
-    points: tuple[Vec2, ...]
-    speed: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "points", check_points("Waypoints", "points", self.points, 1))
-        object.__setattr__(self, "speed", check_positive_speed("Waypoints", "speed", self.speed))
-
-    def check_fits(self, owner: str, obstacle: Obstacle) -> None:
-        path = (obstacle.position, *self.points)
-        if all(p == path[0] for p in path):
-            raise ValueError(f"{owner}: Waypoints path has zero length (all points equal)")
-
-    def centre_speed(self, obstacle: Obstacle) -> float:
-        return self.speed
-
-    def swept_area(self, obstacle: Obstacle) -> tuple[Piece, ...]:
-        """Capsules of the body's bounding radius along the polyline."""
-        radius = bounding_radius(obstacle.shape)
-        path = [tuple(obstacle.position), *(tuple(p) for p in self.points)]
-        return tuple(Capsule(a, b, radius) for a, b in itertools.pairwise(path))  # type: ignore[arg-type]
-
-    @classmethod
-    def stepper(
-        cls, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator
-    ) -> MotionStepper:
-        return _WaypointStepper(obstacles)
-
-
 class _WaypointStepper(MotionStepper):
-    def __init__(self, obstacles: Sequence[Obstacle]) -> None:
+    def __init__(self, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator) -> None:
         # Concatenate the polylines, each on its own stretch of one increasing arc-length
         # axis, so a single np.interp call serves them all.
         knots, xs, ys, offsets, lengths, speeds = [], [], [], [], [], []
@@ -134,7 +95,59 @@ class _WaypointStepper(MotionStepper):
         return (self.speed * sign / norm)[:, None] * np.column_stack((dx, dy))
 
 
+@dataclass(frozen=True)
+class Waypoints(Motion):
+    """Back and forth along the polyline ``position -> points[0] -> ... -> points[-1]``.
+
+    The centre moves at ``speed`` [m/s] (in ``(0, 5]``) and reverses at both ends; ``points`` has
+    at least one entry and the polyline has non-zero length.
+
+    File form: ``{type: waypoints, points: [[x, y], ...], speed}``.
+    """
+
+    name: ClassVar[str] = "waypoints"
+    stepper_class: ClassVar[type[MotionStepper]] = _WaypointStepper
+    points: tuple[Vec2, ...]
+    speed: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "points", check_points("Waypoints", "points", self.points, 1))
+        object.__setattr__(self, "speed", check_positive_speed("Waypoints", "speed", self.speed))
+
+    def check_fits(self, owner: str, obstacle: Obstacle) -> None:
+        path = (obstacle.position, *self.points)
+        if all(p == path[0] for p in path):
+            raise ValueError(f"{owner}: Waypoints path has zero length (all points equal)")
+
+    def centre_speed(self, obstacle: Obstacle) -> float:
+        return self.speed
+
+    def swept_area(self, obstacle: Obstacle) -> tuple[Piece, ...]:
+        """Capsules of the body's bounding radius along the polyline."""
+        radius = bounding_radius(obstacle.shape)
+        path = [tuple(obstacle.position), *(tuple(p) for p in self.points)]
+        return tuple(Capsule(a, b, radius) for a, b in itertools.pairwise(path))  # type: ignore[arg-type]
+
+
 # ---------------------------------------------------------------- orbit
+class _OrbitStepper(MotionStepper):
+    def __init__(self, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator) -> None:
+        self.centre = np.array([o.motion.center for o in obstacles], dtype=float)  # type: ignore[union-attr]
+        rel = np.array([o.position for o in obstacles], dtype=float) - self.centre
+        self.radius = np.hypot(rel[:, 0], rel[:, 1])
+        self.phase = np.arctan2(rel[:, 1], rel[:, 0])
+        self.rate = np.array([o.motion.angular_speed for o in obstacles], dtype=float)  # type: ignore[union-attr]
+
+    def fill(self, times: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
+        phase = self.phase + times[:, None] * self.rate
+        out[:, :, 0] = self.centre[:, 0] + self.radius * np.cos(phase)
+        out[:, :, 1] = self.centre[:, 1] + self.radius * np.sin(phase)
+
+    def velocities(self, time: float, positions: np.ndarray) -> np.ndarray:
+        rel = positions - self.centre
+        return np.column_stack((-self.rate * rel[:, 1], self.rate * rel[:, 0]))
+
+
 @dataclass(frozen=True)
 class Orbit(Motion):
     """Circular orbit of the centre about ``center`` at ``angular_speed`` [rad/s] (non-zero;
@@ -149,6 +162,7 @@ class Orbit(Motion):
     """
 
     name: ClassVar[str] = "orbit"
+    stepper_class: ClassVar[type[MotionStepper]] = _OrbitStepper
     center: Vec2
     angular_speed: float
 
@@ -219,27 +233,3 @@ class Orbit(Motion):
         off_circle = np.abs(np.hypot(x - cx, y - cy) - self.radius(obstacle))
         lower = np.maximum(off_circle - rho - 2.0 * self._sagitta(obstacle), 0.0)
         return lower, np.maximum(off_circle - rho, 0.0)
-
-    @classmethod
-    def stepper(
-        cls, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator
-    ) -> MotionStepper:
-        return _OrbitStepper(obstacles)
-
-
-class _OrbitStepper(MotionStepper):
-    def __init__(self, obstacles: Sequence[Obstacle]) -> None:
-        self.centre = np.array([o.motion.center for o in obstacles], dtype=float)  # type: ignore[union-attr]
-        rel = np.array([o.position for o in obstacles], dtype=float) - self.centre
-        self.radius = np.hypot(rel[:, 0], rel[:, 1])
-        self.phase = np.arctan2(rel[:, 1], rel[:, 0])
-        self.rate = np.array([o.motion.angular_speed for o in obstacles], dtype=float)  # type: ignore[union-attr]
-
-    def fill(self, times: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
-        phase = self.phase + times[:, None] * self.rate
-        out[:, :, 0] = self.centre[:, 0] + self.radius * np.cos(phase)
-        out[:, :, 1] = self.centre[:, 1] + self.radius * np.sin(phase)
-
-    def velocities(self, time: float, positions: np.ndarray) -> np.ndarray:
-        rel = positions - self.centre
-        return np.column_stack((-self.rate * rel[:, 1], self.rate * rel[:, 0]))

@@ -45,6 +45,10 @@ class RegionMotion(Motion):
     """A motion confined to ``region`` (its swept area); subclasses define the path."""
 
     region: Region
+    speed: float  # [m/s] of the centre: a field or a property of the subclass
+
+    def centre_speed(self, obstacle: Obstacle) -> float:
+        return self.speed
 
     def check_fits(self, owner: str, obstacle: Obstacle) -> None:
         x, y = obstacle.position
@@ -86,6 +90,21 @@ def reflecting_box(group: Sequence[Obstacle]) -> tuple[np.ndarray, np.ndarray, n
 
 
 # ---------------------------------------------------------------- bounce
+class _BounceStepper(MotionStepper):
+    def __init__(self, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator) -> None:
+        self.lo, self.width, self.start = reflecting_box(obstacles)
+        self.velocity = np.array([o.motion.velocity for o in obstacles], dtype=float)  # type: ignore[union-attr]
+
+    def fill(self, times: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
+        unfolded = self.start + times[:, None, None] * self.velocity
+        fold(unfolded, self.width, out=out)
+        out += self.lo
+
+    def velocities(self, time: float, positions: np.ndarray) -> np.ndarray:
+        unfolded = self.start + time * self.velocity
+        return self.velocity * fold_sign(unfolded, self.width)
+
+
 @dataclass(frozen=True)
 class Bounce(RegionMotion):
     """Constant ``velocity`` [m/s] (non-zero, at most
@@ -96,6 +115,7 @@ class Bounce(RegionMotion):
     """
 
     name: ClassVar[str] = "bounce"
+    stepper_class: ClassVar[type[MotionStepper]] = _BounceStepper
     velocity: tuple[float, float]
     region: Region
 
@@ -111,65 +131,8 @@ class Bounce(RegionMotion):
     def speed(self) -> float:
         return math.hypot(*self.velocity)
 
-    def centre_speed(self, obstacle: Obstacle) -> float:
-        return self.speed
-
-    @classmethod
-    def stepper(
-        cls, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator
-    ) -> MotionStepper:
-        return _BounceStepper(obstacles)
-
-
-class _BounceStepper(MotionStepper):
-    def __init__(self, obstacles: Sequence[Obstacle]) -> None:
-        self.lo, self.width, self.start = reflecting_box(obstacles)
-        self.velocity = np.array([o.motion.velocity for o in obstacles], dtype=float)  # type: ignore[union-attr]
-
-    def fill(self, times: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
-        unfolded = self.start + times[:, None, None] * self.velocity
-        fold(unfolded, self.width, out=out)
-        out += self.lo
-
-    def velocities(self, time: float, positions: np.ndarray) -> np.ndarray:
-        unfolded = self.start + time * self.velocity
-        return self.velocity * fold_sign(unfolded, self.width)
-
 
 # ---------------------------------------------------------------- random walk
-@dataclass(frozen=True)
-class RandomWalk(RegionMotion):
-    """Bounded random walk: constant ``speed`` [m/s] (in ``(0, 5]``), heading diffusing with
-    ``heading_noise`` [rad/sqrt(s)] (>= 0), reflecting off the edges of ``region`` (which
-    bounds the whole body, as for :class:`Bounce`). Its randomness comes from the env's seed.
-
-    File form: ``{type: random_walk, speed, region: [...], heading_noise}`` (``heading_noise``
-    optional, default 1).
-    """
-
-    name: ClassVar[str] = "random_walk"
-    speed: float
-    region: Region
-    heading_noise: float = 1.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "speed", check_positive_speed("RandomWalk", "speed", self.speed))
-        object.__setattr__(self, "region", check_region("RandomWalk", "region", self.region))
-        noise = check_real("RandomWalk", "heading_noise", self.heading_noise)
-        if noise < 0.0:
-            raise ValueError(f"RandomWalk.heading_noise must be >= 0, got {noise}")
-        object.__setattr__(self, "heading_noise", noise)
-
-    def centre_speed(self, obstacle: Obstacle) -> float:
-        return self.speed
-
-    @classmethod
-    def stepper(
-        cls, obstacles: Sequence[Obstacle], dt: float, rng: np.random.Generator
-    ) -> MotionStepper:
-        return _RandomWalkStepper(obstacles, dt, rng)
-
-
 class _RandomWalkStepper(MotionStepper):
     """Keeps the heading and the unfolded position of every walker after each substep of
     the last block, so a partial commit continues from the right state."""
@@ -219,3 +182,28 @@ class _RandomWalkStepper(MotionStepper):
         heading, unfolded = self._state()
         direction = np.column_stack((np.cos(heading), np.sin(heading)))
         return self.speed[:, None] * direction * fold_sign(unfolded, self.width)
+
+
+@dataclass(frozen=True)
+class RandomWalk(RegionMotion):
+    """Bounded random walk: constant ``speed`` [m/s] (in ``(0, 5]``), heading diffusing with
+    ``heading_noise`` [rad/sqrt(s)] (>= 0), reflecting off the edges of ``region`` (which
+    bounds the whole body, as for :class:`Bounce`). Its randomness comes from the env's seed.
+
+    File form: ``{type: random_walk, speed, region: [...], heading_noise}`` (``heading_noise``
+    optional, default 1).
+    """
+
+    name: ClassVar[str] = "random_walk"
+    stepper_class: ClassVar[type[MotionStepper]] = _RandomWalkStepper
+    speed: float
+    region: Region
+    heading_noise: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "speed", check_positive_speed("RandomWalk", "speed", self.speed))
+        object.__setattr__(self, "region", check_region("RandomWalk", "region", self.region))
+        noise = check_real("RandomWalk", "heading_noise", self.heading_noise)
+        if noise < 0.0:
+            raise ValueError(f"RandomWalk.heading_noise must be >= 0, got {noise}")
+        object.__setattr__(self, "heading_noise", noise)
