@@ -10,6 +10,11 @@ over time), ``<scenario>_solve_time.png`` (computation per step), ``<scenario>.g
 ``--gif``, and ``summary.json``. ``zcbf-gym list`` names the scenarios, policies and
 filters.
 
+``--plugin MODULE`` (repeatable, on ``run``, ``evaluate``, ``enjoy``, ``train`` and
+``list``; a dotted module name or a ``.py`` path) is imported before anything else
+(:mod:`zcbf_gym.plugins`), so the filter methods, barriers or obstacle motions it registers
+are known to ``--filter``, ``--methods``, ``--scenario`` and ``--help``.
+
 Other sub-commands: ``evaluate`` (the paper's comparison: methods x scenarios x seeds,
 tables and figures; :mod:`zcbf_gym.evaluation.command`), ``train`` (PPO with or without
 the filter; :mod:`zcbf_gym.training`), ``enjoy`` (run a saved model like ``run``) and
@@ -33,7 +38,13 @@ import gymnasium as gym
 import numpy as np
 
 import zcbf_gym
-from zcbf_gym.evaluation.command import add_evaluate_parser, check_out, fail, prepare_out
+from zcbf_gym.evaluation.command import (
+    add_evaluate_parser,
+    add_plugin_argument,
+    check_out,
+    fail,
+    prepare_out,
+)
 from zcbf_gym.evaluation.replay_command import add_replay_parser
 from zcbf_gym.registration import MAX_EPISODE_STEPS
 
@@ -85,13 +96,14 @@ def _save_gif(frames: list[np.ndarray], frame_period: float, target: Path) -> No
 def _check_run_args(args: argparse.Namespace) -> None:
     """Every value of ``run``/``enjoy`` that argparse cannot check, before any output."""
     from zcbf_gym.common import ROBOT_PRESETS
-    from zcbf_gym.control.filter import FILTER_METHODS
+    from zcbf_gym.control.methods import filter_method_names
     from zcbf_gym.evaluation import POLICIES
 
     if args.policy not in POLICIES:
         fail(args, f"--policy: unknown policy {args.policy!r}; known: {sorted(POLICIES)}")
-    if args.filter not in FILTER_METHODS:
-        fail(args, f"--filter: unknown filter {args.filter!r}; known: {list(FILTER_METHODS)}")
+    if args.filter not in filter_method_names():
+        known = list(filter_method_names())
+        fail(args, f"--filter: unknown filter {args.filter!r}; known: {known}")
     if args.max_steps < 1:
         fail(args, f"--max-steps must be >= 1, got {args.max_steps}")
     if args.seed < 0:
@@ -174,11 +186,13 @@ def _list(args: argparse.Namespace) -> int:
     from zcbf_gym.envs.layouts import LAYOUT_NAMES
 
     echo("scenarios: " + ", ".join([*LAYOUT_NAMES, "random", "<file.yaml|json>"]))
-    from zcbf_gym.control.filter import FILTER_METHODS
+    from zcbf_gym.control.methods import filter_method_names
     from zcbf_gym.evaluation import POLICIES
+    from zcbf_gym.evaluation.methods import METHODS
 
     echo("policies: " + ", ".join(sorted(POLICIES)))
-    echo("filters: " + ", ".join(FILTER_METHODS))
+    echo("filters: " + ", ".join(filter_method_names()))
+    echo("evaluation methods: " + ", ".join(METHODS))
     return 0
 
 
@@ -244,10 +258,14 @@ def _enjoy(args: argparse.Namespace) -> int:
 
 
 def _add_train_parser(commands: Any) -> None:
+    from zcbf_gym.control.methods import filter_method_names
+
     train = commands.add_parser("train", help="train PPO (stable-baselines3) on random scenarios")
     train.add_argument("--out", default="runs/ppo", help="output directory (created)")
     train.add_argument(
-        "--filter", default="cbf-zone", help="cbf-zone|cbf-all|mpc-zone|mpc-all, or none"
+        "--filter",
+        default="cbf-zone",
+        help=f"safety filter method: {'|'.join(filter_method_names())} ('none': no filter)",
     )
     train.add_argument(
         "--learn-from",
@@ -285,6 +303,7 @@ def _add_train_parser(commands: Any) -> None:
     )
     train.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard files")
     train.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_plugin_argument(train)
     train.set_defaults(handler=_train, parser=train)
 
 
@@ -305,10 +324,14 @@ def _add_enjoy_parser(commands: Any) -> None:
     )
     enjoy.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     enjoy.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
+    add_plugin_argument(enjoy)
     enjoy.set_defaults(handler=_enjoy, parser=enjoy)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``zcbf-gym`` parser; its help lists the methods registered when it is built."""
+    from zcbf_gym.control.methods import filter_method_names
+
     parser = argparse.ArgumentParser(prog="zcbf-gym", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=zcbf_gym.__version__)
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
@@ -327,12 +350,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--policy", default="mpc", help="nominal policy name (see 'list')")
     run.add_argument(
-        "--filter", default="cbf-zone", help="safety filter method (see 'list'); 'none' passes"
+        "--filter",
+        default="cbf-zone",
+        help=f"safety filter method: {', '.join(filter_method_names())} ('none' passes)",
     )
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
+    add_plugin_argument(run)
     run.set_defaults(handler=_run, parser=run)
-    listing = commands.add_parser("list", help="list scenarios and policies")
+    listing = commands.add_parser("list", help="list scenarios, policies and methods")
+    add_plugin_argument(listing)
     listing.set_defaults(handler=_list, parser=listing)
     add_evaluate_parser(commands)
     add_replay_parser(commands)
@@ -342,11 +369,38 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``zcbf-gym`` console script; returns the exit status."""
+    """Entry point of the ``zcbf-gym`` console script; returns the exit status.
+
+    The ``--plugin`` modules are imported before the parser is built, so that its help and
+    every check of a method name see what they register.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    plugin_error = _load_plugins(argv)
     args = build_parser().parse_args(argv)
+    if plugin_error:
+        fail(args, plugin_error)
     if args.verbose:
         logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     return int(args.handler(args))
+
+
+def _load_plugins(argv: list[str]) -> str:
+    """Import the ``--plugin`` modules of ``argv``; the error line of the first that fails
+    (reported once the parser is there to print it), or ``""``."""
+    from zcbf_gym.plugins import PluginError, load_plugin
+
+    pre = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    pre.add_argument("--plugin", action="append", default=[])
+    try:
+        specs = pre.parse_known_args(argv)[0].plugin
+    except argparse.ArgumentError:  # e.g. no value: the full parser reports it
+        return ""
+    for spec in specs:
+        try:
+            load_plugin(spec)
+        except PluginError as error:
+            return f"--plugin {spec!r}: {error}"
+    return ""
 
 
 if __name__ == "__main__":

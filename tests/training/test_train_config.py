@@ -6,7 +6,8 @@ import json
 
 import pytest
 
-from zcbf_gym.training.config import LEARN_FROM, TRAIN_FILTERS, TrainConfig
+from zcbf_gym.control.methods import filter_method_names
+from zcbf_gym.training.config import LEARN_FROM, TrainConfig
 
 
 def test_defaults_are_valid_and_round_trip_through_json() -> None:
@@ -22,7 +23,9 @@ def test_defaults_are_valid_and_round_trip_through_json() -> None:
 
 
 def test_every_filter_and_learning_mode_is_accepted() -> None:
-    for method in TRAIN_FILTERS:
+    # "none" trains without the wrapper; every other name is a SafetyFilterWrapper method.
+    assert {"none", "cbf-zone", "cbf-all", "mpc-zone", "mpc-all"} <= set(filter_method_names())
+    for method in filter_method_names():
         assert TrainConfig(filter_method=method).filter_method == method
     for mode in LEARN_FROM:
         assert TrainConfig(learn_from=mode).learn_from == mode
@@ -73,10 +76,3 @@ def test_bad_fields_are_named(fields: dict, error: type, match: str) -> None:
 def test_from_dict_rejects_unknown_fields() -> None:
     with pytest.raises(ValueError, match="unknown fields \\['n_robots'\\]"):
         TrainConfig.from_dict({"n_robots": 2})
-
-
-def test_filters_match_the_safety_filter_methods() -> None:
-    from zcbf_gym.control.filter import FILTER_METHODS
-
-    # "none" trains without the wrapper; every other name is a SafetyFilterWrapper method.
-    assert set(TRAIN_FILTERS) == set(FILTER_METHODS)

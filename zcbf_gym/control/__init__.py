@@ -15,6 +15,12 @@ from zcbf_gym.control.barriers import (
 from zcbf_gym.control.clf import CLFConfig, CLFController, CLFSolution
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
+from zcbf_gym.control.methods import (
+    FilterMethod,
+    filter_method_names,
+    get_filter_method,
+    register_filter_method,
+)
 from zcbf_gym.control.mpc import MPCConfig, MPCSolution, NominalMPC, SafeMPC
 from zcbf_gym.control.policies import CLFPolicy, MPCPolicy
 from zcbf_gym.control.safety_qp import QPResult, SafetyQP, project_to_input_set
@@ -38,6 +44,7 @@ __all__ = [
     "CLFSolution",
     "FilterConfig",
     "FilterDiagnostics",
+    "FilterMethod",
     "MPCConfig",
     "MPCPolicy",
     "MPCSolution",
@@ -54,8 +61,11 @@ __all__ = [
     "cbf_rows",
     "closest_points",
     "exact_barrier",
+    "filter_method_names",
+    "get_filter_method",
     "lookahead_point",
     "polar_radius",
     "project_to_input_set",
     "radial_barrier",
+    "register_filter_method",
 ]

@@ -3,17 +3,11 @@
 ``SafetyFilter.filter(u_nom, scan, pose, time)`` runs the local perception on the scan,
 builds one barrier per tracked ellipse on the look-ahead point, activates the buffer zones
 that hold the robot, and returns ``u* = (1 - rho_bar) u_s + rho_bar u_nom``: ``u_s`` from the
-CBF-QP, or from the backup MPC when the robot is stuck. Variants (``FILTER_METHODS``):
-
-- ``"cbf-zone"``: the full method (paper: MPC-CBF-Zone): QP in the zones, backup when stuck.
-  Beyond the paper, the stuck robot's backup MPC heads for a free detour waypoint rather
-  than the goal (its goal cost has a local minimum in front of a blocking obstacle), and is
-  released once the straight way to the goal is free again (:mod:`detour`).
-- ``"mpc-zone"``: the backup MPC whenever the robot is in a zone (paper: MPC-Zone).
-- ``"cbf-all"``: the classic CBF-QP, every track active on ``h`` itself (no margin, no
-  zones, ``rho = 0``).
-- ``"mpc-all"``: the D-CBF MPC with the nearest tracks at every step (paper: MPC-All).
-- ``"none"``: pass-through; perception and barriers still run for the diagnostics.
+CBF-QP, or from the backup MPC when the robot is stuck. What the method does with the
+barriers (zones or every track, QP or backup MPC, the blend) is declared by a registered
+:class:`~zcbf_gym.control.methods.FilterMethod` (``method=`` takes its name or the object);
+:mod:`methods` documents the built-ins (``"cbf-zone"``, the paper's full method;
+``"mpc-zone"``, ``"cbf-all"``, ``"mpc-all"``, ``"none"``).
 
 Failure handling inside an episode (never raises, the status says what happened):
 
@@ -74,6 +68,17 @@ from zcbf_gym.control.filter_diagnostics import (
     constant_velocity_predictor,
     step_diagnostics,
 )
+from zcbf_gym.control.methods import (
+    BLEND_NOMINAL,
+    BLEND_SAFE,
+    BLEND_ZONE,
+    SAFE_INPUT_BACKUP,
+    SAFE_INPUT_BACKUP_ALWAYS,
+    SAFE_INPUT_PASS_THROUGH,
+    FilterMethod,
+    as_filter_method,
+    filter_method_names,
+)
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 from zcbf_gym.control.sensor_faults import SensorMonitor, tracks_at
 from zcbf_gym.control.validation import as_vector, check_time
@@ -82,8 +87,9 @@ from zcbf_gym.perception.types import PerceptionResult
 
 logger = logging.getLogger(__name__)
 
-FILTER_METHODS = ("cbf-zone", "mpc-zone", "cbf-all", "mpc-all", "none")
-_USES_BACKUP = ("cbf-zone", "mpc-zone", "mpc-all")
+#: The built-in methods' names (kept for older callers): :func:`filter_method_names` is
+#: the live list, with the methods registered later (plugins).
+FILTER_METHODS = filter_method_names()
 
 
 class _Step(NamedTuple):
@@ -98,13 +104,43 @@ class _Step(NamedTuple):
     start: float
 
 
+class _Solves:
+    """One step's solver bookkeeping: status, solve time [s], dropped rows, caps that acted.
+
+    The QP runs at most once a step (its rows do not change): a second :meth:`qp` (the
+    backup's fallback after the stuck test's) returns the first answer.
+    """
+
+    def __init__(self, qp: SafetyQP, u_nom: np.ndarray, lg: np.ndarray, rhs: np.ndarray):
+        self._qp, self._u_nom, self._lg, self._rhs = qp, u_nom, lg, rhs
+        self.status, self.solve_time, self.n_dropped = STATUS_OK, 0.0, 0
+        self.caps: set[str] = set()
+        self._answer: np.ndarray | None = None
+
+    def qp(self) -> np.ndarray:
+        """The CBF-QP's answer ``u_s`` over the active rows."""
+        if self._answer is not None:
+            return self._answer
+        result = self._qp.solve(self._u_nom, self._lg, self._rhs)
+        self.solve_time += result.solve_time
+        self.n_dropped = result.n_dropped
+        if self.n_dropped:
+            self.caps.add(CAP_MAX_ACTIVE)
+        if "maximum iterations" in result.osqp_status:
+            self.caps.add(CAP_QP_ITERATIONS)
+        self.status = result.status
+        self._answer = result.u
+        return result.u
+
+
 class SafetyFilter:
     """Safety filter for a unicycle with a planar LiDAR: nominal input in, safe input out.
 
     Args:
         robot: footprint radius and input set ``U``.
         config: the parameters; ``FilterConfig()`` when ``None``.
-        method: one of ``FILTER_METHODS``.
+        method: a registered method's name (:func:`~zcbf_gym.control.methods.
+            filter_method_names`) or a :class:`~zcbf_gym.control.methods.FilterMethod`.
         perception: an object with ``update(scan, pose, time) -> PerceptionResult``,
             ``predict(steps, dt) -> (n, steps, 5)`` and ``reset()``; defaults to
             ``LocalPerception(config.perception)``.
@@ -118,7 +154,7 @@ class SafetyFilter:
         self,
         robot: RobotSpec,
         config: FilterConfig | None = None,
-        method: str = "cbf-zone",
+        method: str | FilterMethod = "cbf-zone",
         *,
         perception: object | None = None,
         backup: object | None = None,
@@ -128,11 +164,12 @@ class SafetyFilter:
         config = FilterConfig() if config is None else config
         if not isinstance(config, FilterConfig):
             raise TypeError(f"config must be a FilterConfig, got {type(config).__name__}")
-        if method not in FILTER_METHODS:
-            raise ValueError(f"method must be one of {FILTER_METHODS}, got {method!r}")
-        self.robot, self.config, self.method = robot, config, method
+        self.filter_method = as_filter_method(method)
+        #: The method's name (what the diagnostics report).
+        self.method = self.filter_method.name
+        self.robot, self.config = robot, config
         self._perception = self._new_perception() if perception is None else perception
-        if backup is None and method in _USES_BACKUP:
+        if backup is None and self.filter_method.uses_backup:
             from zcbf_gym.control.mpc import SafeMPC
 
             backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles)
@@ -155,7 +192,7 @@ class SafetyFilter:
             config.stuck_skip_time,
             config.backup_hold_time,
         )
-        self._clearance = robot.radius + config.safe_distance + config.lookahead
+        self._clearance = config.lookahead_clearance(robot.radius)
         self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
         self._backoff = BackupBackoff(config.backup_retry_time, config.backup_retry_max)
         speed = max(robot.v_max, -robot.v_min)
@@ -327,7 +364,7 @@ class SafetyFilter:
 
     def _control_unguarded(self, step: _Step) -> tuple[np.ndarray, FilterDiagnostics]:
         u_given, tracks, pose, time, goal, predict, start = step
-        cfg, method = self.config, self.method
+        cfg = self.config
         u_nom = project_to_input_set(np.clip(u_given, self.robot.u_low, self.robot.u_high),
                                      self._A, self._b)  # fmt: skip
         n = tracks.num_tracks
@@ -338,93 +375,106 @@ class SafetyFilter:
         # One test for all: a NaN or inf anywhere (a broken track) makes the sum non-finite.
         if not np.isfinite(rows.value.sum() + rows.lg.sum() + rows.eps.sum()):
             return self._brake(u_given, tracks, STATUS_INVALID_TRACKS, start)
-        if method in ("cbf-all", "mpc-all"):
-            h_q, active, rho_bar = rows.value, np.ones(n, dtype=bool), 0.0
-        else:
-            zones = activate_zones(rows.value, cfg.buffer_margin, cfg.buffer_width,
-                                   cfg.blend_profile)  # fmt: skip
-            h_q, active, rho_bar = zones.h_hat, zones.active, zones.rho_bar
+        h_q, active, rho_zone = self._activation(rows.value)
         order = np.flatnonzero(active)
         order = order[np.argsort(h_q[order], kind="stable")]
         lg, rhs = rows.lg[order], -(rows.eps[order] + cfg.gamma * h_q[order])
         mode = "exploration" if order.size else "goal-seeking"
-        status, u_s, solve_time, n_dropped = STATUS_OK, u_nom, 0.0, 0
-        caps: set[str] = set()
-        answers: list[np.ndarray] = []  # the QP's answer once it ran: rows do not change
-
-        def qp() -> np.ndarray:
-            nonlocal status, solve_time, n_dropped
-            if answers:
-                return answers[0]
-            result = self._qp.solve(u_nom, lg, rhs)
-            solve_time += result.solve_time
-            n_dropped = result.n_dropped
-            if n_dropped:
-                caps.add(CAP_MAX_ACTIVE)
-            if "maximum iterations" in result.osqp_status:
-                caps.add(CAP_QP_ITERATIONS)
-            status = result.status
-            answers.append(result.u)
-            return result.u
-
-        use_backup = False
-        if method == "none":
-            u_s, rho_bar = u_nom, 1.0
-        elif method == "mpc-all":
-            use_backup = True
-        elif order.size:
-            if method == "mpc-zone":
-                use_backup = True
-            else:
-                u_s = qp()
-                overriding = float(np.linalg.norm(u_s - u_nom)) > cfg.override_tolerance
-                use_backup = method == "cbf-zone" and self._stuck.update(
-                    pose[:2], time, h_q[order], overriding
-                )
-        elif method == "cbf-zone":
-            self._stuck.update(pose[:2], time, h_q[order], False)
-        target = goal
-        if use_backup and method == "cbf-zone" and goal is not None:
-            target = detour_target(self._detour, self._stuck, pose, goal, tracks.ellipses,
-                                   self.robot.radius + cfg.safe_distance, cfg.buffer_margin,
-                                   time, cfg.backup_min_time)  # fmt: skip
-            use_backup = target is not None
-            target = goal if target is None else target
-        else:
-            self._detour.reset()
+        solves = _Solves(self._qp, u_nom, lg, rhs)
+        u_s, use_backup = self._safe_input(solves, u_nom, pose, time, h_q[order])
+        target, use_backup = self._backup_target(use_backup, pose, goal, tracks, time)
         if use_backup and not self._backup_in_use:
             self._backup.reset()  # a plan from an earlier engagement is a stale warm start
         self._backup_in_use = use_backup
         if use_backup:
-            margin = cfg.buffer_margin if method != "mpc-all" else 0.0
-            ok, u_b = False, u_nom
-            # Inside a clearance (h < 0) the D-CBF rows demand an instant recovery: such
-            # solves failed at the iteration limit (220 of 220 in the soak scene, each
-            # 0.12-0.29 s; the 54 successes all started with h_hat >= 0.058 m).
-            if rows.value.min(initial=np.inf) < 0.0:
-                caps.add(CAP_BACKUP_UNSAFE_START)
-            elif not self._backoff.allows(time):
-                caps.add(CAP_BACKUP_BACKOFF)
-            else:
-                clearance = self.robot.radius + cfg.safe_distance + margin
-                u_b, ok, backup_time = solve_backup(
-                    self._backup, BackupProblem(pose, target, u_nom, self._last_u, clearance),
-                    tracks, rows.value, predict, cfg, self.robot, caps,
-                )  # fmt: skip
-                solve_time += backup_time
-                self._backoff.record(time, ok)
+            clearance = cfg.backup_clearance(
+                self.robot.radius, zones=self.filter_method.backup_margin
+            )
+            problem = BackupProblem(pose, target, u_nom, self._last_u, clearance)
+            u_b, ok = self._solve_backup(solves, problem, tracks, rows.value, predict, time)
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
-                u_s, mode, status = u_b, "backup", STATUS_OK
+                u_s, mode, solves.status = u_b, "backup", STATUS_OK
             else:
-                u_s = qp()  # its status (set by this or the stuck test's call) stays named
-                status = backup_failed_status(status)
-        if method == "mpc-all":
-            rho_bar = 0.0
+                u_s = solves.qp()  # its status (set by this or the stuck test's call) stays
+                solves.status = backup_failed_status(solves.status)
+        rho_bar = {BLEND_ZONE: rho_zone, BLEND_SAFE: 0.0, BLEND_NOMINAL: 1.0}[
+            self.filter_method.blend
+        ]
         u_star = project_to_input_set((1.0 - rho_bar) * u_s + rho_bar * u_nom, self._A, self._b)
         return self._finish(u_star, step_diagnostics(
-            self.method, mode, status, tracks, order.size, n_dropped, u_given, u_star,
-            rows.value, rho_bar, solve_time, start, active, tuple(sorted(caps)),
+            self.method, mode, solves.status, tracks, order.size, solves.n_dropped, u_given,
+            u_star, rows.value, rho_bar, solves.solve_time, start, active,
+            tuple(sorted(solves.caps)),
         ))  # fmt: skip
+
+    def _activation(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(h used in the rows, active mask, zone weight rho_bar)`` of the barrier values:
+        the buffer zones' (``h_hat``), or every track on ``h`` itself (``rho_bar = 0``)."""
+        if not self.filter_method.zones:
+            return h, np.ones(len(h), dtype=bool), 0.0
+        cfg = self.config
+        zones = activate_zones(h, cfg.buffer_margin, cfg.buffer_width, cfg.blend_profile)
+        return zones.h_hat, zones.active, zones.rho_bar
+
+    def _safe_input(
+        self, solves: _Solves, u_nom: np.ndarray, pose: np.ndarray, time: float,
+        h_active: np.ndarray,
+    ) -> tuple[np.ndarray, bool]:  # fmt: skip
+        """``(u_s, whether the backup MPC is to run)`` as the method declares it.
+
+        ``h_active``: the active rows' barrier values (empty: no track is active).
+        """
+        method = self.filter_method
+        if method.safe_input == SAFE_INPUT_PASS_THROUGH:
+            return u_nom, False
+        if method.safe_input == SAFE_INPUT_BACKUP_ALWAYS:
+            return u_nom, True
+        if not h_active.size:
+            if method.stuck_backup:  # free of the zones: the stuck log still moves on
+                self._stuck.update(pose[:2], time, h_active, False)
+            return u_nom, False
+        if method.safe_input == SAFE_INPUT_BACKUP:
+            return u_nom, True
+        u_s = solves.qp()
+        if not method.stuck_backup:
+            return u_s, False
+        overriding = float(np.linalg.norm(u_s - u_nom)) > self.config.override_tolerance
+        return u_s, self._stuck.update(pose[:2], time, h_active, overriding)
+
+    def _backup_target(
+        self, engaged: bool, pose: np.ndarray, goal: np.ndarray | None,
+        tracks: PerceptionResult, time: float,
+    ) -> tuple[np.ndarray | None, bool]:  # fmt: skip
+        """``(the backup's target, whether it still runs)``: a detour waypoint when the
+        stuck test engaged it (released once the way to the goal is free), else the goal."""
+        if not (engaged and self.filter_method.stuck_backup and goal is not None):
+            self._detour.reset()
+            return goal, engaged
+        cfg = self.config
+        target = detour_target(self._detour, self._stuck, pose, goal, tracks.ellipses,
+                               cfg.body_clearance(self.robot.radius), cfg.buffer_margin,
+                               time, cfg.backup_min_time)  # fmt: skip
+        return (goal, False) if target is None else (target, True)
+
+    def _solve_backup(
+        self, solves: _Solves, problem: BackupProblem, tracks: PerceptionResult,
+        h: np.ndarray, predict: Callable[[int, float], np.ndarray], time: float,
+    ) -> tuple[np.ndarray, bool]:  # fmt: skip
+        """``(u_b, ok)`` of the backup MPC, unless a guard skips it (``ok`` False)."""
+        # Inside a clearance (h < 0) the D-CBF rows demand an instant recovery: such
+        # solves failed at the iteration limit (220 of 220 in the soak scene, each
+        # 0.12-0.29 s; the 54 successes all started with h_hat >= 0.058 m).
+        if h.min(initial=np.inf) < 0.0:
+            solves.caps.add(CAP_BACKUP_UNSAFE_START)
+            return problem.u_reference, False
+        if not self._backoff.allows(time):
+            solves.caps.add(CAP_BACKUP_BACKOFF)
+            return problem.u_reference, False
+        u_b, ok, backup_time = solve_backup(self._backup, problem, tracks, h, predict,
+                                            self.config, self.robot, solves.caps)  # fmt: skip
+        solves.solve_time += backup_time
+        self._backoff.record(time, ok)
+        return u_b, ok
 
     def _brake(
         self,

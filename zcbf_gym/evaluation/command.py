@@ -10,7 +10,9 @@ benchmark instead; ``--ray local`` or ``--ray ADDRESS`` runs the episodes as Ray
 of the built-in MPC: ``zcbf-gym evaluate --suite random --density 10,2 --methods
 cbf-zone,none --policy runs/ppo/model.zip`` evaluates PPO as it was trained.
 ``--rebuild`` runs nothing and indexes every episode in ``--out``, for results that several
-invocations (other methods, counts or machines) wrote into one folder.
+invocations (other methods, counts or machines) wrote into one folder. ``--plugin MODULE``
+(repeatable) imports a module that registers more filter methods (or barriers, motions)
+first: ``--methods`` and ``--help`` then know them, and so do the worker processes.
 """
 
 from __future__ import annotations
@@ -49,6 +51,18 @@ def fail(args: argparse.Namespace, message: str) -> NoReturn:
     line = f"{parser.prog}: error: {message}"
     sys.stderr.write(parser.format_usage() + line + "\n")
     raise UsageError(line)
+
+
+def add_plugin_argument(parser: argparse.ArgumentParser) -> None:
+    """``--plugin MODULE`` (repeatable): :func:`zcbf_gym.cli.main` imports it first."""
+    parser.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import a module (dotted name or .py path) that registers filter methods, "
+        "barriers or obstacle motions before anything else; repeatable",
+    )
 
 
 def check_scenarios(args: argparse.Namespace, option: str, specs: Sequence[str]) -> None:
@@ -211,6 +225,8 @@ def evaluate_command(args: argparse.Namespace) -> int:
 
 def add_evaluate_parser(commands: Any) -> None:
     """Register ``evaluate`` on the ``zcbf-gym`` sub-command parser."""
+    from zcbf_gym.evaluation.methods import METHODS
+
     parser = commands.add_parser(
         "evaluate", help="compare the methods of the paper: episodes, tables, figures"
     )
@@ -218,7 +234,8 @@ def add_evaluate_parser(commands: Any) -> None:
     parser.add_argument(
         "--methods",
         default="paper",
-        help="comma-separated method names, 'paper' (the five of the paper) or 'all'",
+        help=f"comma-separated method names ({', '.join(METHODS)}), 'paper' (the five of "
+        "the paper) or 'all'",
     )
     parser.add_argument("--suite", choices=["paper", "random"], default="paper")
     parser.add_argument(
@@ -262,4 +279,5 @@ def add_evaluate_parser(commands: Any) -> None:
         "(gathers what several runs wrote into one folder)",
     )
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_plugin_argument(parser)
     parser.set_defaults(handler=evaluate_command, parser=parser)

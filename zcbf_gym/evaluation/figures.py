@@ -26,6 +26,8 @@ METHOD_COLORS = {
     "mpc-base": "black", "mpc-all": "navy", "nmpc-cbf": "purple", "mpc-zone": "darkred",
     "cbf-zone": "darkgreen", "cbf-all": "tab:orange", "none": "0.6",
 }  # fmt: skip
+#: Colours of the other methods (plugins), in the order they appear in a figure.
+EXTRA_COLORS = ("tab:blue", "tab:green", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 _ANGLES = np.linspace(0.0, 2.0 * np.pi, 73)
 
 
@@ -90,17 +92,25 @@ def _finish(fig: Any, ax: Any, target: Path) -> None:
     _pyplot().close(fig)
 
 
+def method_colors(methods: Sequence[str]) -> dict[str, str]:
+    """A line colour per method: :data:`METHOD_COLORS`, then :data:`EXTRA_COLORS` in turn."""
+    others = [m for m in dict.fromkeys(methods) if m not in METHOD_COLORS]
+    extra = {m: EXTRA_COLORS[i % len(EXTRA_COLORS)] for i, m in enumerate(others)}
+    return {m: METHOD_COLORS.get(m) or extra[m] for m in methods}
+
+
 def trajectories(payloads: Sequence[dict[str, Any]], target: Path) -> None:
     """Fig. 5: every method's path on one layout (one payload per method)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 6))
     _draw_obstacles(ax, payloads[0], zones=True)
+    colors = method_colors([payload["job"]["method"] for payload in payloads])
     for payload in payloads:
         method, steps = payload["job"]["method"], payload["steps"]
         label = METHODS[method].label if method in METHODS else method
         if payload["summary"]["collisions"]:
             label += " (collision)"
-        ax.plot(steps["x"], steps["y"], color=METHOD_COLORS.get(method), lw=1.4, label=label)
+        ax.plot(steps["x"], steps["y"], color=colors[method], lw=1.4, label=label)
     _start_and_goals(ax, payloads[0])
     ax.set_title(f"{payloads[0]['job']['scenario']}: paths of the compared methods")
     ax.legend(fontsize=7, loc="best")
@@ -196,7 +206,9 @@ def write_figures(payloads: Sequence[dict[str, Any]], folder: Path | str) -> lis
         if scenario.startswith("random"):
             continue
         name = Path(scenario).stem
-        group = [first[(scenario, m)] for m in METHODS if (scenario, m) in first]
+        # Known methods in their table order, then any other (a plugin not loaded now).
+        order = dict.fromkeys([*METHODS, *sorted(m for s, m in first if s == scenario)])
+        group = [first[(scenario, m)] for m in order if (scenario, m) in first]
         written.append(folder / f"fig5_{name}.png")
         trajectories(group, written[-1])
         full = first.get((scenario, FULL_METHOD))

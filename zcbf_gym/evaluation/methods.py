@@ -18,6 +18,14 @@ policy that drives it:
 ``none``        the unfiltered nominal MPC (context: what the filters add).
 ==============  =====================================================================
 
+Every registered filter method (:func:`~zcbf_gym.control.methods.filter_method_names`,
+plugins included) is an evaluation method of the same name and label: the
+:class:`~zcbf_gym.wrappers.SafetyFilterWrapper` with that method on the nominal MPC. Only
+``mpc-all`` is built differently (more MPC slots, no nominal policy), and ``mpc-base`` and
+``nmpc-cbf`` are not filter methods; these baselines shadow a filter method of their name.
+:data:`METHODS` is a live, read-only mapping: the paper's methods in its order, then the
+other filter methods in registration order.
+
 The nominal policy is the goal-seeking :class:`~zcbf_gym.control.policies.MPCPolicy` for
 the filters that blend or filter it. ``mpc-base``, ``mpc-all`` and ``nmpc-cbf`` plan toward
 the goal themselves and never use the nominal input, so they get the cheap go-to-goal
@@ -26,7 +34,7 @@ policy and its time is not counted as controller time (``nominal_counts``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -91,20 +99,52 @@ def _nmpc_cbf(env: gym.Env, n_obstacles: int) -> gym.Env:
     return LearnedCBFWrapper(env)
 
 
-METHODS: dict[str, MethodSpec] = {
+#: The methods that are not a plain filter method on the nominal MPC.
+_BASELINES: dict[str, MethodSpec] = {
     spec.name: spec
     for spec in (
         MethodSpec("mpc-base", "MPC-Base", "go-to-goal", False, _mpc_base),
         MethodSpec("mpc-all", "MPC-All", "go-to-goal", False, _mpc_all),
         MethodSpec("nmpc-cbf", "NMPC-CBF", "go-to-goal", False, _nmpc_cbf),
-        MethodSpec("mpc-zone", "MPC-Zone", "mpc", True, _filter("mpc-zone")),
-        MethodSpec("cbf-zone", "MPC-CBF-Zone", "mpc", True, _filter("cbf-zone")),
-        MethodSpec("cbf-all", "CBF-All", "mpc", True, _filter("cbf-all")),
-        MethodSpec("none", "Nominal (unfiltered)", "mpc", True, _filter("none")),
     )
 }
 #: The five methods of the paper, in its table order.
 PAPER_METHODS = ("mpc-base", "mpc-all", "nmpc-cbf", "mpc-zone", "cbf-zone")
+
+
+def _filter_spec(name: str) -> MethodSpec:
+    from zcbf_gym.control.methods import get_filter_method
+
+    return MethodSpec(name, get_filter_method(name).label, "mpc", True, _filter(name))
+
+
+class _Methods(Mapping[str, MethodSpec]):
+    """The evaluation methods, read from the filter method registry at every access."""
+
+    def _names(self) -> list[str]:
+        from zcbf_gym.control.methods import filter_method_names
+
+        return list(dict.fromkeys([*PAPER_METHODS, *_BASELINES, *filter_method_names()]))
+
+    def __getitem__(self, name: str) -> MethodSpec:
+        if name in _BASELINES:
+            return _BASELINES[name]
+        if name not in self._names():
+            raise KeyError(name)
+        return _filter_spec(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    def __contains__(self, name: object) -> bool:
+        return isinstance(name, str) and name in self._names()
+
+
+#: Every evaluation method by name (live: a filter method registered later is in it).
+METHODS: Mapping[str, MethodSpec] = _Methods()
 
 
 def get_method(name: str) -> MethodSpec:

@@ -4,7 +4,9 @@
 policy for one :class:`~zcbf_gym.evaluation.episode_store.Job`, runs the episode and returns
 a JSON-ready payload, so it runs the same in-process, in a spawned/forkserver worker process
 or as a Ray task. :func:`run_jobs` runs the jobs not yet on disk on one of the
-:data:`BACKENDS` and writes every payload as it arrives, then the index. Every control
+:data:`BACKENDS` and writes every payload as it arrives, then the index. Worker processes
+and Ray tasks first import the plugins loaded here (:mod:`zcbf_gym.plugins`), so a method a
+plugin registered runs there too. Every control
 decision uses simulated time only, so payloads are identical whichever backend ran them,
 except the wall-clock timing fields.
 
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -132,10 +134,12 @@ def _floats(array: Any) -> Any:
     return np.round(np.asarray(array, dtype=np.float64), 6).tolist()
 
 
-def run_job(job_data: dict[str, Any]) -> dict[str, Any]:
+def run_job(job_data: dict[str, Any], plugins: Sequence[str] = ()) -> dict[str, Any]:
     """Run one episode (``Job.to_dict()`` in) and return its JSON-ready payload.
 
-    Top-level and argument-picklable, for process pools and Ray. The payload holds the
+    Top-level and argument-picklable, for process pools and Ray; ``plugins`` (module names
+    or ``.py`` paths) are imported first, as a fresh worker process needs the ones that
+    registered the job's method (:func:`zcbf_gym.plugins.load_plugins`). The payload holds the
     job, its key, the summary (``EpisodeRecord.summary()`` plus the controller time, the
     straight-line lower bound of the time and the ratio to it), the per-step columns of
     :data:`STEP_COLUMNS`, the obstacles and perception snapshots.
@@ -144,8 +148,10 @@ def run_job(job_data: dict[str, Any]) -> dict[str, Any]:
 
     from zcbf_gym.evaluation import make_policy, run_episode
     from zcbf_gym.evaluation.methods import get_method
+    from zcbf_gym.plugins import load_plugins
 
     started = _time.perf_counter()
+    load_plugins(plugins)
     job = Job.from_dict(job_data)
     spec = get_method(job.method)
     env = make_job_env(job)
@@ -237,6 +243,7 @@ def run_jobs(
     workers: int | None = None,
     ray_address: str | None = None,
     progress: bool = True,
+    plugins: Sequence[str] | None = None,
 ) -> RunReport:
     """Run the jobs not yet on disk in ``out`` and write episodes and the index.
 
@@ -249,6 +256,8 @@ def run_jobs(
         workers: parallel episodes (default: the CPU count).
         ray_address: for the Ray backend.
         progress: show a tqdm bar over the episodes.
+        plugins: imported by every worker before its episodes (default: the plugins
+            loaded in this process, :func:`zcbf_gym.plugins.loaded_plugins`).
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -262,7 +271,11 @@ def run_jobs(
     logger.info("%d episodes: %d on disk, %d to run", len(unique), len(done), len(todo))
     payloads = dict(done)
     ran: list[str] = []
-    for payload in _execute(todo, backend, workers, ray_address, progress):
+    if plugins is None:
+        from zcbf_gym.plugins import loaded_plugins
+
+        plugins = loaded_plugins()
+    for payload in _execute(todo, backend, workers, ray_address, progress, tuple(plugins)):
         write_episode(out, payload)
         payloads[payload["key"]] = payload
         ran.append(payload["key"])
@@ -277,6 +290,7 @@ def _execute(
     workers: int | None,
     ray_address: str | None,
     progress: bool,
+    plugins: tuple[str, ...],
 ) -> Iterable[dict[str, Any]]:
     from tqdm.auto import tqdm
 
@@ -284,17 +298,19 @@ def _execute(
     try:
         if backend == "serial" or not todo:
             for job in todo:
-                yield run_job(job)
+                yield run_job(job, plugins)
                 bar.update(1)
         elif backend == "process":
-            yield from _process_pool(todo, workers, bar)
+            yield from _process_pool(todo, workers, bar, plugins)
         else:
-            yield from _ray_tasks(todo, workers, ray_address, bar)
+            yield from _ray_tasks(todo, workers, ray_address, bar, plugins)
     finally:
         bar.close()
 
 
-def _process_pool(todo: list[dict[str, Any]], workers: int | None, bar: Any) -> Any:
+def _process_pool(
+    todo: list[dict[str, Any]], workers: int | None, bar: Any, plugins: tuple[str, ...]
+) -> Any:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -302,14 +318,18 @@ def _process_pool(todo: list[dict[str, Any]], workers: int | None, bar: Any) -> 
     # forkserver: workers start clean (no inherited CasADi/pymunk state or threads).
     context = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
-        futures = [pool.submit(run_job, job) for job in todo]
+        futures = [pool.submit(run_job, job, plugins) for job in todo]
         for future in as_completed(futures):
             yield future.result()
             bar.update(1)
 
 
 def _ray_tasks(
-    todo: list[dict[str, Any]], workers: int | None, address: str | None, bar: Any
+    todo: list[dict[str, Any]],
+    workers: int | None,
+    address: str | None,
+    bar: Any,
+    plugins: tuple[str, ...],
 ) -> Any:
     try:
         import ray
@@ -326,7 +346,7 @@ def _ray_tasks(
             ray.init(address=address, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=1)(run_job)
-        pending = [task.remote(job) for job in todo]
+        pending = [task.remote(job, plugins) for job in todo]
         while pending:
             finished, pending = ray.wait(pending, num_returns=1)
             yield ray.get(finished[0])

@@ -5,7 +5,7 @@ Needs the ``rl`` extra (``pip install 'zcbf_gym[rl]'``). ``zcbf-gym train`` and
 """
 
 from zcbf_gym.training.callbacks import SafetyMetricsCallback, TrainingCounters
-from zcbf_gym.training.config import LEARN_FROM, TRAIN_FILTERS, TrainConfig
+from zcbf_gym.training.config import LEARN_FROM, TrainConfig
 from zcbf_gym.training.envs import CollisionKindWrapper, make_training_env, nearest_obstacle_kind
 from zcbf_gym.training.executed_ppo import ExecutedActionPPO, ExecutedActionRolloutBuffer
 from zcbf_gym.training.policy import SB3Policy, load_model_policy, register_model_policy
@@ -13,7 +13,6 @@ from zcbf_gym.training.trainer import TrainResult, build_model, make_training_ve
 
 __all__ = [
     "LEARN_FROM",
-    "TRAIN_FILTERS",
     "CollisionKindWrapper",
     "ExecutedActionPPO",
     "ExecutedActionRolloutBuffer",

@@ -7,8 +7,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-#: Safety filter choices of a training run: ``"none"`` trains without any wrapper.
-TRAIN_FILTERS = ("none", "cbf-zone", "cbf-all", "mpc-zone", "mpc-all")
+from zcbf_gym.control.methods import filter_method_names
+
 #: What PPO stores in its rollout buffer when the filter changes the action.
 LEARN_FROM = ("policy", "executed")
 #: How the training envs are vectorized (``"auto"``: subprocesses when ``n_envs > 1``).
@@ -43,8 +43,10 @@ class TrainConfig:
       clipping has to contain.
 
     Args:
-        filter_method: one of ``TRAIN_FILTERS``; ``"none"`` trains without a wrapper (the
-            unfiltered baseline; its throughput is the bare env's).
+        filter_method: a registered filter method
+            (:func:`~zcbf_gym.control.methods.filter_method_names`, plugins included);
+            ``"none"`` trains without a wrapper (the unfiltered baseline; its throughput is
+            the bare env's).
         learn_from: one of ``LEARN_FROM`` (see above); ``"executed"`` needs a filter.
         total_timesteps: env steps to train for (summed over the envs), >= 1.
         n_envs: parallel envs, >= 1.
@@ -102,7 +104,7 @@ class TrainConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        _choice("filter_method", self.filter_method, TRAIN_FILTERS)
+        _choice("filter_method", self.filter_method, filter_method_names())
         _choice("learn_from", self.learn_from, LEARN_FROM)
         _choice("vec_env", self.vec_env, VEC_ENV_KINDS)
         _choice("start_method", self.start_method, START_METHODS)

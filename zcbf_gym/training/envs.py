@@ -36,8 +36,8 @@ def make_training_env(
     overlays, which would cost time on every step.
 
     Args:
-        filter_method: ``"none"`` or a :data:`~zcbf_gym.control.filter.FILTER_METHODS`
-            name.
+        filter_method: ``"none"`` or another registered filter method's name
+            (:func:`~zcbf_gym.control.methods.filter_method_names`).
         max_episode_steps: time limit in control steps.
         generator: random-scenario settings (``n_static``, ``n_dynamic``, ...).
     """

@@ -30,8 +30,9 @@ def filter_overlays(
     """Everything the filter knows at this step, as overlay items in world coordinates.
 
     Zone outlines are level sets of the radial barrier for the look-ahead point: the
-    inner one is ``h_hat = 0`` (``h = c_k``), the outer one ``h_hat = d_k``; for the
-    ``-all`` methods and ``none`` only ``h = 0`` is drawn.
+    inner one is ``h_hat = 0`` (``h = c_k``), the outer one ``h_hat = d_k``; for a method
+    whose zones do not shape the filter (``FilterMethod.filters_in_zones`` False: the
+    ``-all`` methods, ``none``) only ``h = 0`` is drawn.
     """
     items: list[OverlayItem] = []
     tracks = diagnostics.perception
@@ -43,13 +44,12 @@ def filter_overlays(
     label = f"{diagnostics.mode} | {diagnostics.method} | active {diagnostics.n_active}"
     # The renderer keeps text inside the picture: near the right wall it shifts left.
     items.append(TextOverlay(position=(float(pose[0]), float(pose[1]) + 0.4), text=label))
-    items += _legend(wrapper.method)
+    items += _legend(wrapper.safety_filter.filter_method.filters_in_zones)
     return items
 
 
-def _legend(method: str) -> list[LegendEntry]:
+def _legend(zone: bool) -> list[LegendEntry]:
     """What the colours above mean; the same entries every step (a steady legend)."""
-    zone = method.endswith("-zone")
     entries = [
         LegendEntry("tracked static", STATIC_COLOR, "ring"),
         LegendEntry("tracked moving", DYNAMIC_COLOR, "ring"),
@@ -93,7 +93,7 @@ def _predictions(wrapper: SafetyFilterWrapper, dynamic: np.ndarray) -> list[Over
 def _zones(wrapper: SafetyFilterWrapper, ellipses: np.ndarray) -> list[OverlayItem]:
     config = wrapper.safety_filter.config
     clearance = wrapper.safety_filter.robot.radius + config.safe_distance + config.lookahead
-    if wrapper.method.endswith("-zone"):
+    if wrapper.safety_filter.filter_method.filters_in_zones:
         offsets = {
             ZONE_INNER_COLOR: clearance + config.buffer_margin,
             ZONE_OUTER_COLOR: clearance + config.buffer_margin + config.buffer_width,

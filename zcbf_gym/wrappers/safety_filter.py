@@ -10,7 +10,8 @@ import numpy as np
 
 from zcbf_gym.common.actions import validate_action
 from zcbf_gym.control.config import FilterConfig
-from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
+from zcbf_gym.control.filter import FilterDiagnostics, SafetyFilter
+from zcbf_gym.control.methods import FilterMethod, as_filter_method
 from zcbf_gym.wrappers.overlays import filter_overlays
 
 #: The ``info`` keys the wrapper adds (flat, fixed shapes, so vector envs stack them).
@@ -55,7 +56,9 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         env: a zcbf_gym navigation env (possibly wrapped); its ``unwrapped`` must expose
             ``scan``, ``odometry_pose``, ``robot``, ``sim_time`` and ``current_goal``.
         config: filter parameters; ``FilterConfig()`` when ``None``.
-        method: one of ``FILTER_METHODS`` (``"cbf-zone"`` is the paper's full method).
+        method: a registered filter method's name
+            (:func:`~zcbf_gym.control.methods.filter_method_names`; ``"cbf-zone"`` is the
+            paper's full method) or a :class:`~zcbf_gym.control.methods.FilterMethod`.
         use_goal: give the backup MPC the env's current goal (the paper's goal-seeking
             backup). ``False`` makes the backup track the policy's action instead (a purely
             predictive safety filter that needs no task knowledge).
@@ -69,7 +72,7 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self,
         env: gym.Env,
         config: FilterConfig | None = None,
-        method: str = "cbf-zone",
+        method: str | FilterMethod = "cbf-zone",
         use_goal: bool = True,
         safety_filter: SafetyFilter | None = None,
     ) -> None:
@@ -90,8 +93,7 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 f"SafetyFilterWrapper needs a zcbf_gym navigation env; "
                 f"{type(base).__name__} lacks {missing}"
             )
-        if method not in FILTER_METHODS:
-            raise ValueError(f"method must be one of {FILTER_METHODS}, got {method!r}")
+        filter_method = as_filter_method(method)
         if not isinstance(use_goal, bool):
             raise TypeError(f"use_goal must be a bool, got {use_goal!r}")
         self._robot = base.robot
@@ -102,11 +104,11 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 )
             if config is not None or method != "cbf-zone":
                 raise ValueError("give either safety_filter or config/method, not both")
-            method = safety_filter.method
         else:
             config = _with_env_mount(config, base)
-            safety_filter = SafetyFilter(self._robot, config, method)
-        self.method, self.use_goal = method, use_goal
+            safety_filter = SafetyFilter(self._robot, config, filter_method)
+        #: The filter method's name (``safety_filter.filter_method`` is the object).
+        self.method, self.use_goal = safety_filter.method, use_goal
         self.safety_filter = safety_filter
         self.last_diagnostics: FilterDiagnostics | None = None
 
