@@ -19,8 +19,9 @@ A last section ("worst case") runs the real env instead: cluttered random worlds
 (12 x 12 m, 25 static + 4 moving obstacles, 1 cm range noise) with two nominal policies,
 the built-in :class:`~zcbf_gym.control.policies.MPCPolicy` and an adversarial one that
 drives at the nearest LiDAR return, through ``SafetyFilterWrapper(env, method=m)`` for every
-filter method and backend. Per row it prints the median, p95, p99 and max of a wrapped step
-(filter + env step; the policy is not timed), the median CPU time of one, the number and
+registered filter method (``--plugin MODULE`` adds a module's) and backend. Per row it
+prints the median, p95, p99 and max of a wrapped step (filter + env step; the policy is not
+timed), the median CPU time of one, the number and
 median time of the steps in backup mode, and the median step of the bare env replaying the
 same (filtered) actions from the same seeds right after, with the ratio wrapped/bare (of
 the wall-clock and of the CPU medians). An episode that ends early is followed by a new one
@@ -28,7 +29,7 @@ the wall-clock and of the CPU medians). An episode that ends early is followed b
 
     python scripts/benchmark_filter.py [--steps 300] [--obstacles 1 5 10 20 50]
         [--worst-steps 100] [--worst-seeds 1] [--sections disc mpc worst]
-        [--backends numba numpy]
+        [--backends numba numpy] [--plugin MODULE]
 
 Every section prints the yardstick (one ``np.add`` on 8 floats, same run). The process
 pins itself to one core (Linux).
@@ -47,10 +48,11 @@ from bench_common import add8_yardstick, format_jit_totals, jit_totals, percenti
 import zcbf_gym  # noqa: F401  (registers the env)
 from zcbf_gym.common import ROBOT_PRESETS, LaserScan
 from zcbf_gym.control import FilterConfig, SafetyFilter
-from zcbf_gym.control.filter import FILTER_METHODS
+from zcbf_gym.control.methods import filter_method_names
 from zcbf_gym.control.mpc import MPCConfig, NominalMPC, SafeMPC
 from zcbf_gym.control.policies import MPCPolicy
 from zcbf_gym.perception import PerceptionConfig
+from zcbf_gym.plugins import load_plugins
 from zcbf_gym.wrappers import SafetyFilterWrapper
 
 ROBOT = ROBOT_PRESETS["turtlebot3_burger"]
@@ -249,7 +251,7 @@ def bench_worst_case(steps: int, seeds: int, backends: list[str]) -> None:
     print(f"{'method':9s} {'backend':>7s} {'median':>8s} {'p95':>8s} {'p99':>8s} {'max':>8s} "
           f"{'cpu med':>8s} {'backup n':>8s} {'backup med':>10s} {'bare med':>8s} "
           f"{'bare cpu':>8s} {'wrap/bare':>9s} {'(cpu)':>6s}  [ms]")  # fmt: skip
-    for method in FILTER_METHODS:
+    for method in filter_method_names():
         medians = {}
         for backend in backends:
             wrapped, wrapped_cpu, bare, bare_cpu, backup = [], [], [], [], []
@@ -330,7 +332,10 @@ def main() -> None:
                         default=["numba", "numpy"], help="perception backends")  # fmt: skip
     parser.add_argument("--sections", nargs="+", choices=("disc", "mpc", "worst"),
                         default=["disc", "mpc", "worst"])  # fmt: skip
+    parser.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                        help="import a module that registers filter methods first")  # fmt: skip
     args = parser.parse_args()
+    load_plugins(args.plugin)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     if "disc" in args.sections:

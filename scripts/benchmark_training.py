@@ -12,6 +12,7 @@ backend (``PerceptionConfig.backend``, numba). The yardstick (one ``np.add`` on 
 is printed beside the figures.
 
     python scripts/benchmark_training.py [--steps 2048] [--n-envs 2] [--filters none cbf-zone]
+        [--plugin MODULE]
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import tempfile
 
 from bench_common import add8_yardstick
 
+from zcbf_gym.control.methods import filter_method_names
+from zcbf_gym.plugins import load_plugins
 from zcbf_gym.training import TrainConfig, train
 
 
@@ -52,9 +55,16 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2048, help="env steps per run")
     parser.add_argument("--n-envs", type=int, default=2, help="parallel envs")
     parser.add_argument("--repeats", type=int, default=1, help="runs per filter setting")
-    parser.add_argument("--filters", nargs="+", default=["none", "cbf-zone"])
+    parser.add_argument("--filters", nargs="+", default=["none", "cbf-zone"],
+                        help="registered filter methods ('none': no filter)")  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                        help="import a module that registers filter methods first")  # fmt: skip
     args = parser.parse_args()
+    load_plugins(args.plugin)
+    unknown = sorted(set(args.filters) - set(filter_method_names()))
+    if unknown:
+        parser.error(f"--filters: unknown {unknown}; known: {', '.join(filter_method_names())}")
     runs: dict[str, list[tuple[float, float]]] = {method: [] for method in args.filters}
     for _ in range(args.repeats):
         for method in args.filters:

@@ -14,6 +14,7 @@ compilation). A leak shows as a positive RSS slope that does not flatten; unboun
 
     python scripts/soak_filter.py [--steps 1000000] [--perception-scans 100000]
         [--every 10000] [--random-share 0.1] [--method cbf-zone] [--backend numba]
+        [--plugin MODULE]
 
 This is not a test: the default run takes hours on a shared machine; use small counts to
 try it (``--steps 20000 --perception-scans 5000 --every 1000``).
@@ -32,8 +33,9 @@ from benchmark_filter import DT, ROBOT, U_NOMINAL, disc_field, scan_of, scripted
 
 from zcbf_gym.common import LaserScan
 from zcbf_gym.control import FilterConfig, SafetyFilter
-from zcbf_gym.control.filter import FILTER_METHODS
+from zcbf_gym.control.methods import filter_method_names
 from zcbf_gym.perception import LocalPerception, PerceptionConfig
+from zcbf_gym.plugins import load_plugins
 
 PAGE_SIZE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
@@ -115,10 +117,15 @@ def main() -> None:
     parser.add_argument("--perception-scans", type=int, default=100_000)
     parser.add_argument("--every", type=int, default=10_000, help="calls per table row")
     parser.add_argument("--random-share", type=float, default=0.1)
-    parser.add_argument("--method", choices=FILTER_METHODS, default="cbf-zone")
+    parser.add_argument("--method", default="cbf-zone", help="a registered filter method")
     parser.add_argument("--backend", choices=("numba", "numpy"), default="numba")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                        help="import a module that registers filter methods first")  # fmt: skip
     args = parser.parse_args()
+    load_plugins(args.plugin)
+    if args.method not in filter_method_names():
+        parser.error(f"--method must be one of {', '.join(filter_method_names())}")
     if args.every < 1 or args.steps < 0 or args.perception_scans < 0:
         parser.error("--every must be >= 1 and the call counts >= 0")
     if not 0.0 <= args.random_share <= 1.0:

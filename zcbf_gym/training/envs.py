@@ -7,6 +7,7 @@ module, which imports :mod:`zcbf_gym` and registers the env ids there too.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -15,6 +16,7 @@ import pymunk
 
 import zcbf_gym  # noqa: F401  (registers zcbf_gym/Navigation-v0 in worker processes)
 from zcbf_gym.envs.geometry import point_clearance
+from zcbf_gym.plugins import load_plugins
 
 ENV_ID = "zcbf_gym/Navigation-v0"
 
@@ -27,6 +29,7 @@ def make_training_env(
     filter_method: str = "none",
     max_episode_steps: int = 600,
     generator: dict[str, Any] | None = None,
+    plugins: Sequence[str] = (),
 ) -> gym.Env:
     """``zcbf_gym/Navigation-v0`` on random scenarios, labelled and optionally filtered.
 
@@ -40,7 +43,10 @@ def make_training_env(
             (:func:`~zcbf_gym.control.methods.filter_method_names`).
         max_episode_steps: time limit in control steps.
         generator: random-scenario settings (``n_static``, ``n_dynamic``, ...).
+        plugins: modules imported first (:func:`zcbf_gym.plugins.load_plugins`): a
+            subprocess worker needs the plugin that registered ``filter_method``.
     """
+    load_plugins(plugins)
     env = gym.make(
         ENV_ID, scenario="random", max_episode_steps=max_episode_steps, **(generator or {})
     )

@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import zcbf_gym
 from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
+from zcbf_gym.plugins import loaded_plugins
 from zcbf_gym.training.callbacks import SafetyMetricsCallback, TrainingCounters
 from zcbf_gym.training.config import TrainConfig
 from zcbf_gym.training.envs import make_training_env
@@ -75,6 +76,7 @@ def make_training_vec_env(config: TrainConfig) -> VecEnv:
             "filter_method": config.filter_method,
             "max_episode_steps": config.max_episode_steps,
             "generator": config.generator_settings(),
+            "plugins": loaded_plugins(),  # subprocess workers need a plugin's methods too
         },
     )
 
