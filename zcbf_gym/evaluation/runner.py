@@ -297,8 +297,8 @@ def _execute(
     bar = tqdm(total=len(todo), unit="episode", disable=not progress or not todo)
     try:
         if backend == "serial" or not todo:
-            for job in todo:
-                yield run_job(job, plugins)
+            for job in todo:  # in this process: its plugins are loaded already
+                yield run_job(job)
                 bar.update(1)
         elif backend == "process":
             yield from _process_pool(todo, workers, bar, plugins)
