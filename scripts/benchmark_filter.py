@@ -21,10 +21,10 @@ the built-in :class:`~zcbf_gym.control.policies.MPCPolicy` and an adversarial on
 drives at the nearest LiDAR return, through ``SafetyFilterWrapper(env, method=m)`` for every
 registered filter method (``--plugin MODULE`` adds a module's) and backend. Per row it
 prints the median, p95, p99 and max of a wrapped step (filter + env step; the policy is not
-timed), the median CPU time of one, the number and
-median time of the steps in backup mode, and the median step of the bare env replaying the
-same (filtered) actions from the same seeds right after, with the ratio wrapped/bare (of
-the wall-clock and of the CPU medians). An episode that ends early is followed by a new one
+timed), the median CPU time of one, the number and median time of the steps in backup
+mode, and the median step of the bare env replaying the same (filtered) actions from the
+same seeds right after, with the ratio wrapped/bare (of the wall-clock and of the CPU
+medians). An episode that ends early is followed by a new one
 (new seed) until the step count is reached.
 
     python scripts/benchmark_filter.py [--steps 300] [--obstacles 1 5 10 20 50]
