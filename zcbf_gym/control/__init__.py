@@ -18,6 +18,12 @@ from zcbf_gym.control.barriers import (
 from zcbf_gym.control.clf import CLFConfig, CLFController, CLFSolution
 from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.filter import FILTER_METHODS, FilterDiagnostics, SafetyFilter
+from zcbf_gym.control.methods import (
+    FilterMethod,
+    filter_method_names,
+    get_filter_method,
+    register_filter_method,
+)
 from zcbf_gym.control.mpc import MPCConfig, MPCSolution, NominalMPC, SafeMPC
 from zcbf_gym.control.safety_qp import QPResult, SafetyQP, project_to_input_set
 from zcbf_gym.control.zones import (
@@ -39,6 +45,7 @@ __all__ = [
     "CLFSolution",
     "FilterConfig",
     "FilterDiagnostics",
+    "FilterMethod",
     "MPCConfig",
     "MPCSolution",
     "NominalMPC",
@@ -54,8 +61,11 @@ __all__ = [
     "cbf_rows",
     "closest_points",
     "exact_barrier",
+    "filter_method_names",
+    "get_filter_method",
     "lookahead_point",
     "polar_radius",
     "project_to_input_set",
     "radial_barrier",
+    "register_filter_method",
 ]
