@@ -1,4 +1,4 @@
-"""Barrier values, analytic gradients and the D-CBF rows on the look-ahead point."""
+"""Barrier values, analytic gradients, the D-CBF rows on the look-ahead point, the registry."""
 
 from __future__ import annotations
 
@@ -10,13 +10,19 @@ from scipy.optimize import minimize_scalar
 
 from zcbf_gym.common import unicycle_step
 from zcbf_gym.control.barriers import (
+    Barrier,
     barrier,
+    barrier_names,
     cbf_rows,
     closest_points,
     exact_barrier,
+    get_barrier,
     polar_radius,
     radial_barrier,
+    register_barrier,
+    resolve_barrier,
 )
+from zcbf_gym.control.config import FilterConfig
 
 MODELS = ("radial", "exact")
 
@@ -230,3 +236,148 @@ def test_lookahead_makes_turning_visible_to_the_barrier() -> None:
 def test_unknown_model_is_rejected() -> None:
     with pytest.raises(ValueError, match="distance model"):
         barrier(np.zeros(2), np.ones((1, 5)), 0.0, "manhattan")
+
+
+# ---- the registry and the forms side by side ---------------------------------------------
+def _random_pairs(rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points and ellipses (either axis the major one), points off the centres."""
+    a = rng.uniform(0.05, 2.0, count)
+    b = a * rng.uniform(0.05, 1.0, count)
+    swap = rng.random(count) < 0.5
+    major, minor = np.where(swap, b, a), np.where(swap, a, b)
+    centres, angles = rng.uniform(-2, 2, (count, 2)), rng.uniform(-np.pi, np.pi, count)
+    ellipses = np.column_stack((centres, major, minor, angles))
+    points = rng.uniform(-5, 5, (count, 2))
+    far = np.hypot(*(points - ellipses[:, :2]).T) > 0.05
+    return points[far], ellipses[far]
+
+
+@pytest.mark.parametrize(("model", "atol"), [("radial", 1e-8), ("exact", 1e-12)])
+def test_casadi_form_matches_the_numpy_form_at_random_points(model: str, atol: float) -> None:
+    """Values and both gradients (CasADi's algorithmic ones against the analytic ones)."""
+    import casadi as ca
+
+    form = get_barrier(model)
+    p, e, c = ca.SX.sym("p", 2), ca.SX.sym("e", 5), ca.SX.sym("c")
+    h = form.casadi(p, e, c)
+    evaluate = ca.Function("h", [p, e, c], [h, ca.gradient(h, p), ca.gradient(h, e)])
+    points, ellipses = _random_pairs(np.random.default_rng(3), 400)
+    expected = form.numpy(points, ellipses, 0.2)
+    for i, (point, ellipse) in enumerate(zip(points, ellipses, strict=True)):
+        value, grad_point, grad_ellipse = evaluate(point, ellipse, 0.2)
+        assert float(value) == pytest.approx(expected.value[i], abs=atol)
+        grad_point, grad_ellipse = grad_point.full().ravel(), grad_ellipse.full().ravel()
+        np.testing.assert_allclose(grad_point, expected.grad_point[i], atol=1e-6)
+        np.testing.assert_allclose(grad_ellipse, expected.grad_obstacle[i], atol=1e-6)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_numpy_form_pairs_points_with_rows_and_broadcasts(model: str) -> None:
+    form = get_barrier(model)
+    points, ellipses = _random_pairs(np.random.default_rng(4), 30)
+    one_by_one = np.array([form.numpy(p, e[None], 0.1).value[0]
+                           for p, e in zip(points, ellipses, strict=True)])  # fmt: skip
+    np.testing.assert_array_equal(form.numpy(points, ellipses, 0.1).value, one_by_one)
+    grid = form.values_at(points[:, None], ellipses[None], 0.1)
+    assert grid.shape == (len(points), len(ellipses))
+    np.testing.assert_array_equal(grid[3], form.numpy(points[3], ellipses, 0.1).value)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_contour_points_are_on_the_zero_level_set(model: str) -> None:
+    form = get_barrier(model)
+    ellipses = np.array([[0.5, -0.2, 0.6, 0.2, 0.4], [-1.0, 1.0, 0.1, 0.3, -1.0]])
+    angles = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+    outline = form.contour_points(ellipses, 0.25, angles)
+    assert outline.shape == (2, 24, 2)
+    rows = np.broadcast_to(ellipses[:, None], (2, 24, 5))
+    np.testing.assert_allclose(form.values_at(outline, rows, 0.25), 0.0, atol=1e-12)
+
+
+def test_default_contour_bisection_matches_the_radial_closed_form() -> None:
+    bisected = Barrier("radial-bisected", radial_barrier, get_barrier("radial").casadi)
+    ellipses = np.array([[0.5, -0.2, 0.6, 0.2, 0.4]])
+    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    np.testing.assert_allclose(bisected.contour_points(ellipses, 0.3, angles),
+                               get_barrier("radial").contour_points(ellipses, 0.3, angles),
+                               atol=1e-12)  # fmt: skip
+
+
+def test_numba_backend_runs_the_numpy_form_of_a_barrier_without_a_kernel() -> None:
+    plain = Barrier("exact-copy", exact_barrier, get_barrier("exact").casadi)
+    pose, ellipses = np.array([0.1, -0.2, 0.5]), np.array([[1.0, 0.0, 0.4, 0.1, 0.7]])
+    rates = np.array([[0.1, -0.2, 0.0, 0.0, 0.05]])
+    numba = cbf_rows(pose, ellipses, rates, 0.2, 0.05, plain, backend="numba")
+    numpy = cbf_rows(pose, ellipses, rates, 0.2, 0.05, "exact", backend="numpy")
+    for got, expected in zip(numba, numpy, strict=True):
+        np.testing.assert_array_equal(got, expected)
+
+
+def test_builtins_are_registered() -> None:
+    assert barrier_names()[:2] == ("radial", "exact")
+    assert get_barrier("radial").numba is not None and get_barrier("exact").numba is None
+    assert resolve_barrier(get_barrier("exact")) is get_barrier("exact")
+
+
+def test_unknown_name_lists_the_registered_ones() -> None:
+    with pytest.raises(ValueError, match=r"'radial', 'exact'.*got 'manhattan'"):
+        get_barrier("manhattan")
+    with pytest.raises(TypeError, match="distance model"):
+        get_barrier(None)
+    with pytest.raises(ValueError, match=r"FilterConfig\.distance_model.*'radial', 'exact'"):
+        FilterConfig(distance_model="manhattan")
+    with pytest.raises(TypeError, match=r"FilterConfig\.distance_model"):
+        FilterConfig(distance_model=1)
+
+
+@pytest.fixture
+def scratch_registry(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Registrations made by the test are undone after it."""
+    from zcbf_gym.control import barriers as module
+
+    monkeypatch.setattr(module, "_REGISTRY", dict(module._REGISTRY))
+
+
+@pytest.mark.usefixtures("scratch_registry")
+def test_register_refuses_a_taken_name_unless_replacing() -> None:
+    copy = Barrier("radial", exact_barrier, get_barrier("exact").casadi)
+    with pytest.raises(ValueError, match="'radial' is registered already"):
+        register_barrier(copy)
+    assert get_barrier("radial") is not copy
+    assert register_barrier(copy, replace=True) is copy
+    assert get_barrier("radial") is copy
+
+
+@pytest.mark.usefixtures("scratch_registry")
+def test_a_registered_barrier_is_a_valid_distance_model() -> None:
+    register_barrier(Barrier("custom", exact_barrier, get_barrier("exact").casadi))
+    assert "custom" in barrier_names()
+    assert FilterConfig(distance_model="custom").distance_model == "custom"
+    point, ellipses = np.zeros(2), np.ones((1, 5))
+    expected = exact_barrier(point, ellipses, 0.1).value
+    np.testing.assert_array_equal(barrier(point, ellipses, 0.1, "custom").value, expected)
+
+
+def test_register_checks_its_arguments() -> None:
+    with pytest.raises(TypeError, match="barrier must be a Barrier"):
+        register_barrier("radial")
+    with pytest.raises(TypeError, match="replace must be a bool"):
+        register_barrier(get_barrier("radial"), replace=1)
+
+
+@pytest.mark.parametrize(
+    ("fields", "error", "match"),
+    [
+        ({"name": 3}, TypeError, "Barrier.name"),
+        ({"name": ""}, ValueError, "Barrier.name"),
+        ({"name": " radial"}, ValueError, "Barrier.name"),
+        ({"numpy": None}, TypeError, "Barrier.numpy must be a callable"),
+        ({"casadi": "h"}, TypeError, "Barrier.casadi must be a callable"),
+        ({"numba": 1.0}, TypeError, "Barrier.numba must be a callable or None"),
+        ({"contour": "ring"}, TypeError, "Barrier.contour must be a callable or None"),
+    ],
+)
+def test_bad_barrier_fields_are_refused(fields: dict, error: type, match: str) -> None:
+    valid = {"name": "ok", "numpy": radial_barrier, "casadi": get_barrier("radial").casadi}
+    with pytest.raises(error, match=match):
+        Barrier(**{**valid, **fields})

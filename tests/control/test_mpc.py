@@ -335,3 +335,37 @@ def test_equal_structures_share_the_nlp_graph_but_not_the_stateful_solver() -> N
         inputs = alone.solve(pose, goal, np.zeros(2), obstacles, CLEARANCE).inputs
         np.testing.assert_array_equal(inputs, expected)
         pose = unicycle_step(pose, *inputs[0], DT)
+
+
+@pytest.mark.parametrize(("model", "atol"), [("radial", 1e-8), ("exact", 1e-10)])
+def test_dcbf_rows_are_the_configured_barriers_numpy_values(model: str, atol: float) -> None:
+    """The NLP's D-CBF rows come from the barrier's CasADi form; they equal its numpy form's
+    (the radial CasADi form's 1e-12 m^2 root guards cost ~1e-10 m)."""
+    from support.dcbf_rows import nlp_dcbf_rows, numpy_dcbf_rows
+
+    mpc = SafeMPC(ROBOT, max_obstacles=3, barrier=model)
+    assert mpc.barrier.name == model
+    obstacles = np.stack([static([0.6, 0.05, 0.3, 0.08, 0.6]), static([0.9, -0.4, 0.1, 0.2, 0.0])])
+    pose, goal = np.array([0.0, 0.0, 0.1]), np.array([1.5, 0.1])
+    solution = mpc.solve(pose, goal, np.zeros(2), obstacles, CLEARANCE)
+    assert solution.success
+    rows = nlp_dcbf_rows(mpc, solution, obstacles, CLEARANCE)
+    expected = numpy_dcbf_rows(mpc, solution, obstacles, CLEARANCE)
+    np.testing.assert_allclose(rows, expected, rtol=0.0, atol=atol)
+    assert rows.min() >= -1e-6  # the solution keeps them
+
+
+def test_exact_backup_is_not_the_radial_one() -> None:
+    """For an elongated ellipse seen obliquely the radial barrier over-estimates the
+    clearance, so the exact backup's rows (and its plan) differ."""
+    from support.dcbf_rows import numpy_dcbf_rows
+
+    obstacles = static([0.6, 0.05, 0.3, 0.08, 0.6])[None]
+    pose, goal = np.array([0.0, 0.0, 0.1]), np.array([1.5, 0.1])
+    plans = {}
+    for model in ("radial", "exact"):
+        mpc = SafeMPC(ROBOT, max_obstacles=1, barrier=model)
+        plans[model] = mpc.solve(pose, goal, np.zeros(2), obstacles, CLEARANCE)
+    exact_mpc = SafeMPC(ROBOT, max_obstacles=1, barrier="exact")
+    assert numpy_dcbf_rows(exact_mpc, plans["exact"], obstacles, CLEARANCE).min() >= -1e-6
+    assert numpy_dcbf_rows(exact_mpc, plans["radial"], obstacles, CLEARANCE).min() < -1e-4

@@ -2,15 +2,19 @@
 
 from zcbf_gym.control.barriers import (
     DISTANCE_MODELS,
+    Barrier,
     BarrierValues,
     CBFRows,
     barrier,
+    barrier_names,
     cbf_rows,
     closest_points,
     exact_barrier,
+    get_barrier,
     lookahead_point,
     polar_radius,
     radial_barrier,
+    register_barrier,
 )
 from zcbf_gym.control.clf import CLFConfig, CLFController, CLFSolution
 from zcbf_gym.control.config import FilterConfig
@@ -30,6 +34,7 @@ __all__ = [
     "BLEND_PROFILES",
     "DISTANCE_MODELS",
     "FILTER_METHODS",
+    "Barrier",
     "BarrierValues",
     "CBFRows",
     "CLFConfig",
@@ -50,12 +55,15 @@ __all__ = [
     "ZoneActivation",
     "activate_zones",
     "barrier",
+    "barrier_names",
     "blend_weight",
     "cbf_rows",
     "closest_points",
     "exact_barrier",
+    "get_barrier",
     "lookahead_point",
     "polar_radius",
     "project_to_input_set",
     "radial_barrier",
+    "register_barrier",
 ]

@@ -1,256 +1,223 @@
-"""Ellipse barrier functions and the continuous D-CBF condition on a look-ahead point.
+"""The barrier registry, and the continuous D-CBF rows on a look-ahead point.
 
-Everything here is pure numpy and vectorized over obstacles, so the MPC (CasADi) and the
-safety QP share one definition of the barrier. An obstacle is a row
-``[x_c, y_c, a, b, theta]`` (centre [m], semi-axes [m], major-axis angle [rad]).
+A :class:`Barrier` is one distance model ``h = d(p, E) - clearance`` [m] of a point ``p``
+against an ellipse ``E = [x_c, y_c, a, b, theta]``, held once in every form the package
+uses: its numpy form (value and gradients, vectorized over the tracks) for the safety QP's
+rows (:func:`cbf_rows`), the detour planner and the overlays; its CasADi form for the backup
+MPC's discrete D-CBF rows (:mod:`mpc_model`); optionally a compiled numba kernel of the QP
+rows. ``FilterConfig.distance_model`` names one, and every part of the filter reads that one.
 
-Two distance models are offered (docs/method.md, section 2):
-
-- ``"radial"`` (the paper's eq. Z-CBF-MBE with the corrected polar radius):
-  ``h = ||p - c|| - l(Theta) - clearance``, ``l = a b / sqrt(b^2 cos^2 Theta + a^2 sin^2 Theta)``,
-  ``Theta = atan2(p_y - y_c, p_x - x_c) - theta``. It is the distance to the boundary point on
-  the ray centre -> robot, so outside the ellipse it is never below the true distance
-  (optimistic), and inside it is never above the true signed distance.
-- ``"exact"``: the signed Euclidean distance to the ellipse (negative inside), from a robust
-  closest-point iteration (curvature/evolute iteration followed by Newton polishing).
-
-Degenerate case ``p == c`` (both models): the direction centre -> robot is undefined. We
-take the minor-axis direction, the shortest way out of the ellipse; then both models give
-``h = -b - clearance`` (the exact signed distance of the centre) and the position gradient is
-the unit minor-axis vector, so a CBF pushes the robot out along the shortest path.
+Built in (forms in :mod:`ellipse_barriers`, docs/method.md, section 2): ``"radial"`` (the
+paper's barrier with the corrected polar radius, and the numba kernel of :mod:`kernels`)
+and ``"exact"`` (the signed point-to-ellipse distance). Add one with
+:func:`register_barrier`; :func:`get_barrier` and :func:`barrier_names` read the registry.
+Register before building the filters that use it (a ``SafeMPC`` compiles its barrier once).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_bool, check_choice, check_instance
+from zcbf_gym.control.ellipse_barriers import (
+    BarrierValues,
+    closest_points,
+    exact_barrier,
+    exact_barrier_sx,
+    polar_radius,
+    radial_barrier,
+    radial_barrier_sx,
+    radial_barrier_values,
+    radial_contour,
+    values_at,
+)
+
+__all__ = [
+    "DISTANCE_MODELS",
+    "Barrier",
+    "BarrierValues",
+    "CBFRows",
+    "barrier",
+    "barrier_names",
+    "cbf_rows",
+    "closest_points",
+    "exact_barrier",
+    "get_barrier",
+    "lookahead_point",
+    "polar_radius",
+    "radial_barrier",
+    "radial_barrier_values",
+    "register_barrier",
+    "resolve_barrier",
+]
+
 DISTANCE_MODELS = ("radial", "exact")
+"""The built-in barriers' names; :func:`barrier_names` lists every registered one."""
 
-# Below this centre distance [m] the direction centre -> point is treated as undefined.
-_DEGENERATE_DISTANCE = 1e-12
-_CURVATURE_ITERATIONS = 4
-_NEWTON_ITERATIONS = 3
+NumpyForm = Callable[[np.ndarray, np.ndarray, float], BarrierValues]
+CasadiForm = Callable[[Any, Any, Any], Any]
+CompiledRows = Callable[
+    [np.ndarray, np.ndarray, np.ndarray, float, float], tuple[np.ndarray, np.ndarray, np.ndarray]
+]
+ContourForm = Callable[[np.ndarray, float, np.ndarray], np.ndarray]
+
+_CONTOUR_BISECTIONS = 60
+_CONTOUR_DOUBLINGS = 30
 
 
-class BarrierValues(NamedTuple):
-    """Barrier values and analytic gradients for ``n`` obstacles.
+@dataclass(frozen=True)
+class Barrier:
+    """One distance model ``h = d(p, E) - clearance``, in its numpy and CasADi forms.
+
+    The clearance [m] is subtracted from a distance, never used otherwise (the backup MPC
+    and the zone outlines rely on it: ``h(p, E, c + x) = h(p, E, c) - x``). ``h`` should
+    grow with the distance from the ellipse, be negative at its centre and continuously
+    differentiable where the filter uses it.
 
     Attributes:
-        value: ``h`` per obstacle, shape ``(n,)`` [m].
-        grad_point: ``dh/dp`` with respect to the point ``p``, shape ``(n, 2)``.
-        grad_obstacle: ``dh/d[x_c, y_c, a, b, theta]``, shape ``(n, 5)``.
+        name: the registry key, the value of ``FilterConfig.distance_model``.
+        numpy: ``numpy(point, ellipses, clearance) -> BarrierValues``: ``point`` ``(2,)``
+            against ``ellipses`` ``(n, 5)``, or ``(n, 2)`` paired row by row; ``value``
+            ``(n,)``, ``grad_point`` ``dh/dp`` ``(n, 2)``, ``grad_obstacle`` ``dh/dE``
+            ``(n, 5)``. Vectorized over the rows (no Python loop over the obstacles).
+        casadi: ``casadi(point, ellipse, clearance) -> SX``: the same ``h`` of one symbolic
+            point ``(2,)`` and ellipse ``(5,)``, differentiable by CasADi (the backup MPC's
+            D-CBF rows and their exact Hessians are built from it).
+        numba: optional compiled ``(pose, ellipses, rates, clearance, lookahead) -> (h, Lg h,
+            eps)`` of :func:`cbf_rows`; without one, ``backend="numba"`` runs the numpy form.
+        contour: optional ``(ellipses (n, 5), clearance, angles (k,)) -> (n, k, 2)`` points
+            where ``h = 0``, on the rays from each centre at ``angles`` [rad] from the major
+            axis; without one, :meth:`contour_points` bisects along the rays.
     """
 
-    value: np.ndarray
-    grad_point: np.ndarray
-    grad_obstacle: np.ndarray
+    name: str
+    numpy: NumpyForm
+    casadi: CasadiForm
+    numba: CompiledRows | None = None
+    contour: ContourForm | None = None
+
+    def __post_init__(self) -> None:
+        check_instance("Barrier", "name", self.name, str)
+        if not self.name.strip() or self.name != self.name.strip():
+            raise ValueError(
+                f"Barrier.name must be a non-empty name without surrounding spaces, "
+                f"got {self.name!r}"
+            )
+        for field, optional in (("numpy", False), ("casadi", False), ("numba", True),
+                                ("contour", True)):  # fmt: skip
+            form = getattr(self, field)
+            if not (callable(form) or (optional and form is None)):
+                allowed = "a callable or None" if optional else "a callable"
+                raise TypeError(f"Barrier.{field} must be {allowed}, got {form!r}")
+
+    def values_at(self, points: np.ndarray, ellipses: np.ndarray, clearance: float) -> np.ndarray:
+        """``h`` [m] of broadcast ``points (..., 2)`` against ``ellipses (..., 5)`` (numpy form).
+
+        ``points[:, None]`` against ``ellipses[None]`` gives every point against every
+        ellipse, ``(m, n)``.
+        """
+        return values_at(self.numpy, points, ellipses, clearance)
+
+    def contour_points(
+        self, ellipses: np.ndarray, clearance: float, angles: np.ndarray
+    ) -> np.ndarray:
+        """``(n, k, 2)`` world points where ``h = 0`` along the rays from each centre at
+        ``angles`` ``(k,)`` [rad] from the major axis (the zone outlines of the overlays).
+
+        The :attr:`contour` form when given; else bisection of the numpy form on each ray
+        (``h`` negative at the centre, positive far out), to ~1e-15 of the ray's scale.
+        """
+        ellipses = np.asarray(ellipses, dtype=np.float64).reshape(-1, 5)
+        angles = np.asarray(angles, dtype=np.float64).reshape(-1)
+        if self.contour is not None:
+            return self.contour(ellipses, clearance, angles)
+        centres = ellipses[:, None, :2]
+        directions = ellipses[:, 4:5] + angles[None, :]
+        rays = np.stack((np.cos(directions), np.sin(directions)), axis=-1)
+        rows = np.broadcast_to(ellipses[:, None, :], (*directions.shape, 5))
+
+        def h(radius: np.ndarray) -> np.ndarray:
+            return self.values_at(centres + radius[..., None] * rays, rows, clearance)
+
+        low = np.zeros(directions.shape)
+        high = np.broadcast_to(ellipses[:, 2:4].max(axis=1)[:, None] + clearance + 1e-3,
+                               directions.shape).copy()  # fmt: skip
+        for _ in range(_CONTOUR_DOUBLINGS):
+            short = ~(h(high) > 0.0)
+            if not short.any():
+                break
+            high = np.where(short, 2.0 * high, high)
+        for _ in range(_CONTOUR_BISECTIONS):
+            middle = 0.5 * (low + high)
+            outside = h(middle) > 0.0
+            low, high = np.where(outside, low, middle), np.where(outside, middle, high)
+        return centres + (0.5 * (low + high))[..., None] * rays
 
 
-def polar_radius(a: np.ndarray, b: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Distance [m] from an ellipse's centre to its boundary at ``angle`` from the major axis.
+def _radial_compiled_rows(
+    pose: np.ndarray, ellipses: np.ndarray, rates: np.ndarray, clearance: float, lookahead: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from zcbf_gym.control.kernels import radial_cbf_rows  # numba is imported on demand
 
-    This is the corrected l(Theta) of docs/method.md (the paper prints ``a^2 b`` in the numerator).
+    return radial_cbf_rows(pose, ellipses, rates, clearance, lookahead)
+
+
+RADIAL = Barrier("radial", radial_barrier, radial_barrier_sx, _radial_compiled_rows,
+                 radial_contour)  # fmt: skip
+EXACT = Barrier("exact", exact_barrier, exact_barrier_sx)
+_REGISTRY: dict[str, Barrier] = {RADIAL.name: RADIAL, EXACT.name: EXACT}
+
+
+def register_barrier(barrier: Barrier, *, replace: bool = False) -> Barrier:
+    """Add ``barrier`` to the registry under ``barrier.name`` and return it.
+
+    Raises:
+        TypeError: ``barrier`` is not a :class:`Barrier`, or ``replace`` not a bool.
+        ValueError: the name is taken and ``replace`` is False.
     """
-    cos_t, sin_t = np.cos(angle), np.sin(angle)
-    return a * b / np.sqrt((b * cos_t) ** 2 + (a * sin_t) ** 2)
-
-
-def _unpack(ellipses: np.ndarray) -> tuple[np.ndarray, ...]:
-    ellipses = np.asarray(ellipses, dtype=np.float64).reshape(-1, 5)
-    return tuple(ellipses[:, i] for i in range(5))
-
-
-def _major_first(
-    a: np.ndarray, b: np.ndarray, th: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Swap the axes where ``a < b`` (rotating by pi/2) so the closest-point code sees a >= b."""
-    swap = a < b
-    return np.where(swap, b, a), np.where(swap, a, b), np.where(swap, th + 0.5 * np.pi, th), swap
-
-
-def radial_barrier(point: np.ndarray, ellipses: np.ndarray, clearance: float) -> BarrierValues:
-    """The paper's barrier ``||p - c|| - l(Theta) - clearance`` with analytic gradients.
-
-    Args:
-        point: the point ``p`` [m], shape ``(2,)``.
-        ellipses: obstacles, shape ``(n, 5)``.
-        clearance: ``R_safe + r`` (plus the look-ahead distance) [m].
-    """
-    xc, yc, a, b, th = _unpack(ellipses)
-    dx, dy = point[0] - xc, point[1] - yc
-    dist = np.hypot(dx, dy)
-    degenerate = dist < _DEGENERATE_DISTANCE
-    cth, sth = np.cos(th), np.sin(th)
-    safe_dist = np.where(degenerate, 1.0, dist)
-    # Unit vector centre -> point; the minor axis where it is undefined (module docstring).
-    ux = np.where(degenerate, -sth, dx / safe_dist)
-    uy = np.where(degenerate, cth, dy / safe_dist)
-    cos_t = ux * cth + uy * sth  # cos(Theta), Theta measured from the major axis
-    sin_t = -ux * sth + uy * cth
-    denom = (b * cos_t) ** 2 + (a * sin_t) ** 2
-    root = np.sqrt(denom)
-    denom_15 = denom * root
-    radius = a * b / root
-    dl_dangle = -a * b * (a * a - b * b) * sin_t * cos_t / denom_15
-    dl_da = b**3 * cos_t**2 / denom_15
-    dl_db = a**3 * sin_t**2 / denom_15
-    # dTheta/dp = (-uy, ux) / dist; at the degenerate point dl/dTheta = 0 by the choice above.
-    tangential = np.where(degenerate, 0.0, dl_dangle / safe_dist)
-    grad_point = np.column_stack((ux + tangential * uy, uy - tangential * ux))
-    grad_obstacle = np.column_stack((-grad_point, -dl_da, -dl_db, dl_dangle))
-    value = np.where(degenerate, 0.0, dist) - radius - clearance
-    return BarrierValues(value, grad_point, grad_obstacle)
-
-
-def radial_barrier_values(points: np.ndarray, ellipses: np.ndarray, clearance: float) -> np.ndarray:
-    """Values of :func:`radial_barrier` for many points at once, ``(m, n)`` [m], no gradients.
-
-    For callers that test whole paths (the detour planner) rather than one look-ahead point.
-
-    Args:
-        points: ``(m, 2)`` points [m].
-        ellipses: obstacles, shape ``(n, 5)``.
-        clearance: subtracted from the radial distance [m].
-    """
-    xc, yc, a, b, th = _unpack(ellipses)
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    dx, dy = points[:, :1] - xc, points[:, 1:] - yc
-    dist = np.hypot(dx, dy)
-    degenerate = dist < _DEGENERATE_DISTANCE
-    safe_dist = np.where(degenerate, 1.0, dist)
-    cth, sth = np.cos(th), np.sin(th)
-    ux = np.where(degenerate, -sth, dx / safe_dist)
-    uy = np.where(degenerate, cth, dy / safe_dist)
-    cos_t, sin_t = ux * cth + uy * sth, -ux * sth + uy * cth
-    radius = a * b / np.sqrt((b * cos_t) ** 2 + (a * sin_t) ** 2)
-    return np.where(degenerate, 0.0, dist) - radius - clearance
-
-
-def _closest_point_first_quadrant(
-    px: np.ndarray, py: np.ndarray, a: np.ndarray, b: np.ndarray
-) -> np.ndarray:
-    """Parameter ``s`` in ``[0, pi/2]`` of the closest point ``(a cos s, b sin s)`` to ``(px, py)``.
-
-    ``px, py >= 0``. The evolute iteration (approximate the ellipse by its osculating circle
-    at the current guess, move the guess to where the ray from the centre of curvature
-    through ``p`` hits that circle) converges globally, inside and outside; Newton steps on
-    the closest-point equation ``g(s) = (b^2 - a^2) sin s cos s + a px sin s - b py cos s = 0``
-    then polish it to machine precision.
-    """
-    tx = np.full_like(px, np.sqrt(0.5))
-    ty = tx.copy()
-    diff = a * a - b * b
-    for _ in range(_CURVATURE_ITERATIONS):
-        ex = diff * tx**3 / a
-        ey = -diff * ty**3 / b
-        r = np.hypot(a * tx - ex, b * ty - ey)
-        q = np.maximum(np.hypot(px - ex, py - ey), 1e-300)
-        tx = np.clip(((px - ex) * r / q + ex) / a, 0.0, 1.0)
-        ty = np.clip(((py - ey) * r / q + ey) / b, 0.0, 1.0)
-        norm = np.hypot(tx, ty)
-        norm = np.where(norm > 0.0, norm, 1.0)
-        tx, ty = tx / norm, ty / norm
-    s = np.arctan2(ty, tx)
-    # On the major axis the closest-point equation has a root of growing multiplicity near
-    # the evolute's cusp px = (a^2 - b^2) / a, where Newton slows down: use the closed form.
-    on_axis = py <= 1e-12 * a
-    cusp = diff / a
-    axis_s = np.arccos(
-        np.clip(np.where(px < cusp, a * px / np.where(diff > 0, diff, 1.0), 1.0), 0, 1)
-    )
-    for _ in range(_NEWTON_ITERATIONS):
-        sin_s, cos_s = np.sin(s), np.cos(s)
-        g = -diff * sin_s * cos_s + a * px * sin_s - b * py * cos_s
-        dg = -diff * (cos_s * cos_s - sin_s * sin_s) + a * px * cos_s + b * py * sin_s
-        # Near a minimum of the squared distance g' > 0; elsewhere keep the evolute guess.
-        step = np.where(dg > 1e-12 * (a * a + b * b), g / np.where(dg > 0, dg, 1.0), 0.0)
-        s = np.clip(s - step, 0.0, 0.5 * np.pi)
-    return np.where(on_axis, axis_s, s)
-
-
-def closest_points(point: np.ndarray, ellipses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Closest boundary points (world frame, ``(n, 2)``) and signed distances ``(n,)`` [m].
-
-    The distance is negative when ``point`` is inside the ellipse.
-    """
-    xc, yc, a, b, th = _unpack(ellipses)
-    a, b, th, _ = _major_first(a, b, th)
-    q_loc, _, sign, rot = _exact_local(point, xc, yc, a, b, th)
-    cth, sth = rot
-    qx = xc + cth * q_loc[0] - sth * q_loc[1]
-    qy = yc + sth * q_loc[0] + cth * q_loc[1]
-    dist = sign * np.hypot(point[0] - qx, point[1] - qy)
-    return np.column_stack((qx, qy)), dist
-
-
-def _exact_local(
-    point: np.ndarray,
-    xc: np.ndarray,
-    yc: np.ndarray,
-    a: np.ndarray,
-    b: np.ndarray,
-    th: np.ndarray,
-) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray], np.ndarray, tuple]:
-    """Closest point in the ellipse frame, the point in that frame, the inside sign, (cos, sin)."""
-    cth, sth = np.cos(th), np.sin(th)
-    dx, dy = point[0] - xc, point[1] - yc
-    xl = cth * dx + sth * dy
-    yl = -sth * dx + cth * dy
-    px, py = np.abs(xl), np.abs(yl)
-    # At the centre pick the minor-axis point (module docstring); the iteration would be
-    # equally happy with either tie, this makes the choice explicit and deterministic.
-    at_centre = np.hypot(px, py) < _DEGENERATE_DISTANCE
-    s = np.where(at_centre, 0.5 * np.pi, _closest_point_first_quadrant(px, py, a, b))
-    q_x = np.where(xl < 0.0, -1.0, 1.0) * a * np.cos(s)
-    q_y = np.where(yl < 0.0, -1.0, 1.0) * b * np.sin(s)
-    inside = (xl / a) ** 2 + (yl / b) ** 2 < 1.0
-    sign = np.where(inside, -1.0, 1.0)
-    return (q_x, q_y), (xl, yl), sign, (cth, sth)
-
-
-def exact_barrier(point: np.ndarray, ellipses: np.ndarray, clearance: float) -> BarrierValues:
-    """Signed Euclidean distance to each ellipse minus ``clearance``, with analytic gradients.
-
-    The gradient with respect to ``p`` is the outward unit normal at the closest point
-    (valid inside and outside). By the envelope theorem the gradient with respect to the
-    obstacle parameters is ``-n . dq/dparam`` at the fixed closest-point parameter.
-
-    Args:
-        point: the point ``p`` [m], shape ``(2,)``.
-        ellipses: obstacles, shape ``(n, 5)``.
-        clearance: ``R_safe + r`` (plus the look-ahead distance) [m].
-    """
-    xc, yc, a, b, th = _unpack(ellipses)
-    a, b, th, swapped = _major_first(a, b, th)
-    (q_x, q_y), (xl, yl), sign, (cth, sth) = _exact_local(point, xc, yc, a, b, th)
-    dist = sign * np.hypot(xl - q_x, yl - q_y)
-    nx, ny = q_x / (a * a), q_y / (b * b)
-    norm = np.hypot(nx, ny)
-    nx, ny = nx / norm, ny / norm
-    grad_point = np.column_stack((cth * nx - sth * ny, sth * nx + cth * ny))
-    grad_a, grad_b = -nx * q_x / a, -ny * q_y / b
-    grad_obstacle = np.column_stack(
-        (
-            -grad_point,
-            np.where(swapped, grad_b, grad_a),
-            np.where(swapped, grad_a, grad_b),
-            nx * q_y - ny * q_x,
+    check_instance("", "barrier", barrier, Barrier)
+    check_bool("", "replace", replace)
+    if barrier.name in _REGISTRY and not replace:
+        raise ValueError(
+            f"a barrier named {barrier.name!r} is registered already; pass replace=True "
+            f"to replace it (registered: {barrier_names()})"
         )
-    )
-    return BarrierValues(dist - clearance, grad_point, grad_obstacle)
+    _REGISTRY[barrier.name] = barrier
+    return barrier
+
+
+def barrier_names() -> tuple[str, ...]:
+    """The registered barriers' names, in registration order (the built-ins first)."""
+    return tuple(_REGISTRY)
+
+
+def get_barrier(name: str) -> Barrier:
+    """The registered barrier called ``name``.
+
+    Raises:
+        TypeError: ``name`` is not a string.
+        ValueError: no barrier of that name (the message lists the registered ones).
+    """
+    return _REGISTRY[check_choice("", "distance model", name, barrier_names())]
+
+
+def resolve_barrier(barrier: str | Barrier) -> Barrier:
+    """``barrier`` itself, or the registered barrier of that name (:func:`get_barrier`)."""
+    if isinstance(barrier, Barrier):
+        return barrier
+    found = _REGISTRY.get(barrier) if isinstance(barrier, str) else None
+    return get_barrier(barrier) if found is None else found
 
 
 def barrier(
-    point: np.ndarray, ellipses: np.ndarray, clearance: float, model: str = "radial"
+    point: np.ndarray, ellipses: np.ndarray, clearance: float, model: str | Barrier = "radial"
 ) -> BarrierValues:
-    """Dispatch to :func:`radial_barrier` or :func:`exact_barrier` by ``model``."""
-    if model == "radial":
-        return radial_barrier(point, ellipses, clearance)
-    if model == "exact":
-        return exact_barrier(point, ellipses, clearance)
-    raise ValueError(f"distance model must be one of {DISTANCE_MODELS}, got {model!r}")
+    """The numpy form of the barrier ``model`` (a registered name or a :class:`Barrier`)."""
+    return resolve_barrier(model).numpy(point, ellipses, clearance)
 
 
 def lookahead_point(pose: np.ndarray, lookahead: float) -> tuple[np.ndarray, np.ndarray]:
@@ -287,7 +254,7 @@ def cbf_rows(
     obstacle_rates: np.ndarray,
     clearance: float,
     lookahead: float,
-    model: str = "radial",
+    model: str | Barrier = "radial",
     backend: str = "numpy",
 ) -> CBFRows:
     """Barrier values, ``Lg h`` and the D-CBF ``eps`` term on the look-ahead point.
@@ -303,22 +270,20 @@ def cbf_rows(
         clearance: ``R_safe + r + L`` [m]: the look-ahead disc of radius ``r + L`` covers
             the body.
         lookahead: look-ahead distance ``L`` [m], >= 0.
-        model: ``"radial"`` or ``"exact"``.
-        backend: ``"numba"`` runs the radial model in one compiled loop
-            (:func:`zcbf_gym.control.kernels.radial_cbf_rows`); ``"numpy"`` (this code, the
-            reference) otherwise and always for the exact model.
+        model: a registered barrier's name or a :class:`Barrier`.
+        backend: ``"numba"`` runs the barrier's compiled form where it has one (the radial
+            model: :func:`zcbf_gym.control.kernels.radial_cbf_rows`); ``"numpy"`` (the
+            reference) runs its numpy form, as ``"numba"`` does for the others.
     """
-    if backend == "numba" and model == "radial":
-        from zcbf_gym.control.kernels import radial_cbf_rows  # numba is imported on demand
-
+    form = resolve_barrier(model)
+    if backend == "numba" and form.numba is not None:
         ellipses = np.asarray(ellipses, dtype=np.float64).reshape(-1, 5)
         rates = np.asarray(obstacle_rates, dtype=np.float64).reshape(-1, 5)
         pose = np.asarray(pose, dtype=np.float64)
-        return CBFRows(*radial_cbf_rows(pose, ellipses, rates, float(clearance),
-                                        float(lookahead)))  # fmt: skip
+        return CBFRows(*form.numba(pose, ellipses, rates, float(clearance), float(lookahead)))
     with np.errstate(all="ignore"):
         z, jacobian = lookahead_point(pose, lookahead)
-        values = barrier(z, ellipses, clearance, model)
+        values = form.numpy(z, ellipses, clearance)
         lg = values.grad_point @ jacobian
         rates = np.asarray(obstacle_rates).reshape(-1, 5)
         eps = np.einsum("ij,ij->i", values.grad_obstacle, rates)

@@ -9,7 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from zcbf_gym.common.reals import is_finite
-from zcbf_gym.control.barriers import DISTANCE_MODELS
+from zcbf_gym.common.validation import check_choice
+from zcbf_gym.control.barriers import barrier_names
 from zcbf_gym.control.mpc import MPCConfig
 from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
@@ -58,7 +59,9 @@ class FilterConfig:
         gamma: gain of the linear class-K function ``alpha(h) = gamma h`` [1/s] (> 0).
             Larger lets the robot approach faster; ``gamma dt`` well below 1 keeps the
             discrete-time behaviour close to the continuous one.
-        distance_model: ``"radial"`` (the paper) or ``"exact"`` (signed point-to-ellipse).
+        distance_model: the name of a registered barrier (:func:`barriers.barrier_names`):
+            ``"radial"`` (the paper), ``"exact"`` (signed point-to-ellipse) or a plugin's.
+            The QP rows, the backup MPC, the detour planner and the overlays all use it.
         max_active: padded CBF rows in the QP (in [1, 1024], :data:`INT_RANGES`); beyond
             it the most critical obstacles (smallest ``h_hat``) are kept.
         input_weights: weights of ``(v, w)`` in the QP objective (> 0), physical units.
@@ -225,11 +228,7 @@ class FilterConfig:
                 f"FilterConfig.blend_profile must be one of {BLEND_PROFILES}, "
                 f"got {self.blend_profile!r}"
             )
-        if self.distance_model not in DISTANCE_MODELS:
-            raise ValueError(
-                f"FilterConfig.distance_model must be one of {DISTANCE_MODELS}, "
-                f"got {self.distance_model!r}"
-            )
+        check_choice("FilterConfig", "distance_model", self.distance_model, barrier_names())
         weights = tuple(self.input_weights)
         if len(weights) != 2 or not all(is_finite(w) and w > 0 for w in weights):
             raise ValueError(

@@ -11,7 +11,8 @@ enforces the D-CBF constraints on the way; the waypoint only removes the local m
 
 :class:`DetourPlanner` fans ``n_directions`` rays of length ``reach`` around the robot and
 keeps those whose points all stay in every obstacle's safe set (``h >= margin``, or not
-lower than the current value while the robot is still inside a margin). Among them it picks
+lower than the current value while the robot is still inside a margin), ``h`` the
+configured barrier's numpy form (:mod:`barriers`). Among them it picks
 the cheapest by
 
     cost = ||w - goal|| + heading_weight * reach * (1 - cos(angle to the heading))
@@ -28,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from zcbf_gym.control.barriers import radial_barrier_values
+from zcbf_gym.control.barriers import Barrier, resolve_barrier
 from zcbf_gym.control.zones import TIME_SLACK, StuckDetector
 
 
@@ -53,6 +54,8 @@ class DetourPlanner:
         samples: points tested per ray (>= 2), evenly spaced, the last at the waypoint.
         heading_weight: weight of the turning tie-breaker (>= 0), see module docstring.
         switch_weight: weight of the hysteresis term (>= 0), see module docstring.
+        barrier: the barrier that decides which points are free: a registered name
+            (``FilterConfig.distance_model``) or a :class:`~zcbf_gym.control.barriers.Barrier`.
     """
 
     def __init__(
@@ -62,8 +65,10 @@ class DetourPlanner:
         samples: int = 10,
         heading_weight: float = 0.05,
         switch_weight: float = 0.5,
+        barrier: str | Barrier = "radial",
     ) -> None:
         self.reach = float(reach)
+        self.barrier = resolve_barrier(barrier)
         self.n_directions, self.samples = int(n_directions), int(samples)
         self.heading_weight, self.switch_weight = float(heading_weight), float(switch_weight)
         self._offsets = np.linspace(0.0, 2.0 * np.pi, self.n_directions, endpoint=False)
@@ -108,9 +113,10 @@ class DetourPlanner:
         length = min(self.reach, goal_distance) if goal_distance > 1e-9 else self.reach
         points = position + length * self._fractions[None, :, None] * directions[:, None, :]
         if len(ellipses):
-            now = radial_barrier_values(position[None], ellipses, clearance)[0]
+            ellipses = np.asarray(ellipses, dtype=np.float64).reshape(-1, 5)
+            now = self.barrier.values_at(position, ellipses, clearance)
             floor = np.minimum(now, margin) - 1e-6  # inside a margin: do not get closer
-            h = radial_barrier_values(points.reshape(-1, 2), ellipses, clearance)
+            h = self.barrier.values_at(points.reshape(-1, 1, 2), ellipses[None], clearance)
             free = np.all((h >= floor).reshape(self.n_directions, self.samples, -1), axis=(1, 2))
         else:
             free = np.ones(self.n_directions, dtype=bool)

@@ -110,8 +110,8 @@ class SafetyFilter:
             ``LocalPerception(config.perception)``.
         backup: an object with ``solve(pose, goal, u_reference, obstacles, clearance,
             u_previous) -> MPCSolution`` and ``reset()``; defaults to
-            ``SafeMPC(robot, config.mpc, config.mpc_max_obstacles)`` for the methods that
-            use it (built once here: it compiles a CasADi solver).
+            ``SafeMPC(robot, config.mpc, config.mpc_max_obstacles, config.distance_model)``
+            for the methods that use it (built once here: it compiles a CasADi solver).
     """
 
     def __init__(
@@ -135,7 +135,7 @@ class SafetyFilter:
         if backup is None and method in _USES_BACKUP:
             from zcbf_gym.control.mpc import SafeMPC
 
-            backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles)
+            backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles, config.distance_model)
         self._backup = backup
         self._A, self._b = robot.input_set
         self._qp = SafetyQP(
@@ -155,8 +155,9 @@ class SafetyFilter:
             config.stuck_skip_time,
             config.backup_hold_time,
         )
-        self._clearance = robot.radius + config.safe_distance + config.lookahead
-        self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
+        self._clearance = config.lookahead_clearance(robot.radius)
+        self._detour = DetourPlanner(config.detour_reach, config.detour_directions,
+                                     barrier=config.distance_model)  # fmt: skip
         self._backoff = BackupBackoff(config.backup_retry_time, config.backup_retry_max)
         speed = max(robot.v_max, -robot.v_min)
         self._monitor = SensorMonitor(speed, robot.w_max, config.max_pose_jump)
@@ -386,7 +387,7 @@ class SafetyFilter:
         target = goal
         if use_backup and method == "cbf-zone" and goal is not None:
             target = detour_target(self._detour, self._stuck, pose, goal, tracks.ellipses,
-                                   self.robot.radius + cfg.safe_distance, cfg.buffer_margin,
+                                   cfg.body_clearance(self.robot.radius), cfg.buffer_margin,
                                    time, cfg.backup_min_time)  # fmt: skip
             use_backup = target is not None
             target = goal if target is None else target
@@ -396,7 +397,6 @@ class SafetyFilter:
             self._backup.reset()  # a plan from an earlier engagement is a stale warm start
         self._backup_in_use = use_backup
         if use_backup:
-            margin = cfg.buffer_margin if method != "mpc-all" else 0.0
             ok, u_b = False, u_nom
             # Inside a clearance (h < 0) the D-CBF rows demand an instant recovery: such
             # solves failed at the iteration limit (220 of 220 in the soak scene, each
@@ -406,7 +406,7 @@ class SafetyFilter:
             elif not self._backoff.allows(time):
                 caps.add(CAP_BACKUP_BACKOFF)
             else:
-                clearance = self.robot.radius + cfg.safe_distance + margin
+                clearance = cfg.backup_clearance(self.robot.radius, zones=method != "mpc-all")
                 u_b, ok, backup_time = solve_backup(
                     self._backup, BackupProblem(pose, target, u_nom, self._last_u, clearance),
                     tracks, rows.value, predict, cfg, self.robot, caps,

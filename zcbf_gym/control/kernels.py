@@ -4,8 +4,9 @@
 ``model="radial"`` fused into one loop over the tracks: numpy's version makes ~60 array
 operations on ``(n,)`` vectors per step, each a few microseconds of call overhead for the
 handful of tracks a robot sees (profiled at 20 obstacles: ``cbf_rows`` was the largest item
-of the filter's own work). ``barriers.py`` stays the reference, selected by
-``FilterConfig.backend == "numpy"``; tests/control/test_kernels.py compares the two.
+of the filter's own work). :func:`ellipse_barriers.radial_barrier` stays the reference,
+selected by ``FilterConfig.backend == "numpy"``; tests/control/test_kernels.py compares the
+two. It is the radial :class:`barriers.Barrier`'s compiled form.
 
 :func:`unicycle_rollout` and :func:`pursuit_rollout` are the backup MPC's start-guess
 rollouts (:mod:`mpc_guess`, selected by ``MPCConfig.backend``): in ``math`` on Python
@@ -21,7 +22,7 @@ import numpy as np
 from zcbf_gym.common.jit import kernel
 from zcbf_gym.common.kernels import unicycle_arc_kernel
 
-# As barriers._DEGENERATE_DISTANCE: below this the direction centre -> point is undefined.
+# As ellipse_barriers._DEGENERATE_DISTANCE: below this the direction centre -> point is undefined.
 _DEGENERATE_DISTANCE = 1e-12
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.control.barriers import Barrier
 from zcbf_gym.control.mpc_config import (
     ELLIPSE_SIZE,
     INPUT_SIZE,
@@ -58,18 +59,30 @@ class SafeMPC:
         config: horizon, weights, solver; defaults to ``MPCConfig()``.
         max_obstacles: number of ellipse slots compiled into the solver (>= 0). Unused slots
             are parked 1 km away and their rows left unbounded, so they never bind.
+        barrier: the barrier ``h`` of the D-CBF rows: a registered name
+            (``FilterConfig.distance_model``) or a :class:`~zcbf_gym.control.barriers.Barrier`;
+            its CasADi form is compiled into the solver here, once.
     """
 
     def __init__(
-        self, robot: RobotSpec, config: MPCConfig | None = None, max_obstacles: int = 10
+        self,
+        robot: RobotSpec,
+        config: MPCConfig | None = None,
+        max_obstacles: int = 10,
+        barrier: str | Barrier = "radial",
     ) -> None:
         self.config = MPCConfig() if config is None else config
         self.robot = robot
-        self._problem = _RecedingHorizonProblem(robot, self.config, max_obstacles)
+        self._problem = _RecedingHorizonProblem(robot, self.config, max_obstacles, barrier)
 
     @property
     def max_obstacles(self) -> int:
         return self._problem.max_obstacles
+
+    @property
+    def barrier(self) -> Barrier:
+        """The barrier of the D-CBF rows."""
+        return self._problem.barrier
 
     def solve(
         self,

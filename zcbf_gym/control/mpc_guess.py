@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec, unicycle_arc
-from zcbf_gym.control.barriers import polar_radius
+from zcbf_gym.control.barriers import Barrier
 from zcbf_gym.control.mpc_config import MPCConfig
 
 
@@ -112,7 +112,7 @@ def goal_cost(
 
 
 def clear_of_obstacles(
-    states: np.ndarray, ellipses: np.ndarray, clearance: float, lookahead: float
+    states: np.ndarray, ellipses: np.ndarray, clearance: float, lookahead: float, barrier: Barrier
 ) -> bool:
     """Whether rolled-out ``states`` ``(N, 3)`` (k = 1..N) keep ``h >= 0`` at every stage.
 
@@ -123,11 +123,9 @@ def clear_of_obstacles(
         ellipses: ``(count, N, 5)`` ellipses at k = 1..N, stage k against pose k.
         clearance: R_safe + robot radius [m]; the look-ahead is added here.
         lookahead: L [m].
+        barrier: the MPC's barrier (its numpy form).
     """
     points = states[:, :2] + lookahead * np.column_stack((np.cos(states[:, 2]),
                                                           np.sin(states[:, 2])))  # fmt: skip
-    offset = points[None] - ellipses[..., :2]
-    angle = np.arctan2(offset[..., 1], offset[..., 0]) - ellipses[..., 4]
-    radius = polar_radius(ellipses[..., 2], ellipses[..., 3], angle)
-    h = np.hypot(offset[..., 0], offset[..., 1]) - radius - clearance - lookahead
+    h = barrier.values_at(points[None], ellipses, clearance) - lookahead
     return bool(np.all(h >= 0.0))

@@ -7,7 +7,8 @@ the simulator's plant.
 
     h(x_{k+1}, E_{k+1}) >= (1 - gamma) h(x_k, E_k),   k = 0..N-1,
 
-with h the corrected Z-CBF-MBE barrier on the look-ahead point (:func:`ellipse_barrier`).
+with h the configured barrier's CasADi form on the look-ahead point (:func:`ellipse_barrier`;
+by default the paper's corrected Z-CBF-MBE barrier, see :mod:`barriers`).
 The row for step k is written as a function of ``(x_k, u_k)`` only, substituting
 ``x_{k+1} = F(x_k, u_k)``, so every constraint belongs to one stage: that is the structure
 FATROP's Riccati solver needs (manual ``structure_detection``: decision vector
@@ -41,10 +42,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from zcbf_gym.control.barriers import Barrier, resolve_barrier
 from zcbf_gym.control.mpc_config import ELLIPSE_SIZE, INPUT_SIZE, STATE_SIZE, MPCConfig
 
-# Guards sqrt() at the ellipse centre (||z - c|| = 0) so h and its derivatives stay finite.
-_DISTANCE_EPS_SQ = 1e-12
 _SINC_SMALL_SQ = 1e-8
 
 
@@ -72,33 +72,37 @@ def unicycle_transition(state: ca.SX, u: ca.SX, dt: float) -> ca.SX:
     )
 
 
-def ellipse_barrier(pose: ca.SX, ellipse: ca.SX, clearance: ca.SX, lookahead: float) -> ca.SX:
-    """h = ||z - c|| - l(Theta) - clearance - L on the look-ahead point z (symbolic).
+def ellipse_barrier(
+    pose: ca.SX,
+    ellipse: ca.SX,
+    clearance: ca.SX,
+    lookahead: float,
+    barrier: str | Barrier = "radial",
+) -> ca.SX:
+    """``h(z, E) - L`` on the look-ahead point ``z`` (symbolic): the D-CBF rows' barrier.
 
-    ``l(Theta) = a b / sqrt(b^2 cos^2 Theta + a^2 sin^2 Theta)`` (the erratum of
-    docs/method.md, section 2). With ``d = z - c`` rotated into the ellipse frame as
-    ``(e_x, e_y)``, ``cos Theta = e_x / ||d||``, so ``l = a b ||d|| / sqrt(b^2 e_x^2 + a^2
-    e_y^2)``: no atan2, exact derivatives.
+    ``barrier``'s CasADi form (:class:`~zcbf_gym.control.barriers.Barrier`, by default the
+    paper's radial one) of ``z = (x + L cos th, y + L sin th)``; the look-ahead ``L`` is
+    subtracted after it, which is ``h`` with the clearance grown by ``L`` (a barrier is a
+    distance minus its clearance), so the disc of radius ``r + L`` around ``z`` covers the body.
 
     Args:
         pose: ``(x, y, theta, ...)``; only the first three entries are used.
         ellipse: ``(x_c, y_c, a, b, theta_ob)``.
         clearance: R_safe + robot radius [m].
         lookahead: L [m].
+        barrier: a registered barrier's name or a ``Barrier``.
     """
-    zx = pose[0] + lookahead * ca.cos(pose[2]) - ellipse[0]
-    zy = pose[1] + lookahead * ca.sin(pose[2]) - ellipse[1]
-    cos_ob, sin_ob = ca.cos(ellipse[4]), ca.sin(ellipse[4])
-    ex = cos_ob * zx + sin_ob * zy
-    ey = cos_ob * zy - sin_ob * zx
-    a, b = ellipse[2], ellipse[3]
-    distance = ca.sqrt(zx * zx + zy * zy + _DISTANCE_EPS_SQ)
-    scaled = ca.sqrt(b * b * ex * ex + a * a * ey * ey + _DISTANCE_EPS_SQ)
-    return distance * (1.0 - a * b / scaled) - clearance - lookahead
+    point = ca.vertcat(pose[0] + lookahead * ca.cos(pose[2]), pose[1] + lookahead * ca.sin(pose[2]))
+    return resolve_barrier(barrier).casadi(point, ellipse, clearance) - lookahead
 
 
 def build_nlp(
-    config: MPCConfig, input_scale: tuple[float, float], extra_A: np.ndarray, max_obstacles: int
+    config: MPCConfig,
+    input_scale: tuple[float, float],
+    extra_A: np.ndarray,
+    max_obstacles: int,
+    barrier: str | Barrier = "radial",
 ) -> dict[str, ca.SX]:
     """The parametric NLP ``{x, f, g, p}`` in FATROP's stage order (module docstring).
 
@@ -109,8 +113,9 @@ def build_nlp(
         input_scale: ``(v_max, w_max)`` that normalize the inputs in the costs.
         extra_A: the input-set rows beyond the box, ``(k, 2)`` (``A u <= b`` rows per stage).
         max_obstacles: ellipse slots M (one D-CBF row each per stage).
+        barrier: the D-CBF rows' barrier (its CasADi form), a registered name or a ``Barrier``.
     """
-    cfg, n, m = config, config.horizon, max_obstacles
+    cfg, n, m, form = config, config.horizon, max_obstacles, resolve_barrier(barrier)
     scale = ca.DM(list(input_scale))
     goal, u_ref = ca.SX.sym("goal", 2), ca.SX.sym("u_ref", 2)
     goal_on, clearance = ca.SX.sym("goal_on"), ca.SX.sym("clearance")
@@ -131,8 +136,9 @@ def build_nlp(
         if len(extra_A):
             rows.append(ca.mtimes(ca.DM(extra_A), u))
         rows += [
-            ellipse_barrier(x_next, ellipse(i, k + 1), clearance, cfg.lookahead)
-            - (1.0 - cfg.dcbf_decay) * ellipse_barrier(x, ellipse(i, k), clearance, cfg.lookahead)
+            ellipse_barrier(x_next, ellipse(i, k + 1), clearance, cfg.lookahead, form)
+            - (1.0 - cfg.dcbf_decay)
+            * ellipse_barrier(x, ellipse(i, k), clearance, cfg.lookahead, form)
             for i in range(m)
         ]
         u_n = u / scale

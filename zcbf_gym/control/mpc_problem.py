@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.control.barriers import Barrier, resolve_barrier
 from zcbf_gym.control.mpc_config import (
     ELLIPSE_SIZE,
     INPUT_SIZE,
@@ -39,8 +40,9 @@ def _nlp_graph(
     scale: tuple[float, float],
     extra_rows: tuple[tuple[float, ...], ...],
     max_obstacles: int,
+    barrier: Barrier,
 ) -> dict[str, ca.SX]:
-    """The symbolic NLP of one problem structure, built once per process.
+    """The symbolic NLP of one problem structure (``barrier`` included), built once per process.
 
     Building the graph took ~0.3 s and was paid by every new env and policy, i.e. by every
     evaluated episode. Only the graph is shared: each instance compiles its own solver from
@@ -49,7 +51,7 @@ def _nlp_graph(
     instances sharing one would change each other's results.
     """
     extra_A = np.array(extra_rows, dtype=np.float64).reshape(len(extra_rows), INPUT_SIZE)
-    return build_nlp(config, scale, extra_A, max_obstacles)
+    return build_nlp(config, scale, extra_A, max_obstacles, barrier)
 
 
 class _RecedingHorizonProblem:
@@ -57,12 +59,21 @@ class _RecedingHorizonProblem:
 
     Parameters ``p = [goal (2), u_ref (2), goal_on (1), clearance (1), ellipses (M, N+1, 5)]``;
     the initial state ``(pose, u_prev)`` is imposed through equal bounds on ``x_0``.
+    ``barrier`` (a registered name or a :class:`~zcbf_gym.control.barriers.Barrier`) gives
+    the D-CBF rows (its CasADi form) and the start guess's clearance test (its numpy form).
     """
 
-    def __init__(self, robot: RobotSpec, config: MPCConfig, max_obstacles: int) -> None:
+    def __init__(
+        self,
+        robot: RobotSpec,
+        config: MPCConfig,
+        max_obstacles: int,
+        barrier: str | Barrier = "radial",
+    ) -> None:
         if not isinstance(max_obstacles, (int, np.integer)) or max_obstacles < 0:
             raise ValueError(f"max_obstacles must be an int >= 0, got {max_obstacles!r}")
         self.robot, self.config, self.max_obstacles = robot, config, int(max_obstacles)
+        self.barrier = resolve_barrier(barrier)
         A, b = robot.input_set
         self._extra_A, self._extra_b = A[4:], b[4:]  # the box rows become variable bounds
         n, m = config.horizon, self.max_obstacles
@@ -77,7 +88,7 @@ class _RecedingHorizonProblem:
     def _build_solver(self) -> ca.Function:
         scale = (float(self.robot.v_max), float(self.robot.w_max))
         extra_rows = tuple(map(tuple, np.asarray(self._extra_A, dtype=np.float64).tolist()))
-        nlp = _nlp_graph(self.config, scale, extra_rows, self.max_obstacles)
+        nlp = _nlp_graph(self.config, scale, extra_rows, self.max_obstacles, self.barrier)
         name, options = solver_options(self.config, self._stage_rows)
         return ca.nlpsol(f"mpc_{name}", name, nlp, options)
 
@@ -119,9 +130,8 @@ class _RecedingHorizonProblem:
         count = self._n_obstacles
         if count == 0:
             return True
-        return clear_of_obstacles(
-            states[1:], self._ellipses[:count, 1:], float(self._params[5]), self.config.lookahead
-        )
+        return clear_of_obstacles(states[1:], self._ellipses[:count, 1:], float(self._params[5]),
+                                  self.config.lookahead, self.barrier)  # fmt: skip
 
     def _initial_guess(
         self,

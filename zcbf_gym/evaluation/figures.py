@@ -2,7 +2,8 @@
 
 - ``fig5_<layout>.png``: every method's path on a static layout (first seed), obstacles with
   the buffer zones of the full method drawn around their enclosing ellipses: the dashed
-  ``h_hat = 0`` (``c_k``) and ``h_hat = d_k`` level sets of the radial barrier.
+  ``h_hat = 0`` (``c_k``) and ``h_hat = d_k`` level sets of the default barrier
+  (``FilterConfig().distance_model``, the radial one).
 - ``fig6_<layout>.png``: perception snapshots of the full method on the dynamic run: static
   tracks black, moving tracks red, their predictions green, the true outlines grey.
 - ``fig7_<layout>.png``: (a) the full method's path with the true obstacle paths,
@@ -39,11 +40,13 @@ def _pyplot() -> Any:
 
 
 def _draw_obstacles(ax: Any, payload: dict[str, Any], zones: bool) -> None:
-    from zcbf_gym.control.barriers import polar_radius
+    from zcbf_gym.control.barriers import get_barrier
     from zcbf_gym.control.config import FilterConfig
 
     obstacles = payload["obstacles"]
     config = FilterConfig()
+    barrier = get_barrier(config.distance_model)
+    clearance = config.lookahead_clearance(payload["robot"]["radius"])
     for outline, moving in zip(obstacles["outlines"], obstacles["moving"], strict=True):
         outline = np.asarray(outline)
         color = "tab:red" if moving else "0.45"
@@ -55,13 +58,8 @@ def _draw_obstacles(ax: Any, payload: dict[str, Any], zones: bool) -> None:
             ellipse = _enclosing(outline)
         if not zones:
             continue
-        clearance = payload["robot"]["radius"] + config.safe_distance + config.lookahead
-        radius = polar_radius(ellipse[2], ellipse[3], _ANGLES)
-        inner, outer = config.buffer_margin, config.buffer_margin + config.buffer_width
-        for offset, style in ((inner, "orange"), (outer, "mediumpurple")):
-            r = radius + clearance + offset
-            angles = _ANGLES + ellipse[4]
-            x, y = ellipse[0] + r * np.cos(angles), ellipse[1] + r * np.sin(angles)
+        for edge, style in zip(config.zone_edges(), ("orange", "mediumpurple"), strict=True):
+            x, y = barrier.contour_points(ellipse[None], clearance + edge, _ANGLES)[0].T
             ax.plot(x, y, "--", color=style, lw=0.7)
     x_min, y_min, x_max, y_max = payload["arena"]
     ax.plot([x_min, x_max, x_max, x_min, x_min], [y_min, y_min, y_max, y_max, y_min], "k-", lw=1)

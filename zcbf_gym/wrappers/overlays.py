@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from zcbf_gym.control.barriers import polar_radius
+from zcbf_gym.control.barriers import get_barrier
 from zcbf_gym.control.filter import FilterDiagnostics
 from zcbf_gym.envs.render_legend import LegendEntry
 from zcbf_gym.envs.rendering import EllipseOverlay, OverlayItem, PolylineOverlay, TextOverlay
@@ -29,9 +29,9 @@ def filter_overlays(
 ) -> list[OverlayItem]:
     """Everything the filter knows at this step, as overlay items in world coordinates.
 
-    Zone outlines are level sets of the radial barrier for the look-ahead point: the
-    inner one is ``h_hat = 0`` (``h = c_k``), the outer one ``h_hat = d_k``; for the
-    ``-all`` methods and ``none`` only ``h = 0`` is drawn.
+    Zone outlines are level sets of the configured barrier (``FilterConfig.distance_model``)
+    for the look-ahead point: the inner one is ``h_hat = 0`` (``h = c_k``), the outer one
+    ``h_hat = d_k``; for the ``-all`` methods and ``none`` only ``h = 0`` is drawn.
     """
     items: list[OverlayItem] = []
     tracks = diagnostics.perception
@@ -92,24 +92,16 @@ def _predictions(wrapper: SafetyFilterWrapper, dynamic: np.ndarray) -> list[Over
 
 def _zones(wrapper: SafetyFilterWrapper, ellipses: np.ndarray) -> list[OverlayItem]:
     config = wrapper.safety_filter.config
-    clearance = wrapper.safety_filter.robot.radius + config.safe_distance + config.lookahead
+    clearance = config.lookahead_clearance(wrapper.safety_filter.robot.radius)
     if wrapper.method.endswith("-zone"):
-        offsets = {
-            ZONE_INNER_COLOR: clearance + config.buffer_margin,
-            ZONE_OUTER_COLOR: clearance + config.buffer_margin + config.buffer_width,
-        }
+        inner, outer = config.zone_edges()
+        levels = {ZONE_INNER_COLOR: clearance + inner, ZONE_OUTER_COLOR: clearance + outer}
     else:
-        offsets = {ZONE_INNER_COLOR: clearance}
+        levels = {ZONE_INNER_COLOR: clearance}
+    barrier = get_barrier(config.distance_model)
     items: list[OverlayItem] = []
-    for color, offset in offsets.items():
-        for outline in _radial_level_sets(ellipses, offset):
+    for color, level in levels.items():
+        # h(p, E, clearance) = edge where the barrier with the clearance grown by it is 0.
+        for outline in barrier.contour_points(ellipses, level, _ZONE_ANGLES):
             items.append(PolylineOverlay(points=tuple(map(tuple, outline)), color=color, width=1))
     return items
-
-
-def _radial_level_sets(ellipses: np.ndarray, offset: float) -> np.ndarray:
-    """``(n, samples, 2)`` points where the radial barrier equals ``offset`` beyond l(Theta)."""
-    x, y, a, b, theta = (ellipses[:, i : i + 1] for i in range(5))
-    radius = polar_radius(a, b, _ZONE_ANGLES[None, :]) + offset
-    direction = theta + _ZONE_ANGLES[None, :]
-    return np.stack((x + radius * np.cos(direction), y + radius * np.sin(direction)), axis=-1)
