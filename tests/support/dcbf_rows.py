@@ -8,6 +8,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from zcbf_gym.common import unicycle_step
 from zcbf_gym.control.barriers import lookahead_point
 from zcbf_gym.control.mpc import INPUT_SIZE, STATE_SIZE, MPCSolution, SafeMPC
 from zcbf_gym.control.mpc_model import build_nlp
@@ -40,8 +41,16 @@ def nlp_dcbf_rows(
 def numpy_dcbf_rows(
     mpc: SafeMPC, solution: MPCSolution, obstacles: np.ndarray, clearance: float
 ) -> np.ndarray:
-    """The same rows from ``mpc.barrier``'s numpy form on the plan's look-ahead points."""
-    config = mpc.config
-    points = np.array([lookahead_point(s, config.lookahead)[0] for s in solution.states])
-    h = mpc.barrier.values_at(points[None], obstacles, clearance + config.lookahead)
-    return h[:, 1:] - (1.0 - config.dcbf_decay) * h[:, :-1]
+    """The same rows from ``mpc.barrier``'s numpy form on the plan's look-ahead points.
+
+    As in the NLP, row ``k`` takes ``x_{k+1} = F(x_k, u_k)`` (the arc step), not the plan's
+    next state, which meets the dynamics only to the solver's tolerance.
+    """
+    config, states, inputs = mpc.config, solution.states, solution.inputs
+    stepped = [unicycle_step(s, *u, config.dt) for s, u in zip(states[:-1], inputs, strict=True)]
+    now = np.array([lookahead_point(s, config.lookahead)[0] for s in states[:-1]])
+    after = np.array([lookahead_point(s, config.lookahead)[0] for s in stepped])
+    grown = clearance + config.lookahead
+    h_now = mpc.barrier.values_at(now[None], obstacles[:, :-1], grown)
+    h_next = mpc.barrier.values_at(after[None], obstacles[:, 1:], grown)
+    return h_next - (1.0 - config.dcbf_decay) * h_now
