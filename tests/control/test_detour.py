@@ -1,4 +1,5 @@
-"""Detour planner: free rays only, the tangent toward the goal, hysteresis, blocked fans."""
+"""Detour planner: free rays only, the tangent toward the goal, hysteresis, blocked fans,
+the configured barrier."""
 
 from __future__ import annotations
 
@@ -79,3 +80,20 @@ def test_enclosed_robot_gets_no_waypoint() -> None:
     )  # fmt: skip
     choice = DetourPlanner().plan(np.zeros(3), np.array([3.0, 0.0]), ring, CLEARANCE, MARGIN)
     assert choice.waypoint is None and not choice.direct
+
+
+def test_the_exact_barrier_blocks_a_ray_the_radial_one_lets_through() -> None:
+    """A long thin wall seen obliquely: the radial distance over-estimates the clearance of
+    the ray that passes its end, so the exact planner picks another one."""
+    wall = np.array([[1.2, 0.6, 0.8, 0.05, 0.9]])
+    pose, goal = np.array([0.0, 0.0, 0.0]), np.array([3.0, 0.0])
+    exact, radial = (DetourPlanner(reach=1.0, n_directions=72, barrier=model)
+                     for model in ("exact", "radial"))  # fmt: skip
+    assert (exact.barrier.name, radial.barrier.name) == ("exact", "radial")
+
+    def exact_h(waypoint: np.ndarray) -> np.ndarray:
+        path = pose[:2] + np.linspace(0.0, 1.0, 200)[:, None] * (waypoint - pose[:2])
+        return exact.barrier.values_at(path, wall, CLEARANCE)
+
+    assert exact_h(exact.plan(pose, goal, wall, CLEARANCE, MARGIN).waypoint).min() >= MARGIN
+    assert exact_h(radial.plan(pose, goal, wall, CLEARANCE, MARGIN).waypoint).min() < MARGIN

@@ -126,3 +126,27 @@ def test_a_ready_filter_can_be_injected():
     assert env.safety_filter is ready and env.method == "cbf-all"
     with pytest.raises(ValueError, match="not both"):
         SafetyFilterWrapper(inner, method="cbf-all", safety_filter=ready)
+
+
+@pytest.mark.parametrize(("model", "method"), [("radial", "cbf-zone"), ("exact", "mpc-all")])
+def test_zone_outlines_are_level_sets_of_the_configured_barrier(model: str, method: str):
+    from zcbf_gym.control.barriers import get_barrier
+    from zcbf_gym.control.config import FilterConfig
+    from zcbf_gym.wrappers.overlays import filter_overlays
+
+    config = FilterConfig(distance_model=model)
+    env = SafetyFilterWrapper(gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD), config,
+                              method=method)  # fmt: skip
+    env.reset(seed=0)
+    env.step(np.zeros(2, dtype=np.float32))
+    diagnostics = env.last_diagnostics
+    ellipses = diagnostics.perception.ellipses
+    levels = config.zone_edges() if method.endswith("-zone") else (0.0,)
+    lines = [item for item in filter_overlays(env, diagnostics) if hasattr(item, "points")]
+    assert len(lines) == len(levels) * len(ellipses) > 0
+    clearance = config.lookahead_clearance(env.unwrapped.robot.radius)
+    for index, line in enumerate(lines):
+        ellipse, level = ellipses[index % len(ellipses)], levels[index // len(ellipses)]
+        h = get_barrier(model).values_at(np.array(line.points), ellipse, clearance)
+        np.testing.assert_allclose(h, level, atol=1e-9)
+    env.close()
