@@ -11,6 +11,7 @@ import numpy as np
 import plugins.barrier_plugin as plugin
 import pytest
 from support.dcbf_rows import nlp_dcbf_rows, numpy_dcbf_rows
+from support.filter_cases import DISC_AHEAD
 
 import zcbf_gym
 from zcbf_gym.common import ROBOT_PRESETS
@@ -19,7 +20,6 @@ from zcbf_gym.control.config import FilterConfig
 from zcbf_gym.control.detour import DetourPlanner
 from zcbf_gym.control.filter import SafetyFilter
 from zcbf_gym.control.mpc import SafeMPC
-from zcbf_gym.envs.scenario import Arena, Circle, Obstacle, Scenario
 from zcbf_gym.perception.types import PerceptionResult
 from zcbf_gym.wrappers import SafetyFilterWrapper
 from zcbf_gym.wrappers.overlays import ZONE_INNER_COLOR, ZONE_OUTER_COLOR, filter_overlays
@@ -135,15 +135,6 @@ def test_the_detour_planner_keeps_its_rays_in_its_safe_set() -> None:
     assert path_h(choice.waypoint).min() >= margin - 1e-3
     radial = DetourPlanner(reach=1.0).plan(pose, goal, pillar, clearance, margin)
     assert path_h(radial.waypoint).min() < margin - 1e-3  # the radial planner's cuts this zone
-
-
-DISC_AHEAD = Scenario(
-    arena=Arena(-4.0, -4.0, 9.0, 4.0),
-    obstacles=(Obstacle(Circle(0.3), (1.5, 0.0)),),
-    start=(0.0, 0.0, 0.0),
-    goals=((5.0, 0.0),),
-    name="disc-ahead",
-)
 
 
 def test_overlays_outline_its_zones() -> None:

@@ -1,7 +1,8 @@
 """A scenario in which every filter method's backup engages, and episode recordings.
 
 Shared by the filter's reproducibility tests (tests/control/test_filter_reset.py) and the
-wrapper's (tests/wrappers/test_safety_filter_reset.py).
+wrapper's (tests/wrappers/test_safety_filter_reset.py); :data:`DISC_AHEAD` by the wrapper's
+and the barrier plugin's tests.
 """
 
 from __future__ import annotations
@@ -30,6 +31,17 @@ WALL_AHEAD = Scenario(
     start=(0.0, 0.0, 0.0),
     goals=((3.0, 0.0),),
     name="wall-ahead",
+)
+
+
+# One disc straight ahead of the start: driving full speed ahead must be filtered. The
+# walls stay beyond the LiDAR's 3.5 m range so that only the disc is perceived.
+DISC_AHEAD = Scenario(
+    arena=Arena(-4.0, -4.0, 9.0, 4.0),
+    obstacles=(Obstacle(Circle(0.3), (1.5, 0.0)),),
+    start=(0.0, 0.0, 0.0),
+    goals=((5.0, 0.0),),
+    name="disc-ahead",
 )
 
 

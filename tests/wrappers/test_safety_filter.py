@@ -5,22 +5,12 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from support.filter_cases import DISC_AHEAD
 
 import zcbf_gym
-from zcbf_gym.envs.scenario import Arena, Circle, Obstacle, Scenario
 from zcbf_gym.wrappers import FILTER_INFO_KEYS, SafetyFilterWrapper
 
 gym.register_envs(zcbf_gym)
-
-# One disc straight ahead of the start: driving full speed ahead must be filtered. The
-# walls stay beyond the LiDAR's 3.5 m range so that only the disc is perceived.
-DISC_AHEAD = Scenario(
-    arena=Arena(-4.0, -4.0, 9.0, 4.0),
-    obstacles=(Obstacle(Circle(0.3), (1.5, 0.0)),),
-    start=(0.0, 0.0, 0.0),
-    goals=((5.0, 0.0),),
-    name="disc-ahead",
-)
 
 
 def make(method: str = "cbf-zone", **kwargs) -> SafetyFilterWrapper:
