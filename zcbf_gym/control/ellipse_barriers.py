@@ -302,7 +302,9 @@ def exact_barrier_sx(point: ca.SX, ellipse: ca.SX, clearance: ca.SX | float) -> 
     ``clearance``, by the same closest-point iteration (unrolled, fixed step counts).
 
     The distance's root is guarded (``max(d^2, 1e-24)``) so its derivative stays finite on
-    the boundary itself; elsewhere the value is the numpy form's to round-off.
+    the boundary itself; elsewhere the value is the numpy form's to round-off. The unrolled
+    iteration makes its graph an order of magnitude larger than the radial form's, and the
+    backup MPC's solves with it as much slower.
 
     Args:
         point: ``(p_x, p_y)`` [m].
