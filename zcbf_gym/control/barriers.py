@@ -12,6 +12,8 @@ paper's barrier with the corrected polar radius, and the numba kernel of :mod:`k
 and ``"exact"`` (the signed point-to-ellipse distance). Add one with
 :func:`register_barrier`; :func:`get_barrier` and :func:`barrier_names` read the registry.
 Register before building the filters that use it (a ``SafeMPC`` compiles its barrier once).
+The registry is per process: worker processes (vector envs, the evaluation's pool) must
+import the registering module too (else building a filter there raises the unknown name).
 """
 
 from __future__ import annotations
