@@ -46,3 +46,20 @@ def test_unknown_methods_list_the_known_ones() -> None:
     with pytest.raises(KeyError):
         METHODS["magic"]
     assert 3 not in METHODS
+
+
+@pytest.mark.parametrize("name", ["nmpc-cbf", "mpc-base", "cbf-zone", "cbf-all"])
+def test_every_kind_of_method_renders_its_overlays(name: str) -> None:
+    """The baselines behind the wrapper (a learned barrier, the ground truth) draw their
+    tracks and labels but only a SafetyFilter draws ellipse-barrier outlines and zones."""
+    import gymnasium as gym
+    import numpy as np
+
+    env = gym.make("zcbf_gym/Navigation-v0", scenario="paper-static-5", render_mode="rgb_array")
+    env = get_method(name).wrap(env, 5)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.array([0.5, 0.0], dtype=np.float32))
+    frame = env.render()
+    assert frame.shape == (480, 600, 3) and frame.std() > 0
+    env.close()

@@ -8,23 +8,13 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+from support.filter_cases import DISC_AHEAD
 
 import zcbf_gym
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.envs.scenario import Arena, Circle, Obstacle, Scenario
 from zcbf_gym.wrappers import FILTER_INFO_KEYS, SafetyFilterWrapper
 
 gym.register_envs(zcbf_gym)
-
-# One disc straight ahead of the start: driving full speed ahead must be filtered. The
-# walls stay beyond the LiDAR's 3.5 m range so that only the disc is perceived.
-DISC_AHEAD = Scenario(
-    arena=Arena(-4.0, -4.0, 9.0, 4.0),
-    obstacles=(Obstacle(Circle(0.3), (1.5, 0.0)),),
-    start=(0.0, 0.0, 0.0),
-    goals=((5.0, 0.0),),
-    name="disc-ahead",
-)
 
 
 def make(method: str = "cbf-zone", **kwargs) -> SafetyFilterWrapper:
@@ -180,3 +170,27 @@ def test_a_scan_altering_wrapper_below_is_what_the_filter_sees():
     _, _, _, _, blind_info = blind.step(np.array([1.0, 0.0], dtype=np.float32))
     _, _, _, _, seeing_info = seeing.step(np.array([1.0, 0.0], dtype=np.float32))
     assert seeing_info["filter_n_tracks"] >= 1 and blind_info["filter_n_tracks"] == 0
+
+
+@pytest.mark.parametrize(("model", "method"), [("radial", "cbf-zone"), ("exact", "mpc-all")])
+def test_zone_outlines_are_level_sets_of_the_configured_barrier(model: str, method: str):
+    from zcbf_gym.control.barriers import get_barrier
+    from zcbf_gym.control.config import FilterConfig
+    from zcbf_gym.wrappers.overlays import filter_overlays
+
+    config = FilterConfig(distance_model=model)
+    env = SafetyFilterWrapper(gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD), config,
+                              method=method)  # fmt: skip
+    env.reset(seed=0)
+    env.step(np.zeros(2, dtype=np.float32))
+    diagnostics = env.last_diagnostics
+    ellipses = diagnostics.perception.ellipses
+    levels = config.zone_edges() if method.endswith("-zone") else (0.0,)
+    lines = [item for item in filter_overlays(env, diagnostics) if hasattr(item, "points")]
+    assert len(lines) == len(levels) * len(ellipses) > 0
+    clearance = config.lookahead_clearance(env.unwrapped.robot.radius)
+    for index, line in enumerate(lines):
+        ellipse, level = ellipses[index % len(ellipses)], levels[index // len(ellipses)]
+        h = get_barrier(model).values_at(np.array(line.points), ellipse, clearance)
+        np.testing.assert_allclose(h, level, atol=1e-9)
+    env.close()

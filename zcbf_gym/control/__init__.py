@@ -5,15 +5,19 @@ The policies built on the CLF and the MPC are :mod:`zcbf_gym.policies`.
 
 from zcbf_gym.control.barriers import (
     DISTANCE_MODELS,
+    Barrier,
     BarrierValues,
     CBFRows,
     barrier,
+    barrier_names,
     cbf_rows,
     closest_points,
     exact_barrier,
+    get_barrier,
     lookahead_point,
     polar_radius,
     radial_barrier,
+    register_barrier,
 )
 from zcbf_gym.control.clf import CLFConfig, CLFController, CLFSolution
 from zcbf_gym.control.config import FilterConfig
@@ -38,6 +42,7 @@ __all__ = [
     "BLEND_PROFILES",
     "DISTANCE_MODELS",
     "FILTER_METHODS",
+    "Barrier",
     "BarrierValues",
     "CBFRows",
     "CLFConfig",
@@ -57,15 +62,18 @@ __all__ = [
     "ZoneActivation",
     "activate_zones",
     "barrier",
+    "barrier_names",
     "blend_weight",
     "cbf_rows",
     "closest_points",
     "exact_barrier",
     "filter_method_names",
+    "get_barrier",
     "get_filter_method",
     "lookahead_point",
     "polar_radius",
     "project_to_input_set",
     "radial_barrier",
+    "register_barrier",
     "register_filter_method",
 ]

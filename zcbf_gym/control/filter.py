@@ -146,8 +146,8 @@ class SafetyFilter:
             ``LocalPerception(config.perception)``.
         backup: an object with ``solve(pose, goal, u_reference, obstacles, clearance,
             u_previous) -> MPCSolution`` and ``reset()``; defaults to
-            ``SafeMPC(robot, config.mpc, config.mpc_max_obstacles)`` for the methods that
-            use it (built once here: it compiles a CasADi solver).
+            ``SafeMPC(robot, config.mpc, config.mpc_max_obstacles, config.distance_model)``
+            for the methods that use it (built once here: it compiles a CasADi solver).
     """
 
     def __init__(
@@ -172,7 +172,7 @@ class SafetyFilter:
         if backup is None and self.filter_method.uses_backup:
             from zcbf_gym.control.mpc import SafeMPC
 
-            backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles)
+            backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles, config.distance_model)
         self._backup = backup
         self._A, self._b = robot.input_set
         self._qp = SafetyQP(
@@ -193,7 +193,8 @@ class SafetyFilter:
             config.backup_hold_time,
         )
         self._clearance = config.lookahead_clearance(robot.radius)
-        self._detour = DetourPlanner(config.detour_reach, config.detour_directions)
+        self._detour = DetourPlanner(config.detour_reach, config.detour_directions,
+                                     barrier=config.distance_model)  # fmt: skip
         self._backoff = BackupBackoff(config.backup_retry_time, config.backup_retry_max)
         speed = max(robot.v_max, -robot.v_min)
         self._monitor = SensorMonitor(speed, robot.w_max, config.max_pose_jump)

@@ -6,8 +6,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from zcbf_gym.control.barriers import polar_radius
+from zcbf_gym.control.barriers import get_barrier
 from zcbf_gym.control.filter import FilterDiagnostics
+from zcbf_gym.control.methods import FilterMethod
 from zcbf_gym.envs.render_legend import LegendEntry
 from zcbf_gym.envs.rendering import EllipseOverlay, OverlayItem, PolylineOverlay, TextOverlay
 
@@ -29,23 +30,34 @@ def filter_overlays(
 ) -> list[OverlayItem]:
     """Everything the filter knows at this step, as overlay items in world coordinates.
 
-    Zone outlines are level sets of the radial barrier for the look-ahead point: the
-    inner one is ``h_hat = 0`` (``h = c_k``), the outer one ``h_hat = d_k``; for a method
-    whose zones do not shape the filter (``FilterMethod.filters_in_zones`` False: the
-    ``-all`` methods, ``none``) only ``h = 0`` is drawn.
+    Zone outlines are level sets of the configured barrier (``FilterConfig.distance_model``)
+    for the look-ahead point: the inner one is ``h_hat = 0`` (``h = c_k``), the outer one
+    ``h_hat = d_k``; for a method whose zones do not shape the filter
+    (``FilterMethod.filters_in_zones`` False: the ``-all`` methods, ``none``) only ``h = 0``
+    is drawn.
     """
     items: list[OverlayItem] = []
     tracks = diagnostics.perception
     if tracks is not None and tracks.num_tracks:
         items += _track_ellipses(tracks.ellipses, tracks.is_dynamic)
         items += _predictions(wrapper, tracks.is_dynamic)
-        items += _zones(wrapper, tracks.ellipses)
+        if _draws_barriers(wrapper):
+            items += _zones(wrapper, tracks.ellipses)
     pose = wrapper.env.unwrapped.odometry_pose
     label = f"{diagnostics.mode} | {diagnostics.method} | active {diagnostics.n_active}"
     # The renderer keeps text inside the picture: near the right wall it shifts left.
     items.append(TextOverlay(position=(float(pose[0]), float(pose[1]) + 0.4), text=label))
-    items += _legend(wrapper.safety_filter.filter_method.filters_in_zones)
+    items += _legend(
+        _draws_barriers(wrapper) and wrapper.safety_filter.filter_method.filters_in_zones
+    )
     return items
+
+
+def _draws_barriers(wrapper: SafetyFilterWrapper) -> bool:
+    """Whether the filter's barriers are the configured ellipse barriers (a
+    :class:`SafetyFilter` and its :class:`FilterMethod`): a baseline behind the wrapper with
+    a barrier of its own (NMPC-CBF's learned one) gets neither barrier outlines nor zones."""
+    return isinstance(getattr(wrapper.safety_filter, "filter_method", None), FilterMethod)
 
 
 def _legend(zone: bool) -> list[LegendEntry]:
@@ -92,24 +104,16 @@ def _predictions(wrapper: SafetyFilterWrapper, dynamic: np.ndarray) -> list[Over
 
 def _zones(wrapper: SafetyFilterWrapper, ellipses: np.ndarray) -> list[OverlayItem]:
     config = wrapper.safety_filter.config
-    clearance = wrapper.safety_filter.robot.radius + config.safe_distance + config.lookahead
+    clearance = config.lookahead_clearance(wrapper.safety_filter.robot.radius)
     if wrapper.safety_filter.filter_method.filters_in_zones:
-        offsets = {
-            ZONE_INNER_COLOR: clearance + config.buffer_margin,
-            ZONE_OUTER_COLOR: clearance + config.buffer_margin + config.buffer_width,
-        }
+        inner, outer = config.zone_edges()
+        levels = {ZONE_INNER_COLOR: clearance + inner, ZONE_OUTER_COLOR: clearance + outer}
     else:
-        offsets = {ZONE_INNER_COLOR: clearance}
+        levels = {ZONE_INNER_COLOR: clearance}
+    barrier = get_barrier(config.distance_model)
     items: list[OverlayItem] = []
-    for color, offset in offsets.items():
-        for outline in _radial_level_sets(ellipses, offset):
+    for color, level in levels.items():
+        # h(p, E, clearance) = edge where the barrier with the clearance grown by it is 0.
+        for outline in barrier.contour_points(ellipses, level, _ZONE_ANGLES):
             items.append(PolylineOverlay(points=tuple(map(tuple, outline)), color=color, width=1))
     return items
-
-
-def _radial_level_sets(ellipses: np.ndarray, offset: float) -> np.ndarray:
-    """``(n, samples, 2)`` points where the radial barrier equals ``offset`` beyond l(Theta)."""
-    x, y, a, b, theta = (ellipses[:, i : i + 1] for i in range(5))
-    radius = polar_radius(a, b, _ZONE_ANGLES[None, :]) + offset
-    direction = theta + _ZONE_ANGLES[None, :]
-    return np.stack((x + radius * np.cos(direction), y + radius * np.sin(direction)), axis=-1)
