@@ -136,7 +136,7 @@ def test_a_failed_nmpc_is_reported_as_the_backup_failing_and_the_qp_acts() -> No
     for _ in range(5):
         u, step = lcbf.filter(u_nom, wall_scan(0.5), np.zeros(3), 0.0, goal=np.array([2.0, 0]))
         u_qp, _ = qp_only.filter(u_nom, wall_scan(0.5), np.zeros(3), 0.0)
-        assert step.status.startswith("backup-failed") and step.mode != "backup"
+        assert step.status.startswith("nmpc-failed") and step.mode != "backup"
         np.testing.assert_array_equal(u, u_qp)  # the same QP on the same learned barrier
 
 

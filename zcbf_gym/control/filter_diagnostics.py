@@ -21,6 +21,8 @@ STATUS_PERCEPTION_FAILED = "perception-failed-brake"
 STATUS_INVALID_TRACKS = "invalid-track-data-brake"
 STATUS_INTERNAL_ERROR = "internal-error-brake"
 STATUS_BACKUP_FAILED = "backup-failed-fallback"
+#: The NMPC-CBF baseline's own NMPC (its main controller, not a backup) failed.
+STATUS_NMPC_FAILED = "nmpc-failed-fallback"
 STATUS_STALE_HOLD = "stale-scan-hold"
 STATUS_STALE_SCAN = "stale-scan-brake"
 STATUS_ODOMETRY_JUMP = "odometry-jump-brake"
@@ -31,6 +33,8 @@ FILTER_STATUSES = (
     *_QP_FALLBACKS,
     STATUS_BACKUP_FAILED,
     *(f"backup-failed+{status}" for status in _QP_FALLBACKS),
+    STATUS_NMPC_FAILED,
+    *(f"nmpc-failed+{status}" for status in _QP_FALLBACKS),
     STATUS_PERCEPTION_FAILED,
     STATUS_INVALID_TRACKS,
     STATUS_INTERNAL_ERROR,
@@ -65,6 +69,12 @@ def backup_failed_status(qp_status: str) -> str:
     return STATUS_BACKUP_FAILED if qp_status == STATUS_OK else f"backup-failed+{qp_status}"
 
 
+def nmpc_failed_status(qp_status: str) -> str:
+    """The same for the NMPC-CBF baseline, whose NMPC failed: ``"nmpc-failed-fallback"``, or
+    ``"nmpc-failed+<qp status>"`` when the QP's fallback acted too."""
+    return STATUS_NMPC_FAILED if qp_status == STATUS_OK else f"nmpc-failed+{qp_status}"
+
+
 @dataclass(frozen=True, eq=False)
 class FilterDiagnostics:
     """What the filter did at one step (for logging, metrics and rendering).
@@ -87,6 +97,8 @@ class FilterDiagnostics:
               the CBF-QP answer for the same constraints replaced it.
             - ``"backup-failed+<qp status>"``: the backup failed and the QP that replaced
               it fell back as well, e.g. ``"backup-failed+qp-infeasible-fallback"``.
+            - ``"nmpc-failed-fallback"``, ``"nmpc-failed+<qp status>"``: the same for the
+              NMPC-CBF baseline (:mod:`learned_cbf`), whose NMPC is its main controller.
             - ``"perception-failed-brake"``, ``"invalid-track-data-brake"`` (a non-finite
               barrier row), ``"internal-error-brake"``: braking, ``u = 0``.
             - ``"stale-scan-hold"``: no fresh scan at this call (none, repeated, all

@@ -34,9 +34,9 @@ from zcbf_gym.common.robot_spec import RobotSpec
 from zcbf_gym.common.validation import check_instance
 from zcbf_gym.control.barriers import lookahead_point
 from zcbf_gym.control.filter_diagnostics import (
-    STATUS_BACKUP_FAILED,
+    STATUS_NMPC_FAILED,
     FilterDiagnostics,
-    backup_failed_status,
+    nmpc_failed_status,
 )
 from zcbf_gym.control.learned_barrier import CONTROLLERS, LearnedBarrier, LearnedCBFConfig
 from zcbf_gym.control.mpc_model import unicycle_transition
@@ -278,13 +278,13 @@ class LearnedCBFFilter:
             if ok:
                 u = u_mpc
             else:
-                status = STATUS_BACKUP_FAILED
+                status = STATUS_NMPC_FAILED
         nmpc_acted = u is not None
         if u is None:
             lg = (gradient @ jacobian)[None, :]
             result = self._qp.solve(u_nom, lg, np.array([-self.config.gamma * h]))
             u = result.u
-            status = backup_failed_status(result.status) if status != STATUS_OK else result.status
+            status = nmpc_failed_status(result.status) if status != STATUS_OK else result.status
         u = project_to_input_set(u, self._A, self._b)
         self._u_prev = u.copy()
         return u, self._diagnostics(u_nom, u, h, status, nmpc_acted, start)
