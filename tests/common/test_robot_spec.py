@@ -44,24 +44,39 @@ def test_invalid_spec_names_the_field(field):
 @pytest.mark.parametrize(
     ("changes", "error", "message"),
     [
-        ({"v_max": 1e6}, ValueError, r"RobotSpec.v_max must be in \(0, 10.0\], got 1000000.0"),
-        ({"radius": 5.0}, ValueError, r"RobotSpec.radius must be in \(0, 2.0\]"),
-        ({"w_max": 100.0}, ValueError, r"RobotSpec.w_max must be in \(0, 20.0\]"),
-        ({"radius": "0.1"}, TypeError, "RobotSpec.radius must be a real number, got '0.1'"),
+        (
+            {"v_max": 1e6},
+            ValueError,
+            r"RobotSpec.v_max must be a real number in \(0.0, 10.0\], got 1000000.0",
+        ),
+        ({"radius": 5.0}, ValueError, r"RobotSpec.radius must be a real number in \(0.0, 2.0\]"),
+        ({"w_max": 100.0}, ValueError, r"RobotSpec.w_max must be a real number in \(0.0, 20.0\]"),
+        ({"radius": "0.1"}, TypeError, "RobotSpec.radius must be a real number in .*, got '0.1'"),
         ({"v_max": True}, TypeError, "RobotSpec.v_max must be a real number"),
         ({"w_max": float("nan")}, ValueError, "RobotSpec.w_max must be finite"),
         ({"v_min": "-0.1"}, TypeError, "RobotSpec.v_min must be a real number"),
-        ({"v_min": -1.0}, ValueError, r"RobotSpec.v_min must be in \[-v_max, 0\].*got -1.0"),
+        (
+            {"v_min": -1.0},
+            ValueError,
+            r"RobotSpec.v_min must be a real number in \[-0.2, 0.0\], got -1.0",
+        ),
         ({"name": 3}, TypeError, "RobotSpec.name must be a str"),
+        (
+            {"extra_matrix": ((1.0,),), "extra_bound": (0.1,)},
+            ValueError,
+            r"extra_matrix\[0\] must hold 2",
+        ),
+        ({"extra_matrix": ((1.0, 0.0),), "extra_bound": ()}, ValueError, "equal row counts"),
+        ({"extra_matrix": 1.0}, TypeError, "RobotSpec.extra_matrix must be a sequence"),
         (
             {"extra_matrix": ((1.0, "a"),), "extra_bound": (0.1,)},
             TypeError,
-            r"RobotSpec.extra_matrix\[0\] must be a real number",
+            r"RobotSpec.extra_matrix\[0\]\[1\] must be a real number",
         ),
         (
             {"extra_matrix": ((1.0, 0.0),), "extra_bound": (-0.1,)},
             ValueError,
-            r"RobotSpec.extra_bound\[0\] must be finite and >= 0",
+            r"RobotSpec.extra_bound\[0\] must be a real number >= 0",
         ),
     ],
 )
@@ -78,6 +93,9 @@ def test_presets_cannot_be_copied_with_absurd_speeds():
         dataclasses.replace(BURGER, v_max=1e6)
     numpy_values = RobotSpec("np", np.float32(0.1), np.int64(1), np.float64(2.0))
     assert type(numpy_values.radius) is float and numpy_values.v_max == 1.0
+    rows = RobotSpec("rows", 0.1, 0.2, 2.0, extra_matrix=[[1, 0]], extra_bound=[np.float32(1)])
+    assert rows.extra_matrix == ((1.0, 0.0),) and rows.extra_bound == (1.0,)
+    assert type(rows.extra_bound[0]) is float and hash(rows)
 
 
 @given(

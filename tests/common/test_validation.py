@@ -8,12 +8,17 @@ import numpy as np
 import pytest
 
 from zcbf_gym.common.validation import (
+    as_vector,
     check_bool,
     check_choice,
     check_instance,
     check_int,
+    check_known_keys,
+    check_optional_real,
     check_real,
     check_reals,
+    check_sequence,
+    check_str,
     is_real,
 )
 
@@ -37,6 +42,10 @@ def test_real_returns_a_float_and_names_both_bounds() -> None:
         check_real("Cfg", "x", 3, low=0, high=3, high_inclusive=False)
     with pytest.raises(ValueError, match=r"^x must be a real number <= 1, got 2$"):
         check_real("", "x", 2, high=1)
+    with pytest.raises(ValueError, match=r"^x must be a real number in \(0, 2 pi\], got 7$"):
+        check_real("", "x", 7, low=0.0, high=6.3, range_text="in (0, 2 pi]")
+    with pytest.raises(TypeError, match=r"^x must be a real number in \(0, 2 pi\], got '1'$"):
+        check_real("", "x", "1", low=0.0, high=6.3, range_text="in (0, 2 pi]")
 
 
 @pytest.mark.parametrize("value", [3.0, True, "3", None, np.float64(3)])
@@ -87,3 +96,62 @@ def test_reals_checks_length_kind_and_each_entry() -> None:
 def test_is_real() -> None:
     assert is_real(1) and is_real(np.float32(1)) and is_real(10**400)
     assert not any(is_real(v) for v in (True, np.bool_(False), "1", 1j, None))
+
+
+def test_optional_real_takes_none_and_otherwise_checks_a_real() -> None:
+    assert check_optional_real("Cfg", "cap", None, low=0.0) is None
+    assert check_optional_real("Cfg", "cap", 2, low=0.0) == 2.0
+    with pytest.raises(TypeError, match=r"Cfg\.cap must be a real number >= 0.0 or None, got '2'"):
+        check_optional_real("Cfg", "cap", "2", low=0.0)
+    with pytest.raises(ValueError, match=r"Cfg\.cap must be a real number >= 0.0, got -1"):
+        check_optional_real("Cfg", "cap", -1, low=0.0)
+
+
+def test_str_refuses_other_kinds_and_an_empty_name_when_asked() -> None:
+    assert check_str("Cfg", "name", "") == ""
+    assert check_str("Cfg", "name", "cpu", empty=False) == "cpu"
+    with pytest.raises(TypeError, match=r"Cfg\.name must be a str, got 3"):
+        check_str("Cfg", "name", 3)
+    with pytest.raises(ValueError, match=r"Cfg\.name must be a non-empty str, got ''"):
+        check_str("Cfg", "name", "", empty=False)
+
+
+def test_known_keys_lists_the_unknown_and_the_known() -> None:
+    check_known_keys("Env", "lidar", {"a"}, ("a", "b"))
+    expected = r"^Env\.lidar: unknown fields \['c'\]; known: \['a', 'b'\]$"
+    with pytest.raises(ValueError, match=expected):
+        check_known_keys("Env", "lidar", ["c", "a"], ("b", "a"), what="fields")
+
+
+@pytest.mark.parametrize(
+    "value",
+    [[0.5 + 1j, 0.0], ["0.5", "0.1"], [True, False], np.array([0.1, 0.2], dtype=object), None],
+)
+def test_non_real_vectors_are_type_errors_naming_the_argument(value) -> None:
+    # Found by tests/fuzz: these were cast to float (complex only with a ComplexWarning).
+    with pytest.raises(TypeError, match="u_nom must be a real"):
+        as_vector(value, 2, "u_nom")
+
+
+@pytest.mark.parametrize(
+    ("value", "match"), [([1.0], "shape"), ([np.nan, 0], "finite"), ([[1.0], [1.0, 2.0]], "shape")]
+)
+def test_bad_shapes_and_non_finite_entries_are_value_errors(value, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        as_vector(value, 2, "u_nom")
+
+
+def test_real_vectors_become_float64_copies() -> None:
+    source = np.array([1, 2], dtype=np.int32)
+    vector = as_vector(source, 2, "goal")
+    assert vector.dtype == np.float64 and vector.tolist() == [1.0, 2.0]
+
+
+def test_sequence_takes_lists_tuples_and_arrays_and_counts_the_entries() -> None:
+    assert check_sequence("Cfg", "rows", [1, 2], min_len=2) == (1, 2)
+    assert len(check_sequence("Cfg", "rows", np.zeros((3, 2)))) == 3
+    for value in ("ab", 3, None, np.float64(1.0), np.array(1.0), {1, 2}):
+        with pytest.raises(TypeError, match=r"Cfg\.rows must be a sequence"):
+            check_sequence("Cfg", "rows", value)
+    with pytest.raises(ValueError, match=r"Cfg\.rows needs at least 1 entries, got 0"):
+        check_sequence("Cfg", "rows", (), min_len=1)

@@ -57,7 +57,7 @@ def test_ignoring_the_mount_puts_the_obstacle_in_the_wrong_place() -> None:
 
 @pytest.mark.parametrize(
     ("mount", "error"),
-    [((0.0, 0.0), TypeError), ("abc", TypeError), ((0.0, True, 0.0), TypeError),
+    [((0.0, 0.0), ValueError), ("abc", TypeError), ((0.0, True, 0.0), TypeError),
      ((3.0, 0.0, 0.0), ValueError), ((0.0, 0.0, math.nan), ValueError)],
 )  # fmt: skip
 def test_bad_mounts_are_refused(mount: object, error: type) -> None:

@@ -41,7 +41,6 @@ CROWDED = GeneratorConfig(n_static=20, n_dynamic=5, n_goals=3)
     [
         (dict(arena_size=(0.0, 5.0)), "arena_size"),
         (dict(n_static=-1), "n_static"),
-        (dict(n_dynamic=1.5), "n_dynamic"),
         (dict(n_goals=0), "n_goals"),
         (dict(shape_mix=(0, 0, 0)), "shape_mix"),
         (dict(shape_mix=(1, -1, 1)), "shape_mix"),
@@ -256,21 +255,27 @@ def test_gap_field_shortcuts_agree_with_pymunk(seed):
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [
-        (dict(arena_size=(10,)), ValueError, r"arena_size must have 2 entries, got 1"),
-        (dict(arena_size=10.0), TypeError, r"arena_size must be a pair of numbers"),
-        (dict(arena_size=("10", 10)), TypeError, r"arena_size entries must be numbers"),
+        (dict(arena_size=(10,)), ValueError, r"arena_size must hold 2 real numbers, got \(10,\)"),
+        (dict(arena_size=10.0), TypeError, r"arena_size must be a sequence of 2 real numbers"),
+        (dict(arena_size=("10", 10)), TypeError, r"arena_size\[0\] must be a real number"),
         (dict(arena_size=(0.3, 0.3)), ValueError, r"arena_size \(0.3, 0.3\) m must exceed 2 \("),
         (dict(arena_size=(1.0, 1.0)), ValueError, r"arena_size .* must exceed 2 min_gap"),
-        (dict(arena_size=(1000, 1000)), ValueError, r"arena_size must be .* in \(0, 100.0\]"),
+        (
+            dict(arena_size=(1000, 1000)),
+            ValueError,
+            r"arena_size\[0\] must be .* in \(0.0, 100.0\]",
+        ),
         (dict(grid_resolution=1e-4), ValueError, r"grid_resolution 0.0001 m .* at most 4000000"),
+        (dict(n_dynamic=1.5), TypeError, r"n_dynamic must be an int in \[0, 1000\]"),
+        (dict(n_goals=True), TypeError, r"n_goals must be an int"),
         (dict(n_static=10**12), ValueError, r"n_static must be an int in \[0, 1000\]"),
         (dict(n_static=900, n_dynamic=900), ValueError, r"n_static \+ n_dynamic must be <= 1000"),
         (dict(n_goals=10**6), ValueError, r"n_goals must be an int in \[1, 100\]"),
         (dict(max_attempts=10**9), ValueError, r"max_attempts must be an int in \[1, 10000\]"),
         (dict(speed_range=(100, 200)), ValueError, r"speed_range must satisfy .* <= 5.0"),
-        (dict(size_range=(0.2,)), ValueError, r"size_range must have 2 entries"),
+        (dict(size_range=(0.2,)), ValueError, r"size_range must hold 2 real numbers"),
         (dict(min_goal_distance=50.0), ValueError, r"min_goal_distance must be < 13.7"),
-        (dict(min_gap="0.6"), TypeError, r"min_gap must be a number"),
+        (dict(min_gap="0.6"), TypeError, r"min_gap must be a real number >= 0"),
     ],
 )
 def test_garbage_configs_are_refused_up_front(kwargs, error, message):

@@ -16,14 +16,26 @@ from zcbf_gym.envs.navigation import NavigationEnv
         (
             {"noise_std": 1e6},
             ValueError,
-            r"noise_std must be in \[0, 0.1 range_max\] = \[0, 0.35\]",
+            r"noise_std must be a real number in \[0, 0.1 range_max\] = \[0, 0.35\]",
         ),
-        ({"num_beams": 10**6}, ValueError, r"num_beams must be in \[1, 10000\], got 1000000"),
-        ({"angle_min": 1e12}, ValueError, r"angle_min must be in \[-2 pi, 2 pi\]"),
-        ({"angle_min": -7.0}, ValueError, r"angle_min must be in \[-2 pi, 2 pi\]"),
+        (
+            {"num_beams": 10**6},
+            ValueError,
+            r"num_beams must be an int in \[1, 10000\], got 1000000",
+        ),
+        ({"angle_min": 1e12}, ValueError, r"angle_min must be a real number in \[-2 pi, 2 pi\]"),
+        ({"angle_min": -7.0}, ValueError, r"angle_min must be a real number in \[-2 pi, 2 pi\]"),
         ({"angle_min": "0"}, TypeError, "angle_min must be a real number"),
-        ({"range_max": 1e9}, ValueError, r"range_max must be in \(range_min, 100.0\]"),
-        ({"range_max": 0.1}, ValueError, r"range_max must be in \(range_min, 100.0\]"),
+        (
+            {"range_max": 1e9},
+            ValueError,
+            r"range_max must be a real number in \(range_min, 100.0\]",
+        ),
+        (
+            {"range_max": 0.1},
+            ValueError,
+            r"range_max must be a real number in \(range_min, 100.0\]",
+        ),
     ],
 )
 def test_garbage_is_refused_naming_the_field_and_range(kwargs, error, message) -> None:

@@ -222,7 +222,7 @@ def test_cap_among_equal_misses_drops_the_youngest_and_never_a_seen_track(
 
 
 def test_max_tracks_must_be_positive() -> None:
-    with pytest.raises(ValueError, match="max_tracks must be >= 1"):
+    with pytest.raises(ValueError, match=r"max_tracks must be an int in \[1, "):
         PerceptionConfig(max_tracks=0)
     with pytest.raises(TypeError, match="max_tracks must be an int"):
         PerceptionConfig(max_tracks=12.5)

@@ -3,25 +3,14 @@
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from zcbf_gym.common.reals import as_float
+from zcbf_gym.common.validation import check_real, check_reals, check_sequence, check_str
 
 SPEC_LIMITS: dict[str, float] = {"radius": 2.0, "v_max": 10.0, "w_max": 20.0}
 """Upper bounds of :class:`RobotSpec`'s radius [m], v_max [m/s] and w_max [rad/s]."""
-
-
-def _real(name: str, value: object) -> float:
-    """``value`` as a finite float, or a TypeError/ValueError naming ``RobotSpec.<name>``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise TypeError(f"RobotSpec.{name} must be a real number, got {value!r}")
-    result = as_float(value)
-    if not math.isfinite(result):
-        raise ValueError(f"RobotSpec.{name} must be finite, got {result}")
-    return result
 
 
 @dataclass(frozen=True)
@@ -58,31 +47,29 @@ class RobotSpec:
     extra_bound: tuple[float, ...] = field(default=())
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str):
-            raise TypeError(f"RobotSpec.name must be a str, got {self.name!r}")
+        check_str("RobotSpec", "name", self.name)
         for name, upper in SPEC_LIMITS.items():
-            value = _real(name, getattr(self, name))
-            if not 0.0 < value <= upper:
-                raise ValueError(f"RobotSpec.{name} must be in (0, {upper}], got {value}")
-            object.__setattr__(self, name, value)
-        v_min = -self.v_max if self.v_min is None else _real("v_min", self.v_min)
-        if not (-self.v_max <= v_min <= 0.0):
-            raise ValueError(
-                f"RobotSpec.v_min must be in [-v_max, 0] = [{-self.v_max}, 0], got {v_min}"
+            value = check_real(
+                "RobotSpec", name, getattr(self, name), low=0.0, high=upper, low_inclusive=False
             )
-        object.__setattr__(self, "v_min", float(v_min))
-        if len(self.extra_matrix) != len(self.extra_bound):
+            object.__setattr__(self, name, value)
+        v_min = -self.v_max if self.v_min is None else self.v_min
+        v_min = check_real("RobotSpec", "v_min", v_min, low=-self.v_max, high=0.0)
+        object.__setattr__(self, "v_min", v_min)
+        rows = check_sequence("RobotSpec", "extra_matrix", self.extra_matrix)
+        bounds = check_sequence("RobotSpec", "extra_bound", self.extra_bound)
+        if len(rows) != len(bounds):
             raise ValueError("RobotSpec.extra_matrix and extra_bound need equal row counts")
-        if any(len(row) != 2 for row in self.extra_matrix):
-            raise ValueError("RobotSpec.extra_matrix rows must have 2 entries (v, w)")
-        for i, row in enumerate(self.extra_matrix):
-            for value in row:
-                _real(f"extra_matrix[{i}]", value)
-        for i, bound in enumerate(self.extra_bound):
-            if _real(f"extra_bound[{i}]", bound) < 0:
-                raise ValueError(
-                    f"RobotSpec.extra_bound[{i}] must be finite and >= 0 (u = 0 in U), got {bound}"
-                )
+        matrix = tuple(
+            check_reals("RobotSpec", f"extra_matrix[{i}]", row, 2)  # (v, w)
+            for i, row in enumerate(rows)
+        )
+        # u = 0 must be in U, so that braking is always admissible.
+        bound = tuple(
+            check_real("RobotSpec", f"extra_bound[{i}]", b, low=0.0) for i, b in enumerate(bounds)
+        )
+        object.__setattr__(self, "extra_matrix", matrix)
+        object.__setattr__(self, "extra_bound", bound)
 
     @property
     def input_set(self) -> tuple[np.ndarray, np.ndarray]:

@@ -25,19 +25,24 @@ of floats for fixed-length sequences), so a frozen dataclass stores what it chec
 from __future__ import annotations
 
 import numbers
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Iterable, Sequence
 
 import numpy as np
 
 from zcbf_gym.common.reals import as_float, is_finite
 
 __all__ = [
+    "as_vector",
     "check_bool",
     "check_choice",
     "check_instance",
     "check_int",
+    "check_known_keys",
+    "check_optional_real",
     "check_real",
     "check_reals",
+    "check_sequence",
+    "check_str",
     "field_name",
     "is_real",
 ]
@@ -92,15 +97,22 @@ def check_real(
     high: float | None = None,
     low_inclusive: bool = True,
     high_inclusive: bool = True,
+    range_text: str | None = None,
 ) -> float:
     """``value`` as a finite ``float`` within the bounds (None: unbounded on that side).
+
+    ``range_text`` replaces the generated description of the bounds in the messages where
+    a bound is derived and its origin says more than its digits, e.g. ``"in (0, 2 pi]
+    [rad]"`` or ``"in [0, 0.1 range_max] = [0, 0.35] [m]"``.
 
     Raises:
         TypeError: not a real number (``bool`` included).
         ValueError: NaN, inf (an int beyond the float range counts as inf) or out of range.
     """
     where = field_name(owner, name)
-    allowed = "a real number" + _range_text(low, high, low_inclusive, high_inclusive)
+    if range_text is None:
+        range_text = _range_text(low, high, low_inclusive, high_inclusive).strip()
+    allowed = f"a real number {range_text}".rstrip()
     if not is_real(value):
         raise TypeError(f"{where} must be {allowed}, got {value!r}")
     if not is_finite(value):
@@ -109,6 +121,33 @@ def check_real(
     if not _in_range(number, low, high, low_inclusive, high_inclusive):
         raise ValueError(f"{where} must be {allowed}, got {value!r}")
     return number
+
+
+def check_optional_real(
+    owner: str,
+    name: str,
+    value: object,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+) -> float | None:
+    """None if ``value`` is None, else :func:`check_real` (the message allows None too)."""
+    if value is None:
+        return None
+    if not is_real(value):
+        allowed = "a real number" + _range_text(low, high, low_inclusive, high_inclusive)
+        raise TypeError(f"{field_name(owner, name)} must be {allowed} or None, got {value!r}")
+    return check_real(
+        owner,
+        name,
+        value,
+        low=low,
+        high=high,
+        low_inclusive=low_inclusive,
+        high_inclusive=high_inclusive,
+    )
 
 
 def check_int(
@@ -138,6 +177,17 @@ def check_bool(owner: str, name: str, value: object) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise TypeError(f"{field_name(owner, name)} must be a bool, got {value!r}")
     return bool(value)
+
+
+def check_str(owner: str, name: str, value: object, *, empty: bool = True) -> str:
+    """``value`` if it is a ``str``: TypeError otherwise, ValueError if empty and not ``empty``."""
+    where = field_name(owner, name)
+    allowed = "a str" if empty else "a non-empty str"
+    if not isinstance(value, str):
+        raise TypeError(f"{where} must be {allowed}, got {value!r}")
+    if not (empty or value):
+        raise ValueError(f"{where} must be {allowed}, got {value!r}")
+    return value
 
 
 def check_choice(owner: str, name: str, value: object, choices: Collection[str]) -> str:
@@ -193,6 +243,23 @@ def check_reals(
     )
 
 
+def check_sequence(owner: str, name: str, value: object, *, min_len: int = 0) -> tuple:
+    """``value`` (a sequence or an array, not a string) as a tuple of its entries.
+
+    Raises:
+        TypeError: not a sequence or array (a string included).
+        ValueError: fewer than ``min_len`` entries.
+    """
+    where = field_name(owner, name)
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+        raise TypeError(f"{where} must be a sequence, got {value!r}")
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        raise TypeError(f"{where} must be a sequence, got a 0-d array {value!r}")
+    if len(value) < min_len:
+        raise ValueError(f"{where} needs at least {min_len} entries, got {len(value)}")
+    return tuple(value)
+
+
 def check_instance(
     owner: str,
     name: str,
@@ -211,3 +278,41 @@ def check_instance(
             f"{field_name(owner, name)} must be a {names}, got {type(value).__name__} {value!r}"
         )
     return value
+
+
+def check_known_keys(
+    owner: str, name: str, given: Iterable[str], known: Collection[str], what: str = "keys"
+) -> None:
+    """ValueError ``"<owner>.<name>: unknown <what> [...]; known: [...]"`` for keys (of a
+    mapping of settings) that are not among ``known``; nothing when all are."""
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise ValueError(
+            f"{field_name(owner, name)}: unknown {what} {unknown}; known: {sorted(known)}"
+        )
+
+
+def as_vector(value: object, size: int, name: str) -> np.ndarray:
+    """``value`` as a finite float64 array of shape ``(size,)``: a run-time array argument.
+
+    TypeError for strings, booleans, complex numbers and objects: ``np.asarray(value,
+    dtype=float)`` alone would parse ``["0.5", "0"]`` and drop an imaginary part with only
+    a ComplexWarning, so a caller's bug would drive the robot (as in
+    :func:`zcbf_gym.common.actions.validate_action`). ValueError for a shape other than
+    ``(size,)`` (ragged nested lists included) or a NaN/inf entry.
+    """
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:  # ragged nested lists
+        raise ValueError(f"{name} must be a float array of shape ({size},)") from error
+    if array.dtype.kind not in "iuf":
+        raise TypeError(
+            f"{name} must be a real (int or float) array of shape ({size},), got dtype "
+            f"{array.dtype} {value!r}"
+        )
+    array = array.astype(np.float64)
+    if array.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array}")
+    return array

@@ -6,12 +6,16 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from zcbf_gym.common.reals import is_finite
+from zcbf_gym.common.validation import (
+    check_bool,
+    check_choice,
+    check_instance,
+    check_int,
+    check_real,
+    check_reals,
+)
 from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
-from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
 from zcbf_gym.perception.config import BACKENDS, PerceptionConfig
 
@@ -31,6 +35,28 @@ INT_RANGES: dict[str, tuple[int, int]] = {
 (defaults 16, 4000, 8, 36) and refuse typos: the QP is allocated with ``max_active`` rows
 and the backup MPC compiled with ``mpc_max_obstacles`` slots when the filter is built, and
 OSQP's iteration limit is a C int."""
+
+REAL_LOWS: dict[str, tuple[float, bool]] = {
+    "buffer_margin": (0.0, True),
+    "buffer_width": (0.0, False),
+    "safe_distance": (0.0, True),
+    "lookahead": (0.0, False),
+    "gamma": (0.0, False),
+    "qp_eps_abs": (0.0, False),
+    "qp_eps_rel": (0.0, False),
+    "feasibility_tolerance": (0.0, False),
+    "stuck_distance": (0.0, False),
+    "stuck_tolerance": (0.0, False),
+    "stuck_skip_time": (0.0, True),
+    "backup_min_time": (0.0, True),
+    "backup_hold_time": (0.0, False),
+    "override_tolerance": (0.0, False),
+    "detour_reach": (0.0, False),
+    "backup_retry_time": (0.0, False),
+    "backup_retry_max": (0.0, False),
+    "max_scan_age": (0.0, False),
+}
+"""``(low, inclusive)`` of FilterConfig's real fields: all finite, ``>= low`` or ``> low``."""
 
 
 @dataclass(frozen=True)
@@ -157,87 +183,47 @@ class FilterConfig:
     sensor_mount: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.perception, PerceptionConfig):
-            raise TypeError("FilterConfig.perception must be a PerceptionConfig")
+        check_instance("FilterConfig", "perception", self.perception, PerceptionConfig)
         if self.backend is None:
             object.__setattr__(self, "backend", self.perception.backend)
-        elif self.backend not in BACKENDS:
-            raise ValueError(
-                f"FilterConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
-            )
-        elif self.backend != self.perception.backend:
+        elif check_choice("FilterConfig", "backend", self.backend, BACKENDS) != (
+            self.perception.backend
+        ):
             perception = dataclasses.replace(self.perception, backend=self.backend)
             object.__setattr__(self, "perception", perception)
+        check_instance("FilterConfig", "mpc", self.mpc, MPCConfig, allow_none=True)
         if self.mpc is None:
             backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE)
             object.__setattr__(self, "mpc", backup)
-        if not isinstance(self.mpc, MPCConfig):
-            raise TypeError("FilterConfig.mpc must be an MPCConfig or None")
         if self.mpc.backend != self.backend:
             object.__setattr__(self, "mpc", dataclasses.replace(self.mpc, backend=self.backend))
-        rules = {
-            "buffer_margin": (0.0, True),
-            "buffer_width": (0.0, False),
-            "safe_distance": (0.0, True),
-            "lookahead": (0.0, False),
-            "gamma": (0.0, False),
-            "qp_eps_abs": (0.0, False),
-            "qp_eps_rel": (0.0, False),
-            "feasibility_tolerance": (0.0, False),
-            "stuck_distance": (0.0, False),
-            "stuck_tolerance": (0.0, False),
-            "stuck_skip_time": (0.0, True),
-            "backup_min_time": (0.0, True),
-            "backup_hold_time": (0.0, False),
-            "override_tolerance": (0.0, False),
-            "detour_reach": (0.0, False),
-            "backup_retry_time": (0.0, False),
-            "backup_retry_max": (0.0, False),
-            "max_scan_age": (0.0, False),
-        }
-        for name, (low, inclusive) in rules.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(f"FilterConfig.{name} must be a float, got {value!r}")
-            ok = is_finite(value) and (value >= low if inclusive else value > low)
-            if not ok:
-                bound = ">=" if inclusive else ">"
-                raise ValueError(
-                    f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
-                )
-            object.__setattr__(self, name, float(value))
+        for name, (low, inclusive) in REAL_LOWS.items():
+            value = check_real(
+                "FilterConfig", name, getattr(self, name), low=low, low_inclusive=inclusive
+            )
+            object.__setattr__(self, name, value)
         for name, (low, high) in INT_RANGES.items():
-            require_int("FilterConfig", name, getattr(self, name), low, high)
+            value = check_int("FilterConfig", name, getattr(self, name), low=low, high=high)
+            object.__setattr__(self, name, value)
         if self.backup_retry_max < self.backup_retry_time:
             raise ValueError(
                 f"FilterConfig.backup_retry_max must be >= backup_retry_time "
                 f"({self.backup_retry_time}), got {self.backup_retry_max}"
             )
-        jump = tuple(self.max_pose_jump)
-        numbers = all(isinstance(j, (int, float)) and not isinstance(j, bool) for j in jump)
-        if len(jump) != 2 or not numbers or not all(is_finite(j) and j > 0 for j in jump):
-            raise ValueError(
-                f"FilterConfig.max_pose_jump must be two finite values > 0 (m, rad), got {jump}"
+        for name in ("max_pose_jump", "input_weights"):
+            value = check_reals(
+                "FilterConfig", name, getattr(self, name), 2, low=0.0, low_inclusive=False
             )
-        object.__setattr__(self, "max_pose_jump", (float(jump[0]), float(jump[1])))
-        if self.blend_profile not in BLEND_PROFILES:
-            raise ValueError(
-                f"FilterConfig.blend_profile must be one of {BLEND_PROFILES}, "
-                f"got {self.blend_profile!r}"
-            )
+            object.__setattr__(self, name, value)
+        check_choice("FilterConfig", "blend_profile", self.blend_profile, BLEND_PROFILES)
         if self.distance_model not in DISTANCE_MODELS:
             raise ValueError(
                 f"FilterConfig.distance_model must be one of {DISTANCE_MODELS}, "
                 f"got {self.distance_model!r}"
             )
-        weights = tuple(self.input_weights)
-        if len(weights) != 2 or not all(is_finite(w) and w > 0 for w in weights):
-            raise ValueError(
-                f"FilterConfig.input_weights must be two finite values > 0, got {weights}"
-            )
-        object.__setattr__(self, "input_weights", (float(weights[0]), float(weights[1])))
-        if not isinstance(self.qp_polish, bool):
-            raise TypeError("FilterConfig.qp_polish must be a bool")
+        object.__setattr__(
+            self, "qp_polish", check_bool("FilterConfig", "qp_polish", self.qp_polish)
+        )
         self._validate_mount()
 
     def body_clearance(self, robot_radius: float) -> float:
@@ -266,19 +252,10 @@ class FilterConfig:
         return self.buffer_margin, self.buffer_margin + self.buffer_width
 
     def _validate_mount(self) -> None:
-        mount = self.sensor_mount
-        if not isinstance(mount, (tuple, list, np.ndarray)) or len(mount) != 3:
-            raise TypeError(
-                f"FilterConfig.sensor_mount must be (x [m], y [m], yaw [rad]), got {mount!r}"
-            )
-        if any(isinstance(v, bool) or not isinstance(v, (int, float, np.number)) for v in mount):
-            raise TypeError(f"FilterConfig.sensor_mount must hold real numbers, got {mount!r}")
-        if not all(is_finite(v) for v in mount):
-            raise ValueError(f"FilterConfig.sensor_mount must be finite, got {mount!r}")
-        x, y, yaw = (float(v) for v in mount)
+        x, y, yaw = check_reals("FilterConfig", "sensor_mount", self.sensor_mount, 3)
         if math.hypot(x, y) > MAX_MOUNT_OFFSET:
             raise ValueError(
                 "FilterConfig.sensor_mount must have its translation within "
-                f"{MAX_MOUNT_OFFSET} m of the robot centre, got {mount!r}"
+                f"{MAX_MOUNT_OFFSET} m of the robot centre, got {self.sensor_mount!r}"
             )
         object.__setattr__(self, "sensor_mount", (x, y, yaw))

@@ -54,6 +54,7 @@ import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import as_vector, check_real
 from zcbf_gym.control.backup_inputs import BackupBackoff, BackupProblem, solve_backup
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
@@ -76,7 +77,6 @@ from zcbf_gym.control.filter_diagnostics import (
 )
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 from zcbf_gym.control.sensor_faults import SensorMonitor, tracks_at
-from zcbf_gym.control.validation import as_vector, check_time
 from zcbf_gym.control.zones import StuckDetector, activate_zones
 from zcbf_gym.perception.types import PerceptionResult
 
@@ -240,15 +240,15 @@ class SafetyFilter:
                 ``time`` and not later; defaults to ``time``.
 
         Raises:
-            TypeError: ``scan`` is not a LaserScan or None, or a vector holds strings,
-                booleans, complex numbers or objects.
+            TypeError: ``scan`` is not a LaserScan or None, a vector holds strings,
+                booleans, complex numbers or objects, or a time is not a real number.
             ValueError: bad shapes, non-finite values, or time going backwards.
         """
         start = _time.perf_counter()
         if scan is not None and not isinstance(scan, LaserScan):
             raise TypeError(f"scan must be a LaserScan or None, got {type(scan).__name__}")
         scan_time = time if scan_time is None else scan_time
-        check_time("scan_time", scan_time)
+        check_real("", "scan_time", scan_time)
         if scan_time > time:
             raise ValueError(f"scan_time must not be later than time ({time}), got {scan_time}")
         u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
@@ -307,7 +307,7 @@ class SafetyFilter:
     ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
         u_nom = as_vector(u_nom, 2, "u_nom")
         pose = as_vector(pose, 3, "pose")
-        check_time("time", time)
+        check_real("", "time", time)
         if self._last_time is not None and time < self._last_time:
             raise ValueError(
                 f"time must not go backwards ({time} < {self._last_time}); call reset() first"

@@ -28,9 +28,26 @@ from sklearn.kernel_approximation import RBFSampler
 from sklearn.linear_model import SGDRegressor
 
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.control.validation import require_int
+from zcbf_gym.common.validation import check_choice, check_int, check_real
 
 CONTROLLERS = ("nmpc", "qp")
+REAL_LOWS: dict[str, tuple[float, bool]] = {
+    **{
+        name: (0.0, False)
+        for name in (
+            "length_scale",
+            "unsafe_depth",
+            "label_cap",
+            "learning_rate",
+            "lookahead",
+            "gamma",
+            "dt",
+            "position_weight",
+        )
+    },
+    **{name: (0.0, True) for name in ("terminal_weight", "input_rate_weight", "safe_distance")},
+}
+"""``(low, inclusive)`` of LearnedCBFConfig's real fields: all finite, ``>= low`` or ``> low``."""
 
 
 @dataclass(frozen=True)
@@ -99,33 +116,28 @@ class LearnedCBFConfig:
             "max_iterations": 1,
         }
         for name, low in ints.items():
-            require_int("LearnedCBFConfig", name, getattr(self, name), low)
+            value = check_int("LearnedCBFConfig", name, getattr(self, name), low=low)
+            object.__setattr__(self, name, value)
         if self.memory_size < self.batch_size:
             raise ValueError(
                 f"LearnedCBFConfig.memory_size ({self.memory_size}) must be >= batch_size "
                 f"({self.batch_size})"
             )
-        if self.controller not in CONTROLLERS:
-            raise ValueError(
-                f"LearnedCBFConfig.controller must be one of {CONTROLLERS}, got {self.controller!r}"
+        check_choice("LearnedCBFConfig", "controller", self.controller, CONTROLLERS)
+        for name, (low, inclusive) in REAL_LOWS.items():
+            value = check_real(
+                "LearnedCBFConfig", name, getattr(self, name), low=low, low_inclusive=inclusive
             )
-        if not (0.0 < self.dcbf_decay <= 1.0):
-            raise ValueError(
-                f"LearnedCBFConfig.dcbf_decay must be in (0, 1], got {self.dcbf_decay}"
-            )
-        for name in ("terminal_weight", "input_rate_weight"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"LearnedCBFConfig.{name} must be finite and >= 0, got {value}")
-        for name in ("length_scale", "unsafe_depth", "label_cap", "learning_rate", "lookahead",
-                     "gamma", "dt", "position_weight"):  # fmt: skip
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"LearnedCBFConfig.{name} must be finite and > 0, got {value!r}")
-        if not (math.isfinite(self.safe_distance) and self.safe_distance >= 0):
-            raise ValueError(
-                f"LearnedCBFConfig.safe_distance must be finite and >= 0, got {self.safe_distance}"
-            )
+            object.__setattr__(self, name, value)
+        decay = check_real(
+            "LearnedCBFConfig",
+            "dcbf_decay",
+            self.dcbf_decay,
+            low=0.0,
+            high=1.0,
+            low_inclusive=False,
+        )
+        object.__setattr__(self, "dcbf_decay", decay)
 
 
 class LearnedBarrier:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import as_vector
 from zcbf_gym.control.mpc_config import (
     ELLIPSE_SIZE,
     INPUT_SIZE,
@@ -28,7 +29,6 @@ from zcbf_gym.control.mpc_config import (
 )
 from zcbf_gym.control.mpc_model import ellipse_barrier, unicycle_transition
 from zcbf_gym.control.mpc_problem import _RecedingHorizonProblem
-from zcbf_gym.control.validation import as_vector
 
 __all__ = [
     "ELLIPSE_SIZE",

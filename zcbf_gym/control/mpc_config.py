@@ -12,10 +12,22 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from zcbf_gym.common.validation import check_bool, check_choice, check_int, check_real, check_str
+
 SOLVERS = ("fatrop", "ipopt", "sqpmethod")
 STATE_SIZE = 5  # (x, y, theta, v_prev, w_prev)
 INPUT_SIZE = 2
 ELLIPSE_SIZE = 5  # (x_c, y_c, a, b, theta_ob)
+NON_NEGATIVE_WEIGHTS = (
+    "position_weight",
+    "heading_weight",
+    "terminal_weight",
+    "input_weight",
+    "input_rate_weight",
+    "reverse_weight",
+    "lookahead",
+)
+"""MPCConfig's fields that are finite and >= 0 (the weights, and the look-ahead [m])."""
 
 
 @dataclass(frozen=True)
@@ -76,31 +88,22 @@ class MPCConfig:
 
     def __post_init__(self) -> None:
         for name in ("horizon", "max_iterations"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"MPCConfig.{name} must be an int >= 1, got {value!r}")
-        for name in ("dt", "tolerance", "reference_weight"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"MPCConfig.{name} must be finite and > 0, got {value}")
-        for name in (
-            "position_weight",
-            "heading_weight",
-            "terminal_weight",
-            "input_weight",
-            "input_rate_weight",
-            "reverse_weight",
-            "lookahead",
-        ):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"MPCConfig.{name} must be finite and >= 0, got {value}")
-        if not (0.0 < self.dcbf_decay <= 1.0):
-            raise ValueError(f"MPCConfig.dcbf_decay must be in (0, 1], got {self.dcbf_decay}")
-        if self.backend not in ("numba", "numpy"):
-            raise ValueError(f"MPCConfig.backend must be 'numba' or 'numpy', got {self.backend!r}")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"MPCConfig.solver must be one of {SOLVERS}, got {self.solver!r}")
+            object.__setattr__(self, name, check_int("MPCConfig", name, getattr(self, name), low=1))
+        bounds = {name: (0.0, False) for name in ("dt", "tolerance", "reference_weight")}
+        bounds.update((name, (0.0, True)) for name in NON_NEGATIVE_WEIGHTS)
+        for name, (low, inclusive) in bounds.items():
+            value = check_real(
+                "MPCConfig", name, getattr(self, name), low=low, low_inclusive=inclusive
+            )
+            object.__setattr__(self, name, value)
+        decay = check_real(
+            "MPCConfig", "dcbf_decay", self.dcbf_decay, low=0.0, high=1.0, low_inclusive=False
+        )
+        object.__setattr__(self, "dcbf_decay", decay)
+        check_choice("MPCConfig", "backend", self.backend, ("numba", "numpy"))
+        check_choice("MPCConfig", "solver", self.solver, SOLVERS)
+        check_str("MPCConfig", "qp_solver", self.qp_solver)
+        object.__setattr__(self, "jit", check_bool("MPCConfig", "jit", self.jit))
         if self.solver == "fatrop" and not ca.has_nlpsol("fatrop"):
             raise ValueError("MPCConfig.solver 'fatrop' is not available in this CasADi build")
         if self.solver == "sqpmethod" and not ca.has_conic(self.qp_solver):

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import as_vector, check_int
 from zcbf_gym.control.mpc_config import (
     ELLIPSE_SIZE,
     INPUT_SIZE,
@@ -25,7 +26,6 @@ from zcbf_gym.control.mpc_config import (
 )
 from zcbf_gym.control.mpc_guess import clear_of_obstacles, goal_cost, pursuit_plan, rollout
 from zcbf_gym.control.mpc_model import build_nlp, solver_options
-from zcbf_gym.control.validation import as_vector
 
 logger = logging.getLogger(__name__)
 
@@ -60,9 +60,8 @@ class _RecedingHorizonProblem:
     """
 
     def __init__(self, robot: RobotSpec, config: MPCConfig, max_obstacles: int) -> None:
-        if not isinstance(max_obstacles, (int, np.integer)) or max_obstacles < 0:
-            raise ValueError(f"max_obstacles must be an int >= 0, got {max_obstacles!r}")
-        self.robot, self.config, self.max_obstacles = robot, config, int(max_obstacles)
+        max_obstacles = check_int("", "max_obstacles", max_obstacles, low=0)
+        self.robot, self.config, self.max_obstacles = robot, config, max_obstacles
         A, b = robot.input_set
         self._extra_A, self._extra_b = A[4:], b[4:]  # the box rows become variable bounds
         n, m = config.horizon, self.max_obstacles

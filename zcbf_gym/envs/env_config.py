@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-import numpy as np
-
 from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
-from zcbf_gym.common.reals import as_float, is_finite
+from zcbf_gym.common.validation import check_choice, check_instance, check_known_keys, check_real
 from zcbf_gym.envs.generator import GeneratorConfig
 
 ENV_ARGUMENTS = frozenset(
@@ -56,21 +53,13 @@ class RewardConfig:
 
     def __post_init__(self) -> None:
         for item in fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise TypeError(f"RewardConfig.{item.name} must be a number, got {value!r}")
-            if not is_finite(value) or value < 0:
-                raise ValueError(f"RewardConfig.{item.name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, item.name, float(value))
+            value = check_real("RewardConfig", item.name, getattr(self, item.name), low=0.0)
+            object.__setattr__(self, item.name, value)
 
 
-def positive_arg(name: str, value: Any, upper: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-        raise TypeError(f"NavigationEnv {name} must be a number, got {value!r}")
-    value = as_float(value)
-    if not (0.0 < value <= upper):
-        raise ValueError(f"NavigationEnv {name} must be in (0, {upper}], got {value}")
-    return value
+def positive_arg(name: str, value: Any, upper: float) -> float:
+    """``NavigationEnv``'s argument ``name`` as a float in ``(0, upper]``."""
+    return check_real("NavigationEnv", name, value, low=0.0, high=upper, low_inclusive=False)
 
 
 def dataclass_arg(name: str, value: Any, cls: type) -> Any:
@@ -79,26 +68,17 @@ def dataclass_arg(name: str, value: Any, cls: type) -> Any:
         return cls()
     if isinstance(value, cls):
         return value
-    if isinstance(value, Mapping):
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(value) - known)
-        if unknown:
-            raise ValueError(
-                f"NavigationEnv {name}: unknown {cls.__name__} fields {unknown}; "
-                f"known: {sorted(known)}"
-            )
-        return cls(**value)
-    raise TypeError(f"NavigationEnv {name} must be a {cls.__name__}, a dict or None, got {value!r}")
+    check_instance("NavigationEnv", name, value, (cls, Mapping))
+    known = {f.name for f in fields(cls)}
+    check_known_keys("NavigationEnv", name, value, known, what=f"{cls.__name__} fields")
+    return cls(**value)
 
 
 def robot_arg(robot: Any) -> RobotSpec:
     if isinstance(robot, RobotSpec):
         return robot
-    if isinstance(robot, str) and robot in ROBOT_PRESETS:
-        return ROBOT_PRESETS[robot]
-    raise ValueError(
-        f"NavigationEnv robot must be a RobotSpec or one of {sorted(ROBOT_PRESETS)}, got {robot!r}"
-    )
+    check_instance("NavigationEnv", "robot", robot, (RobotSpec, str))
+    return ROBOT_PRESETS[check_choice("NavigationEnv", "robot", robot, sorted(ROBOT_PRESETS))]
 
 
 def generator_settings_arg(
@@ -114,20 +94,10 @@ def generator_settings_arg(
     :class:`UserWarning` names them: ``n_static=20`` with ``"paper-static-1"`` is
     almost always a mistake, yet switching to random scenarios later is legitimate.
     """
-    if generator is not None and not isinstance(generator, Mapping):
-        raise TypeError(f"NavigationEnv generator must be a dict or None, got {generator!r}")
+    check_instance("NavigationEnv", "generator", generator, Mapping, allow_none=True)
     known = {item.name for item in fields(GeneratorConfig)}
-    unknown = sorted(set(extra) - known)
-    if unknown:
-        raise ValueError(
-            f"NavigationEnv got unknown keyword arguments {unknown}; it takes "
-            f"{sorted(ENV_ARGUMENTS)} and the generator settings {sorted(known)}"
-        )
-    unknown = sorted(set(generator or {}) - known)
-    if unknown:
-        raise ValueError(
-            f"NavigationEnv generator: unknown settings {unknown}; known: {sorted(known)}"
-        )
+    check_known_keys("", "NavigationEnv", extra, known | ENV_ARGUMENTS, what="keyword arguments")
+    check_known_keys("NavigationEnv", "generator", generator or {}, known, what="settings")
     settings = {**(generator or {}), **extra}
     given = sorted(settings)
     # Random scenarios keep the start and goals clear of THIS robot's footprint.

@@ -9,14 +9,11 @@ checks of the settings, and the caps that keep a request from exhausting memory
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from zcbf_gym.common.reals import as_float
+from zcbf_gym.common.validation import check_int, check_known_keys, check_real, check_reals
 from zcbf_gym.envs.free_space import MAX_GRID_CELLS, grid_cells
 from zcbf_gym.envs.obstacle_draws import MOTION_KINDS, SHAPE_KINDS
 from zcbf_gym.envs.scenario import MAX_OBSTACLE_SPEED, Arena
@@ -24,23 +21,12 @@ from zcbf_gym.envs.scenario import MAX_OBSTACLE_SPEED, Arena
 
 def _weights(name: str, value: Any, kinds: tuple[str, ...]) -> tuple[float, ...]:
     if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(kinds))
-        if unknown:
-            raise ValueError(f"GeneratorConfig.{name}: unknown keys {unknown} (allowed: {kinds})")
+        check_known_keys("GeneratorConfig", name, value, kinds)
         value = [value.get(kind, 0.0) for kind in kinds]
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise TypeError(
-            f"GeneratorConfig.{name} must be {len(kinds)} weights {kinds}, got {value!r}"
-        )
-    if any(isinstance(w, (bool, np.bool_)) or not isinstance(w, numbers.Real) for w in value):
-        raise TypeError(f"GeneratorConfig.{name} weights must be numbers, got {value!r}")
-    weights = tuple(float(w) for w in value)
-    if len(weights) != len(kinds):
-        raise ValueError(f"GeneratorConfig.{name} needs {len(kinds)} weights {kinds}")
-    if any(not math.isfinite(w) or w < 0.0 for w in weights) or sum(weights) <= 0.0:
+    weights = check_reals("GeneratorConfig", name, value, len(kinds), low=0.0)
+    if sum(weights) <= 0.0:
         raise ValueError(
-            f"GeneratorConfig.{name} weights must be finite, >= 0, with a positive sum; "
-            f"got {weights}"
+            f"GeneratorConfig.{name} weights {kinds} must have a positive sum, got {weights}"
         )
     return weights
 
@@ -54,23 +40,8 @@ MAX_ATTEMPTS = 10_000
 """Most ``max_attempts`` / ``placement_attempts``: beyond this a config is too crowded."""
 
 
-def _pair(name: str, value: Any) -> tuple[float, float]:
-    """``value`` as two finite floats, or a TypeError/ValueError naming the field."""
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise TypeError(f"GeneratorConfig.{name} must be a pair of numbers, got {value!r}")
-    if len(value) != 2:
-        raise ValueError(f"GeneratorConfig.{name} must have 2 entries, got {len(value)}: {value!r}")
-    for entry in value:
-        if isinstance(entry, (bool, np.bool_)) or not isinstance(entry, numbers.Real):
-            raise TypeError(f"GeneratorConfig.{name} entries must be numbers, got {value!r}")
-    low, high = (float(v) for v in value)
-    if not (math.isfinite(low) and math.isfinite(high)):
-        raise ValueError(f"GeneratorConfig.{name} entries must be finite, got {value!r}")
-    return (low, high)
-
-
 def _range(name: str, value: Any, upper: float = math.inf) -> tuple[float, float]:
-    low, high = _pair(name, value)
+    low, high = check_reals("GeneratorConfig", name, value, 2)
     if not 0.0 < low <= high <= upper:
         raise ValueError(
             f"GeneratorConfig.{name} must satisfy 0 < low <= high <= {upper}, got {value}"
@@ -136,13 +107,16 @@ class GeneratorConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        width, height = _pair("arena_size", self.arena_size)
-        if not (0.0 < width <= MAX_ARENA_SIDE and 0.0 < height <= MAX_ARENA_SIDE):
-            raise ValueError(
-                f"GeneratorConfig.arena_size must be (width, height) in (0, {MAX_ARENA_SIDE}] "
-                f"[m], got {self.arena_size}"
-            )
-        set_(self, "arena_size", (width, height))
+        arena = check_reals(
+            "GeneratorConfig",
+            "arena_size",
+            self.arena_size,
+            2,
+            low=0.0,
+            high=MAX_ARENA_SIDE,
+            low_inclusive=False,
+        )
+        set_(self, "arena_size", arena)
         set_(self, "shape_mix", _weights("shape_mix", self.shape_mix, SHAPE_KINDS))
         set_(self, "motion_mix", _weights("motion_mix", self.motion_mix, MOTION_KINDS))
         set_(self, "size_range", _range("size_range", self.size_range))
@@ -155,16 +129,11 @@ class GeneratorConfig:
             ("max_attempts", 1, MAX_ATTEMPTS),
             ("placement_attempts", 1, MAX_ATTEMPTS),
         ):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, np.integer))
-                or not low <= value <= high
-            ):
-                raise ValueError(
-                    f"GeneratorConfig.{name} must be an int in [{low}, {high}], got {value!r}"
-                )
-            set_(self, name, int(value))
+            set_(
+                self,
+                name,
+                check_int("GeneratorConfig", name, getattr(self, name), low=low, high=high),
+            )
         if self.n_static + self.n_dynamic > MAX_OBSTACLES:
             raise ValueError(
                 f"GeneratorConfig.n_static + n_dynamic must be <= {MAX_OBSTACLES}, got "
@@ -177,14 +146,13 @@ class GeneratorConfig:
             ("clearance_margin", False),
             ("grid_resolution", True),
         ):
-            value = getattr(self, name)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-                raise TypeError(f"GeneratorConfig.{name} must be a number, got {value!r}")
-            value = as_float(value)
-            if not math.isfinite(value) or value < 0.0 or (strict and value == 0.0):
-                bound = "> 0" if strict else ">= 0"
-                raise ValueError(f"GeneratorConfig.{name} must be finite and {bound}, got {value}")
-            set_(self, name, value)
+            set_(
+                self,
+                name,
+                check_real(
+                    "GeneratorConfig", name, getattr(self, name), low=0.0, low_inclusive=not strict
+                ),
+            )
         self._check_sizes()
 
     def _check_sizes(self) -> None:

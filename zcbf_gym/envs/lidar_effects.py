@@ -30,41 +30,30 @@ import math
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_real, check_reals
 from zcbf_gym.envs.lidar_effect_kernels import add_range_noise, mix_pixels_kernel
 from zcbf_gym.envs.lidar_kernels import cast_rays_from, sweep_poses
 
 NO_MOUNT = (0.0, 0.0, 0.0)
 
 
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-        raise TypeError(f"LidarConfig.{name} must be a real number, got {value!r}")
-    if not math.isfinite(float(value)):
-        raise ValueError(f"LidarConfig.{name} must be finite, got {value}")
-    return float(value)
+EFFECT_BOUNDS: dict[str, dict[str, float | bool]] = {
+    "noise_per_metre": {"low": 0.0},
+    "time_increment": {"low": 0.0},
+    "scan_time": {"low": 0.0},
+    "mixed_pixel_prob": {"low": 0.0, "high": 1.0},
+    "mixed_pixel_jump": {"low": 0.0, "low_inclusive": False},
+}
+"""Bounds of the effect fields (:func:`~zcbf_gym.common.validation.check_real`)."""
 
 
 def check_effect_fields(config: object) -> None:
     """Validate (and normalise to floats) the effect fields of a ``LidarConfig``."""
-    for name in ("noise_per_metre", "time_increment", "scan_time"):
-        value = _real(name, getattr(config, name))
-        if value < 0.0:
-            raise ValueError(f"LidarConfig.{name} must be >= 0, got {value}")
+    for name, bounds in EFFECT_BOUNDS.items():
+        value = check_real("LidarConfig", name, getattr(config, name), **bounds)  # type: ignore[arg-type]
         object.__setattr__(config, name, value)
-    prob = _real("mixed_pixel_prob", config.mixed_pixel_prob)  # type: ignore[attr-defined]
-    if not 0.0 <= prob <= 1.0:
-        raise ValueError(f"LidarConfig.mixed_pixel_prob must be in [0, 1], got {prob}")
-    jump = _real("mixed_pixel_jump", config.mixed_pixel_jump)  # type: ignore[attr-defined]
-    if jump <= 0.0:
-        raise ValueError(f"LidarConfig.mixed_pixel_jump must be > 0 [m], got {jump}")
-    object.__setattr__(config, "mixed_pixel_prob", prob)
-    object.__setattr__(config, "mixed_pixel_jump", jump)
-    mount = config.mount  # type: ignore[attr-defined]
-    if not isinstance(mount, (tuple, list, np.ndarray)):
-        raise TypeError(f"LidarConfig.mount must be (x [m], y [m], yaw [rad]), got {mount!r}")
-    if len(mount) != 3:
-        raise ValueError(f"LidarConfig.mount must be (x [m], y [m], yaw [rad]), got {mount!r}")
-    object.__setattr__(config, "mount", tuple(_real("mount", v) for v in mount))
+    mount = check_reals("LidarConfig", "mount", config.mount, 3)  # type: ignore[attr-defined]
+    object.__setattr__(config, "mount", mount)
     sweep = (config.num_beams - 1) * config.time_increment  # type: ignore[attr-defined]
     if config.scan_time > 0.0 and sweep > config.scan_time * (1.0 + 1e-9):  # type: ignore
         raise ValueError(

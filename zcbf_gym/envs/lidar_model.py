@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zcbf_gym.common import LaserScan
-from zcbf_gym.common.reals import is_finite
+from zcbf_gym.common.validation import check_bool, check_choice, check_int, check_real
 from zcbf_gym.envs.lidar_effects import (
     NO_MOUNT,
     RangeEffects,
@@ -101,56 +101,66 @@ class LidarConfig:
     mount: tuple[float, float, float] = NO_MOUNT
 
     def __post_init__(self) -> None:
-        if self.backend not in LIDAR_BACKENDS:
-            raise ValueError(
-                f"LidarConfig.backend must be one of {LIDAR_BACKENDS}, got {self.backend!r}"
-            )
-        if isinstance(self.num_beams, bool) or not isinstance(self.num_beams, (int, np.integer)):
-            raise TypeError(f"LidarConfig.num_beams must be an int >= 1, got {self.num_beams!r}")
-        if not 1 <= self.num_beams <= MAX_BEAMS:
-            raise ValueError(
-                f"LidarConfig.num_beams must be in [1, {MAX_BEAMS}], got {self.num_beams}"
-            )
-        for name in ("fov", "range_min", "range_max", "noise_std", "dropout_prob"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-                raise TypeError(f"LidarConfig.{name} must be a real number, got {value!r}")
-            if not is_finite(value):
-                raise ValueError(f"LidarConfig.{name} must be finite, got {value}")
-        if not 0.0 < self.fov <= TWO_PI + 1e-12:
-            raise ValueError(f"LidarConfig.fov must be in (0, 2 pi] [rad], got {self.fov}")
-        if self.range_min < 0.0:
-            raise ValueError(f"LidarConfig.range_min must be >= 0 [m], got {self.range_min}")
-        if not self.range_min < self.range_max <= MAX_RANGE:
-            raise ValueError(
-                f"LidarConfig.range_max must be in (range_min, {MAX_RANGE}] = "
-                f"({self.range_min}, {MAX_RANGE}] [m], got {self.range_max}"
-            )
-        noise_limit = MAX_NOISE_FRACTION * self.range_max
-        if not 0.0 <= self.noise_std <= noise_limit:
-            raise ValueError(
-                f"LidarConfig.noise_std must be in [0, {MAX_NOISE_FRACTION} range_max] = "
-                f"[0, {noise_limit:g}] [m], got {self.noise_std}"
-            )
-        if not 0.0 <= self.dropout_prob <= 1.0:
-            raise ValueError(f"LidarConfig.dropout_prob must be in [0, 1], got {self.dropout_prob}")
-        if not isinstance(self.clockwise, bool):
-            raise TypeError(f"LidarConfig.clockwise must be a bool, got {self.clockwise!r}")
+        owner, set_ = "LidarConfig", object.__setattr__
+        check_choice(owner, "backend", self.backend, LIDAR_BACKENDS)
+        set_(
+            self, "num_beams", check_int(owner, "num_beams", self.num_beams, low=1, high=MAX_BEAMS)
+        )
+        # 2 pi itself, computed any way (360 degrees in radians), is a full circle.
+        fov = check_real(
+            owner,
+            "fov",
+            self.fov,
+            low=0.0,
+            high=TWO_PI + 1e-12,
+            low_inclusive=False,
+            range_text="in (0, 2 pi] [rad]",
+        )
+        set_(self, "fov", fov)
+        set_(
+            self,
+            "range_min",
+            check_real(owner, "range_min", self.range_min, low=0.0, range_text=">= 0 [m]"),
+        )
+        range_max = check_real(
+            owner,
+            "range_max",
+            self.range_max,
+            low=self.range_min,
+            high=MAX_RANGE,
+            low_inclusive=False,
+            range_text=f"in (range_min, {MAX_RANGE}] = ({self.range_min}, {MAX_RANGE}] [m]",
+        )
+        set_(self, "range_max", range_max)
+        limit = MAX_NOISE_FRACTION * self.range_max
+        noise = check_real(
+            owner,
+            "noise_std",
+            self.noise_std,
+            low=0.0,
+            high=limit,
+            range_text=f"in [0, {MAX_NOISE_FRACTION} range_max] = [0, {limit:g}] [m]",
+        )
+        set_(self, "noise_std", noise)
+        prob = check_real(owner, "dropout_prob", self.dropout_prob, low=0.0, high=1.0)
+        set_(self, "dropout_prob", prob)
+        set_(self, "clockwise", check_bool(owner, "clockwise", self.clockwise))
         if self.angle_min is None:
             default = (
                 0.0 if self.full_circle else 0.5 * self.fov * (1.0 if self.clockwise else -1.0)
             )
-            object.__setattr__(self, "angle_min", default)
-        elif isinstance(self.angle_min, bool) or not isinstance(
-            self.angle_min, (int, float, np.integer, np.floating)
-        ):
-            raise TypeError(f"LidarConfig.angle_min must be a real number, got {self.angle_min!r}")
-        elif not -TWO_PI <= self.angle_min <= TWO_PI:
-            # NaN fails this too; past one turn either way the value is a unit mistake.
-            raise ValueError(
-                f"LidarConfig.angle_min must be in [-2 pi, 2 pi] [rad], got {self.angle_min}"
+            set_(self, "angle_min", default)
+        else:
+            # Past one turn either way the value is a unit mistake.
+            angle = check_real(
+                owner,
+                "angle_min",
+                self.angle_min,
+                low=-TWO_PI,
+                high=TWO_PI,
+                range_text="in [-2 pi, 2 pi] [rad]",
             )
-        object.__setattr__(self, "angle_min", float(self.angle_min))
+            set_(self, "angle_min", angle)
         check_effect_fields(self)
 
     @property

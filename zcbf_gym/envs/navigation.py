@@ -12,6 +12,7 @@ import numpy as np
 
 from zcbf_gym.common import LaserScan, ObservationLayout, RobotSpec
 from zcbf_gym.common.actions import validate_action
+from zcbf_gym.common.validation import check_choice, check_int, check_known_keys
 from zcbf_gym.envs.env_config import (
     RewardConfig,
     dataclass_arg,
@@ -170,22 +171,16 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         **generator_settings: Any,
     ) -> None:
         super().__init__()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"NavigationEnv render_mode must be None or one of "
-                f"{self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)):
-            raise TypeError(f"NavigationEnv substeps must be an int, got {substeps!r}")
-        if not 1 <= substeps <= 100:
-            raise ValueError(f"NavigationEnv substeps must be in [1, 100], got {substeps}")
+        if render_mode is not None:
+            check_choice("NavigationEnv", "render_mode", render_mode, self.metadata["render_modes"])
+        substeps = check_int("NavigationEnv", "substeps", substeps, low=1, high=100)
         self.render_mode = render_mode
         self._robot = robot_arg(robot)
         self._lidar_config: LidarConfig = lidar_arg(lidar)
         self._odometry_config: OdometryConfig = odometry_arg(odometry)
         self._reward: RewardConfig = dataclass_arg("reward", reward, RewardConfig)
         self._control_period = positive_arg("control_period", control_period, 1.0)
-        self._substeps = int(substeps)
+        self._substeps = substeps
         self._goal_tolerance = positive_arg("goal_tolerance", goal_tolerance, 10.0)
         self._generator_settings = generator_settings_arg(
             generator, generator_settings, self._robot.radius, scenario
@@ -228,9 +223,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         """Start an episode; ``options={"scenario": spec}`` switches the scenario."""
         super().reset(seed=seed)
         options = {} if options is None else options
-        unknown = sorted(set(options) - {"scenario"})
-        if unknown:
-            raise ValueError(f"NavigationEnv.reset: unknown options {unknown}; known: ['scenario']")
+        check_known_keys("NavigationEnv", "reset", options, ("scenario",), what="options")
         if "scenario" in options:
             self._set_scenario_spec(options["scenario"])
         scenario_rng, world_rng, lidar_rng = self.np_random.spawn(3)

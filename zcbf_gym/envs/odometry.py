@@ -25,6 +25,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_real
+
 
 @dataclass(frozen=True)
 class OdometryConfig:
@@ -45,12 +47,8 @@ class OdometryConfig:
 
     def __post_init__(self) -> None:
         for item in fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise TypeError(f"OdometryConfig.{item.name} must be a real number, got {value!r}")
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"OdometryConfig.{item.name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, item.name, float(value))
+            value = check_real("OdometryConfig", item.name, getattr(self, item.name), low=0.0)
+            object.__setattr__(self, item.name, value)
 
     @property
     def exact(self) -> bool:

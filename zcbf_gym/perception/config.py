@@ -10,7 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from zcbf_gym.common.reals import is_finite
+from zcbf_gym.common.validation import (
+    check_bool,
+    check_choice,
+    check_int,
+    check_optional_real,
+    check_real,
+)
 from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 
@@ -21,6 +27,57 @@ MAX_COUNT = 2**31 - 1
 MAX_SCANS = 1000
 """Largest ``motion_window`` / ``motion_span`` (100 s at 10 Hz): every track keeps arrays
 that long."""
+
+_POSITIVE = (
+    "neighbour_distance",
+    "ellipse_tolerance",
+    "min_semi_axis",
+    "association_gate",
+    "motion_chi2",
+    "motion_shape_tolerance",
+    "motion_center_std",
+    "shape_jump",
+    "scan_period",
+    "jerk_noise",
+    "center_measurement_std",
+    "shape_measurement_std",
+    "angle_measurement_std",
+    "initial_velocity_std",
+    "initial_acceleration_std",
+    "registration_std",
+    "registration_gate",
+)
+_NON_NEGATIVE = (
+    "association_speed",
+    "shape_noise",
+    "angle_noise",
+    "min_dynamic_speed",
+    "thin_axis_ratio",
+    "pose_translation_error",
+    "pose_heading_error",
+    "pose_heading_error_per_metre",
+    "pose_jitter",
+    "pose_heading_jitter",
+)
+REAL_LOWS: dict[str, tuple[float, bool]] = {
+    **{name: (0.0, False) for name in _POSITIVE},
+    **{name: (0.0, True) for name in _NON_NEGATIVE},
+    "slow_scan_factor": (1.0, False),
+}
+"""``(low, inclusive)`` of the float fields: finite and ``>= low`` or ``> low`` (a float field
+not listed: finite)."""
+INT_LOWS = {
+    "min_points": 1,
+    "ellipse_max_iterations": 1,
+    "motion_window": 2,
+    "motion_span": 1,
+    "motion_min_scans": 1,
+    "dynamic_confirm_scans": 1,
+    "static_confirm_scans": 1,
+    "max_tracks": 1,
+}
+"""Smallest value of the int fields (0 for one not listed); the largest is :data:`MAX_COUNT`,
+:data:`MAX_SCANS` for ``motion_window`` and ``motion_span``."""
 
 SCAN_COUNT_SECONDS = {
     "motion_window": (1.0, 2),
@@ -275,103 +332,29 @@ class PerceptionConfig:
     initial_acceleration_std: float = 0.5
 
     def __post_init__(self) -> None:
+        owner = "PerceptionConfig"
         for item in fields(self):
-            value = getattr(self, item.name)
+            name, value = item.name, getattr(self, item.name)
             if item.type == "bool":
-                if not isinstance(value, bool):
-                    raise TypeError(f"PerceptionConfig.{item.name} must be a bool, got {value!r}")
+                object.__setattr__(self, name, check_bool(owner, name, value))
             elif item.type == "int":
-                if not isinstance(value, int) or isinstance(value, bool):
-                    raise TypeError(f"PerceptionConfig.{item.name} must be an int, got {value!r}")
+                high = MAX_SCANS if name in ("motion_window", "motion_span") else MAX_COUNT
+                value = check_int(owner, name, value, low=INT_LOWS.get(name, 0), high=high)
+                object.__setattr__(self, name, value)
             elif item.type == "float":
-                if not isinstance(value, (int, float)) or isinstance(value, bool):
-                    raise TypeError(f"PerceptionConfig.{item.name} must be a float, got {value!r}")
-                if not is_finite(value):
-                    raise ValueError(f"PerceptionConfig.{item.name} must be finite, got {value}")
-                object.__setattr__(self, item.name, float(value))
-        positive = (
-            "neighbour_distance",
-            "ellipse_tolerance",
-            "min_semi_axis",
-            "association_gate",
-            "motion_chi2",
-            "motion_shape_tolerance",
-            "motion_center_std",
-            "shape_jump",
-            "scan_period",
-            "jerk_noise",
-            "center_measurement_std",
-            "shape_measurement_std",
-            "angle_measurement_std",
-            "initial_velocity_std",
-            "initial_acceleration_std",
-            "registration_std",
-            "registration_gate",
-        )
-        for name in positive:
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"PerceptionConfig.{name} must be > 0, got {getattr(self, name)}")
-        if self.slow_scan_factor <= 1.0:
-            raise ValueError(
-                f"PerceptionConfig.slow_scan_factor must be > 1, got {self.slow_scan_factor}"
-            )
-        for name in (
-            "association_speed",
-            "shape_noise",
-            "angle_noise",
-            "min_dynamic_speed",
-            "thin_axis_ratio",
-            "pose_translation_error",
-            "pose_heading_error",
-            "pose_heading_error_per_metre",
-            "pose_jitter",
-            "pose_heading_jitter",
-        ):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"PerceptionConfig.{name} must be >= 0, got {getattr(self, name)}")
-        minimum = {
-            "min_points": 1,
-            "motion_window": 2,
-            "motion_span": 1,
-            "motion_min_scans": 1,
-            "dynamic_confirm_scans": 1,
-            "static_confirm_scans": 1,
-            "max_missed": 0,
-            "max_tracks": 1,
-        }
-        for name, lowest in minimum.items():
-            if getattr(self, name) < lowest:
-                raise ValueError(
-                    f"PerceptionConfig.{name} must be >= {lowest}, got {getattr(self, name)}"
-                )
-        for item in fields(self):
-            highest = MAX_SCANS if item.name in ("motion_window", "motion_span") else MAX_COUNT
-            if item.type == "int" and getattr(self, item.name) > highest:
-                raise ValueError(
-                    f"PerceptionConfig.{item.name} must be <= {highest}, "
-                    f"got {getattr(self, item.name)}"
-                )
+                low, inclusive = REAL_LOWS.get(name, (None, True))
+                value = check_real(owner, name, value, low=low, low_inclusive=inclusive)
+                object.__setattr__(self, name, value)
         if self.motion_min_scans > self.motion_window:
             raise ValueError(
                 "PerceptionConfig.motion_min_scans must be <= motion_window "
                 f"= {self.motion_window}, got {self.motion_min_scans}"
             )
-        self._validate_segment_length()
-        self._validate_ellipse_caps()
-        if self.backend not in BACKENDS:
-            raise ValueError(
-                f"PerceptionConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
-            )
-        if self.clustering_method not in CLUSTERING_METHODS:
-            raise ValueError(
-                f"PerceptionConfig.clustering_method must be one of {CLUSTERING_METHODS}, "
-                f"got {self.clustering_method!r}"
-            )
-        if self.ellipse_method not in ELLIPSE_METHODS:
-            raise ValueError(
-                f"PerceptionConfig.ellipse_method must be one of {ELLIPSE_METHODS}, "
-                f"got {self.ellipse_method!r}"
-            )
+        segment = check_optional_real(owner, "max_segment_length", self.max_segment_length, low=0.0)
+        object.__setattr__(self, "max_segment_length", segment)
+        check_choice(owner, "backend", self.backend, BACKENDS)
+        check_choice(owner, "clustering_method", self.clustering_method, CLUSTERING_METHODS)
+        check_choice(owner, "ellipse_method", self.ellipse_method, ELLIPSE_METHODS)
 
     @classmethod
     def for_scan_period(cls, scan_period: float, **overrides: object) -> PerceptionConfig:
@@ -386,39 +369,10 @@ class PerceptionConfig:
             TypeError: ``scan_period`` is not a real number.
             ValueError: ``scan_period`` is not finite and > 0.
         """
-        if isinstance(scan_period, bool) or not isinstance(scan_period, (int, float)):
-            raise TypeError(f"scan_period must be a number > 0 [s], got {scan_period!r}")
-        if not (is_finite(scan_period) and scan_period > 0.0):
-            raise ValueError(f"scan_period must be finite and > 0 [s], got {scan_period}")
+        scan_period = check_real("", "scan_period", scan_period, low=0.0, low_inclusive=False)
         counts = {
             name: max(lowest, round(seconds / scan_period))
             for name, (seconds, lowest) in SCAN_COUNT_SECONDS.items()
         }
         counts["motion_min_scans"] = min(counts["motion_min_scans"], counts["motion_window"])
-        return cls(**{"scan_period": float(scan_period), **counts, **overrides})
-
-    def _validate_segment_length(self) -> None:
-        value = self.max_segment_length
-        if value is None:
-            return
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise TypeError(
-                f"PerceptionConfig.max_segment_length must be a float or None, got {value!r}"
-            )
-        if not (is_finite(value) and value >= 0.0):
-            raise ValueError(
-                "PerceptionConfig.max_segment_length must be finite and >= 0 (0 disables), "
-                f"got {value}"
-            )
-        object.__setattr__(self, "max_segment_length", float(value))
-
-    def _validate_ellipse_caps(self) -> None:
-        if self.ellipse_max_iterations < 1:
-            raise ValueError(
-                "PerceptionConfig.ellipse_max_iterations must be >= 1, "
-                f"got {self.ellipse_max_iterations}"
-            )
-        if self.max_exact_ellipses < 0:
-            raise ValueError(
-                f"PerceptionConfig.max_exact_ellipses must be >= 0, got {self.max_exact_ellipses}"
-            )
+        return cls(**{"scan_period": scan_period, **counts, **overrides})

@@ -3,9 +3,18 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any
+
+from zcbf_gym.common.validation import (
+    check_bool,
+    check_choice,
+    check_int,
+    check_known_keys,
+    check_real,
+    check_reals,
+    check_str,
+)
 
 #: Safety filter choices of a training run: ``"none"`` trains without any wrapper.
 TRAIN_FILTERS = ("none", "cbf-zone", "cbf-all", "mpc-zone", "mpc-all")
@@ -15,6 +24,28 @@ LEARN_FROM = ("policy", "executed")
 VEC_ENV_KINDS = ("auto", "dummy", "subproc")
 #: Multiprocessing start methods accepted for ``SubprocVecEnv`` (``None``: SB3's default).
 START_METHODS = (None, "fork", "forkserver", "spawn")
+#: Smallest value of TrainConfig's int fields.
+INT_LOWS = {
+    "total_timesteps": 1,
+    "n_envs": 1,
+    "seed": 0,
+    "n_static": 0,
+    "n_dynamic": 0,
+    "max_episode_steps": 1,
+    "n_steps": 1,
+    "batch_size": 2,
+    "n_epochs": 1,
+    "checkpoint_freq": 0,
+    "torch_threads": 1,
+}
+#: Bounds of TrainConfig's real fields (:func:`~zcbf_gym.common.validation.check_real`).
+REAL_BOUNDS: dict[str, dict[str, Any]] = {
+    "learning_rate": {"low": 0.0, "low_inclusive": False},
+    "gamma": {"low": 0.0, "high": 1.0, "low_inclusive": False},
+    "gae_lambda": {"low": 0.0, "high": 1.0},
+    "clip_range": {"low": 0.0, "low_inclusive": False},
+    "ent_coef": {"low": 0.0},
+}
 
 
 @dataclass(frozen=True)
@@ -112,48 +143,29 @@ class TrainConfig:
                 "(filter_method other than 'none'): without one the executed action is the "
                 "policy's"
             )
-        for name, low in (
-            ("total_timesteps", 1),
-            ("n_envs", 1),
-            ("seed", 0),
-            ("n_static", 0),
-            ("n_dynamic", 0),
-            ("max_episode_steps", 1),
-            ("n_steps", 1),
-            ("n_epochs", 1),
-            ("checkpoint_freq", 0),
-            ("torch_threads", 1),
-        ):
-            _integer(name, getattr(self, name), low)
+        for name, low in INT_LOWS.items():
+            value = check_int("TrainConfig", name, getattr(self, name), low=low)
+            object.__setattr__(self, name, value)
         rollout = self.n_steps * self.n_envs
         if rollout < 2:
             raise ValueError(f"TrainConfig.n_steps * n_envs must be >= 2, got {rollout}")
-        _integer("batch_size", self.batch_size, 2)
         if self.batch_size > rollout:
             raise ValueError(
                 f"TrainConfig.batch_size must be in [2, n_steps * n_envs] = [2, {rollout}], "
                 f"got {self.batch_size}"
             )
-        _real("learning_rate", self.learning_rate, 0.0, math.inf, low_open=True)
-        _real("gamma", self.gamma, 0.0, 1.0, low_open=True)
-        _real("gae_lambda", self.gae_lambda, 0.0, 1.0)
-        _real("clip_range", self.clip_range, 0.0, math.inf, low_open=True)
-        _real("ent_coef", self.ent_coef, 0.0, math.inf)
+        for name, bounds in REAL_BOUNDS.items():
+            object.__setattr__(
+                self, name, check_real("TrainConfig", name, getattr(self, name), **bounds)
+            )
         for name in ("tensorboard", "progress_bar"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"TrainConfig.{name} must be a bool, got {getattr(self, name)!r}")
-        if not isinstance(self.device, str) or not self.device:
-            raise TypeError(f"TrainConfig.device must be a non-empty str, got {self.device!r}")
+            object.__setattr__(self, name, check_bool("TrainConfig", name, getattr(self, name)))
+        check_str("TrainConfig", "device", self.device, empty=False)
         self._check_arena()
 
     def _check_arena(self) -> None:
-        try:
-            width, height = (float(v) for v in self.arena_size)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"TrainConfig.arena_size must be (width, height) [m], got {self.arena_size!r}"
-            ) from None
-        object.__setattr__(self, "arena_size", (width, height))
+        arena = check_reals("TrainConfig", "arena_size", self.arena_size, 2)
+        object.__setattr__(self, "arena_size", arena)
         # The generator knows whether the obstacles fit; its messages name its fields.
         from zcbf_gym.envs.generator import GeneratorConfig
 
@@ -177,34 +189,14 @@ class TrainConfig:
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise :class:`ValueError`."""
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"TrainConfig: unknown fields {unknown}; known: {sorted(names)}")
+        check_known_keys("", "TrainConfig", data, names, what="fields")
         values = dict(data)
         if "arena_size" in values:
             values["arena_size"] = tuple(values["arena_size"])
         return cls(**values)
 
 
-def _choice(name: str, value: Any, allowed: tuple[Any, ...]) -> None:
-    if value not in allowed:
-        raise ValueError(f"TrainConfig.{name} must be one of {list(allowed)}, got {value!r}")
-
-
-def _integer(name: str, value: Any, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise TypeError(f"TrainConfig.{name} must be an int, got {value!r}")
-    if value < low:
-        raise ValueError(f"TrainConfig.{name} must be >= {low}, got {value}")
-
-
-def _real(name: str, value: Any, low: float, high: float, *, low_open: bool = False) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"TrainConfig.{name} must be a float, got {value!r}")
-    below = value <= low if low_open else value < low
-    if not math.isfinite(value) or below or value > high:
-        if math.isinf(high):
-            allowed = f"{'>' if low_open else '>='} {low}"
-        else:
-            allowed = f"in {'(' if low_open else '['}{low}, {high}]"
-        raise ValueError(f"TrainConfig.{name} must be {allowed}, got {value}")
+def _choice(name: str, value: Any, allowed: tuple[str | None, ...]) -> None:
+    """:func:`check_choice` of a TrainConfig field; ``None`` passes where it is allowed."""
+    if value is not None or None not in allowed:
+        check_choice("TrainConfig", name, value, allowed)  # type: ignore[arg-type]
