@@ -77,11 +77,11 @@ def test_static_and_moving_views_and_speed():
 @pytest.mark.parametrize(
     ("build", "message"),
     [
-        (lambda: Circle(0.0), "Circle.radius must be > 0"),
-        (lambda: Circle(-1.0), "Circle.radius must be > 0"),
+        (lambda: Circle(0.0), "Circle.radius must be a real number > 0"),
+        (lambda: Circle(-1.0), "Circle.radius must be a real number > 0"),
         (lambda: Circle(math.inf), "Circle.radius must be finite"),
-        (lambda: Box(0.5, 0.0), "Box.height must be > 0"),
-        (lambda: Box(-0.5, 1.0), "Box.width must be > 0"),
+        (lambda: Box(0.5, 0.0), "Box.height must be a real number > 0"),
+        (lambda: Box(-0.5, 1.0), "Box.width must be a real number > 0"),
         (lambda: Polygon([(0, 0), (1, 0)]), "at least 3"),
         (lambda: Polygon([(0, 0), (0, 1), (1, 0)]), "clockwise"),
         (lambda: Polygon([(0, 0), (2, 0), (1, 0.2), (2, 2), (0, 2)]), "clockwise"),
@@ -282,9 +282,9 @@ def test_bad_scenario_fields():
         Scenario((0, 0, 1, 1), (), (0, 0, 0), ((1, 1),))
     with pytest.raises(TypeError, match=r"Scenario.obstacles\[0\]"):
         scenario([Circle(0.2)])
-    with pytest.raises(ValueError, match=r"Scenario.start must have 3"):
+    with pytest.raises(ValueError, match=r"Scenario.start must hold 3"):
         scenario(start=(0, 0))
-    with pytest.raises(ValueError, match="robot_radius must be > 0"):
+    with pytest.raises(ValueError, match="robot_radius must be a real number > 0"):
         scenario(robot_radius=0.0)
     with pytest.raises(ValueError, match="Arena must have"):
         Arena(0, 0, 0, 1)

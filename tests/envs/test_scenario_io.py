@@ -124,12 +124,12 @@ def _set(data: dict, path: list, value) -> dict:
         (
             ["obstacles", 1, "shape", "radius"],
             -0.2,
-            "obstacles[1].shape: Circle.radius must be > 0",
+            "obstacles[1].shape: Circle.radius must be a real number > 0",
         ),
         (
             ["obstacles", 0, "position"],
             [3, 0, 1],
-            "obstacles[0]: Obstacle 'crate'.position must have 2",
+            "obstacles[0]: Obstacle 'crate'.position must hold 2",
         ),
         (
             ["obstacles", 0, "position"],

@@ -95,7 +95,13 @@ def test_the_filter_reads_the_sensors_through_the_chain() -> None:
 
 def test_bad_faults_are_rejected() -> None:
     env = gym.make("zcbf_gym/Navigation-v0", scenario=FAULT_SCENE)
-    with pytest.raises(ValueError, match="kinds"):
+    with pytest.raises(ValueError, match=r"faults\[0\]\.kind must be one of 'freeze'"):
         SensorFaultWrapper(env, (SensorFault("melt", 1.0),))
-    with pytest.raises(ValueError, match="duration"):
+    with pytest.raises(ValueError, match=r"faults\[0\]\.duration must be a real number > 0"):
         SensorFaultWrapper(env, (SensorFault("drop", 1.0, 0.0),))
+    with pytest.raises(TypeError, match=r"SensorFaultWrapper\.faults\[0\] must be a SensorFault"):
+        SensorFaultWrapper(env, (("drop", 1.0),))
+    with pytest.raises(ValueError, match=r"faults\[0\]\.start must be finite"):
+        SensorFaultWrapper(env, (SensorFault("drop", float("nan")),))
+    with pytest.raises(ValueError, match=r"SensorFaultWrapper\.history must be a real number > 0"):
+        SensorFaultWrapper(env, (), history=0.0)

@@ -24,6 +24,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from zcbf_gym.common.reals import as_float
+from zcbf_gym.common.validation import (
+    check_instance,
+    check_real,
+    check_reals,
+    check_sequence,
+    check_str,
+)
 
 Vec2 = tuple[float, float]
 Region = tuple[float, float, float, float]
@@ -91,6 +98,16 @@ def _set(obj: object, name: str, value: Any) -> None:
     object.__setattr__(obj, name, value)
 
 
+_POSITIVE: dict[str, Any] = {"low": 0.0, "low_inclusive": False}
+"""The bounds of a length that must be > 0 (:func:`~zcbf_gym.common.validation.check_real`)."""
+
+
+def _point_tuple(owner: str, name: str, value: Any, min_count: int) -> tuple[Vec2, ...]:
+    """``value``, at least ``min_count`` points ``(x, y)`` [m], as a tuple of float pairs."""
+    points = check_sequence(owner, name, value, min_len=min_count)
+    return tuple(check_reals(owner, f"{name}[{i}]", p, 2) for i, p in enumerate(points))  # type: ignore[misc]
+
+
 @dataclass(frozen=True)
 class Arena:
     """Axis-aligned rectangular arena enclosed by walls (the walls lie on its edges) [m]."""
@@ -101,10 +118,8 @@ class Arena:
     y_max: float
 
     def __post_init__(self) -> None:
-        _set(self, "x_min", _real("Arena", "x_min", self.x_min))
-        _set(self, "y_min", _real("Arena", "y_min", self.y_min))
-        _set(self, "x_max", _real("Arena", "x_max", self.x_max))
-        _set(self, "y_max", _real("Arena", "y_max", self.y_max))
+        for name in ("x_min", "y_min", "x_max", "y_max"):
+            _set(self, name, check_real("Arena", name, getattr(self, name)))
         if self.x_max <= self.x_min or self.y_max <= self.y_min:
             raise ValueError(f"Arena must have x_min < x_max and y_min < y_max, got {self.bounds}")
 
@@ -130,7 +145,7 @@ class Circle:
     radius: float
 
     def __post_init__(self) -> None:
-        _set(self, "radius", _positive("Circle", "radius", self.radius))
+        _set(self, "radius", check_real("Circle", "radius", self.radius, **_POSITIVE))
 
 
 @dataclass(frozen=True)
@@ -142,8 +157,8 @@ class Box:
     height: float
 
     def __post_init__(self) -> None:
-        _set(self, "width", _positive("Box", "width", self.width))
-        _set(self, "height", _positive("Box", "height", self.height))
+        _set(self, "width", check_real("Box", "width", self.width, **_POSITIVE))
+        _set(self, "height", check_real("Box", "height", self.height, **_POSITIVE))
 
 
 @dataclass(frozen=True)
@@ -154,7 +169,7 @@ class Polygon:
     vertices: tuple[Vec2, ...]
 
     def __post_init__(self) -> None:
-        vertices = _points("Polygon", "vertices", self.vertices, 3)
+        vertices = _point_tuple("Polygon", "vertices", self.vertices, 3)
         _set(self, "vertices", vertices)
         total_turn = 0.0
         for i in range(len(vertices)):
@@ -291,17 +306,11 @@ class Obstacle:
 
     def __post_init__(self) -> None:
         owner = f"Obstacle {self.name!r}" if self.name else "Obstacle"
-        if not isinstance(self.shape, SHAPE_TYPES):
-            raise TypeError(f"{owner}.shape must be a Circle, Box or Polygon, got {self.shape!r}")
-        if self.motion is not None and not isinstance(self.motion, MOTION_TYPES):
-            raise TypeError(
-                f"{owner}.motion must be None, Bounce, Waypoints, Orbit or RandomWalk, "
-                f"got {self.motion!r}"
-            )
-        if not isinstance(self.name, str):
-            raise TypeError(f"{owner}.name must be a str, got {self.name!r}")
-        _set(self, "position", _vector(owner, "position", self.position, 2))
-        _set(self, "angle", _real(owner, "angle", self.angle))
+        check_instance(owner, "shape", self.shape, SHAPE_TYPES)
+        check_instance(owner, "motion", self.motion, MOTION_TYPES, allow_none=True)
+        check_str(owner, "name", self.name)
+        _set(self, "position", check_reals(owner, "position", self.position, 2))
+        _set(self, "angle", check_real(owner, "angle", self.angle))
         _check_motion_fits(owner, self)
 
     @property
@@ -395,19 +404,16 @@ class Scenario:
     clearance_margin: float = 0.05
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arena, Arena):
-            raise TypeError(f"Scenario.arena must be an Arena, got {self.arena!r}")
-        obstacles = tuple(self.obstacles)
+        check_instance("Scenario", "arena", self.arena, Arena)
+        obstacles = check_sequence("Scenario", "obstacles", self.obstacles)
         for i, obstacle in enumerate(obstacles):
-            if not isinstance(obstacle, Obstacle):
-                raise TypeError(f"Scenario.obstacles[{i}] must be an Obstacle, got {obstacle!r}")
+            check_instance("Scenario", f"obstacles[{i}]", obstacle, Obstacle)
         _set(self, "obstacles", obstacles)
-        _set(self, "start", _vector("Scenario", "start", self.start, 3))
-        _set(self, "goals", _points("Scenario", "goals", self.goals, 1))
-        _set(self, "robot_radius", _positive("Scenario", "robot_radius", self.robot_radius))
-        margin = _real("Scenario", "clearance_margin", self.clearance_margin)
-        if margin < 0.0:
-            raise ValueError(f"Scenario.clearance_margin must be >= 0, got {margin}")
+        _set(self, "start", check_reals("Scenario", "start", self.start, 3))
+        _set(self, "goals", _point_tuple("Scenario", "goals", self.goals, 1))
+        radius = check_real("Scenario", "robot_radius", self.robot_radius, **_POSITIVE)
+        _set(self, "robot_radius", radius)
+        margin = check_real("Scenario", "clearance_margin", self.clearance_margin, low=0.0)
         _set(self, "clearance_margin", margin)
         # Imported here: the checks use pymunk (through geometry, which imports these
         # types), and building a value type alone should not need it.

@@ -16,6 +16,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from zcbf_gym.common.validation import check_choice, check_known_keys
 from zcbf_gym.envs.env_config import dataclass_arg
 from zcbf_gym.envs.lidar_model import LidarConfig
 from zcbf_gym.envs.odometry import ODOMETRY_PRESETS, OdometryConfig
@@ -71,21 +72,12 @@ def preset_arg(name: str, value: Any, cls: type, presets: Mapping[str, Any]) -> 
     """``cls`` from a preset name, a dict of fields (with an optional ``"preset"`` key to
     start from), an instance, or ``None`` (the defaults)."""
     if isinstance(value, str):
-        if value not in presets:
-            raise ValueError(
-                f"NavigationEnv {name} preset must be one of {sorted(presets)}, got {value!r}"
-            )
-        return presets[value]
+        return presets[check_choice("NavigationEnv", f"{name} preset", value, sorted(presets))]
     if isinstance(value, Mapping) and "preset" in value:
         base = preset_arg(name, value["preset"], cls, presets)
         overrides = {key: item for key, item in value.items() if key != "preset"}
-        known = {item.name for item in dataclasses.fields(cls)}
-        unknown = sorted(set(overrides) - known)
-        if unknown:
-            raise ValueError(
-                f"NavigationEnv {name}: unknown {cls.__name__} fields {unknown}; "
-                f"known: {sorted(known | {'preset'})}"
-            )
+        known = {item.name for item in dataclasses.fields(cls)} | {"preset"}
+        check_known_keys("NavigationEnv", name, overrides, known, what=f"{cls.__name__} fields")
         if "angle_min" not in overrides and {"fov", "clockwise"} & set(overrides):
             overrides["angle_min"] = None  # the new field of view's default, not the preset's
         return dataclasses.replace(base, **overrides)

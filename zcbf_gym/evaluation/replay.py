@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import check_int
 from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
 from zcbf_gym.perception.pipeline import LocalPerception
 from zcbf_gym.perception.recording import RecordedScan, read_recording
@@ -91,8 +92,8 @@ def replay(
         reader_options: keywords for the reader (e.g. ``{"world_frame": "map"}``).
         backend: the perception backend of a config built here.
     """
-    if max_scans is not None and (isinstance(max_scans, bool) or max_scans < 1):
-        raise ValueError(f"max_scans must be an int >= 1 or None, got {max_scans!r}")
+    if max_scans is not None:
+        max_scans = check_int("", "max_scans", max_scans, low=1)
     if command is not None and robot is None:
         raise ValueError("robot is needed to filter a command")
     scans = list(islice(read_recording(path, **(reader_options or {})), max_scans))

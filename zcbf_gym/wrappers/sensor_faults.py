@@ -17,6 +17,13 @@ import gymnasium as gym
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.validation import (
+    check_choice,
+    check_instance,
+    check_real,
+    check_reals,
+    check_sequence,
+)
 
 FAULT_KINDS = ("freeze", "drop", "delay", "odometry-jump")
 
@@ -44,6 +51,17 @@ class SensorFault(NamedTuple):
         return self.start - 1e-9 <= time < self.start + self.duration - 1e-9
 
 
+def _check_fault(name: str, fault: object) -> None:
+    check_instance("SensorFaultWrapper", name, fault, SensorFault)
+    assert isinstance(fault, SensorFault)
+    check_choice(f"SensorFaultWrapper.{name}", "kind", fault.kind, FAULT_KINDS)
+    check_real(f"SensorFaultWrapper.{name}", "start", fault.start)
+    check_real(
+        f"SensorFaultWrapper.{name}", "duration", fault.duration, low=0.0, low_inclusive=False
+    )
+    check_reals(f"SensorFaultWrapper.{name}", "magnitude", fault.magnitude, 2)
+
+
 class SensorFaultWrapper(gym.Wrapper):
     """Deliver faulty ``scan`` / ``scan_time`` / ``odometry_pose`` on a fault schedule.
 
@@ -56,14 +74,11 @@ class SensorFaultWrapper(gym.Wrapper):
 
     def __init__(self, env: gym.Env, faults: tuple[SensorFault, ...], history: float = 5.0):
         super().__init__(env)
-        for fault in faults:
-            if not isinstance(fault, SensorFault) or fault.kind not in FAULT_KINDS:
-                raise ValueError(f"faults must be SensorFaults of kinds {FAULT_KINDS}: {fault}")
-            if not (np.isfinite(fault.start) and fault.duration > 0):
-                raise ValueError(f"SensorFault.start must be finite, duration > 0: {fault}")
-        if not history > 0:
-            raise ValueError(f"history must be > 0 [s], got {history}")
-        self.faults, self._history_time = tuple(faults), float(history)
+        faults = check_sequence("SensorFaultWrapper", "faults", faults)
+        for i, fault in enumerate(faults):
+            _check_fault(f"faults[{i}]", fault)
+        history = check_real("SensorFaultWrapper", "history", history, low=0.0, low_inclusive=False)
+        self.faults, self._history_time = faults, history
         self._scans: deque[tuple[float, LaserScan]] = deque()
         self._frozen: dict[int, tuple[float, LaserScan]] = {}
         self._jump_origins: dict[int, np.ndarray] = {}  # true odometry pose at each jump
@@ -100,8 +115,9 @@ class SensorFaultWrapper(gym.Wrapper):
                 return self._frozen.setdefault(index, (now, scan))
             if fault.kind == "drop":
                 ranges = np.full(scan.num_beams, np.nan)
-                dropped = LaserScan(scan.angle_min, scan.angle_increment, scan.range_min,
-                                    scan.range_max, ranges)  # fmt: skip
+                dropped = LaserScan(
+                    scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max, ranges
+                )
                 return now, dropped
             if fault.kind == "delay":
                 older = [entry for entry in self._scans if entry[0] <= now - fault.magnitude[0]]
