@@ -76,6 +76,8 @@ def test_a_filtered_command_is_recorded_and_the_figures_are_written(
 def test_bad_arguments_are_named(moving_robot_bag: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="max_scans"):
         replay(moving_robot_bag, tmp_path, max_scans=0)
+    with pytest.raises(TypeError, match=r"max_scans must be an int >= 1, got True"):
+        replay(moving_robot_bag, tmp_path, max_scans=True)
     with pytest.raises(ValueError, match="robot"):
         replay(moving_robot_bag, tmp_path, command=(0.1, 0.0))
 
