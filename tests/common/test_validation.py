@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
     as_vector,
     check_bool,
     check_choice,
+    check_fields,
     check_instance,
     check_int,
     check_known_keys,
@@ -155,3 +159,26 @@ def test_sequence_takes_lists_tuples_and_arrays_and_counts_the_entries() -> None
             check_sequence("Cfg", "rows", value)
     with pytest.raises(ValueError, match=r"Cfg\.rows needs at least 1 entries, got 0"):
         check_sequence("Cfg", "rows", (), min_len=1)
+
+
+@dataclass(frozen=True)
+class _Settings:
+    gain: float = 1.0
+    margin: float = 0.0
+    count: int = 3
+
+
+def test_fields_are_checked_in_order_and_stored_normalised() -> None:
+    settings = _Settings(gain=np.float32(2.0), margin=0, count=np.int64(4))
+    check_fields(settings, check_real, {"gain": POSITIVE, "margin": NON_NEGATIVE})
+    check_fields(settings, check_int, {"count": {"low": 1}})
+    assert (settings.gain, settings.margin, settings.count) == (2.0, 0.0, 4)
+    assert [type(v) for v in (settings.gain, settings.margin, settings.count)] == [
+        float,
+        float,
+        int,
+    ]
+    with pytest.raises(ValueError, match=r"^_Settings\.gain must be a real number > 0.0, got 0$"):
+        check_fields(_Settings(gain=0, margin=-1), check_real, {"gain": POSITIVE, "margin": {}})
+    with pytest.raises(TypeError, match=r"^_Settings\.count must be an int >= 1, got 2.0$"):
+        check_fields(_Settings(count=2.0), check_int, {"count": {"low": 1}})

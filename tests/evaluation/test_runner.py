@@ -153,8 +153,14 @@ def test_job_validation_names_the_field() -> None:
         Job("teleport", "paper-static-1", 0, 10)
     with pytest.raises(ValueError, match=r"Job\.seed"):
         Job("none", "paper-static-1", -1, 10)
-    with pytest.raises(ValueError, match=r"Job\.max_steps"):
+    with pytest.raises(ValueError, match=r"Job\.max_steps must be an int >= 1, got 0"):
         Job("none", "paper-static-1", 0, 0)
+    with pytest.raises(TypeError, match=r"Job\.seed must be an int >= 0, got True"):
+        Job("none", "paper-static-1", True, 10)
+    with pytest.raises(TypeError, match=r"Job\.policy must be a str"):
+        Job("none", "paper-static-1", 0, 10, policy=None)
+    with pytest.raises(TypeError, match=r"workers must be an int >= 1, got 2.0"):
+        run_jobs([], "unused", workers=2.0)
     with pytest.raises(ValueError, match="backend"):
         run_jobs([], "unused", backend="threads")
     with pytest.raises(ValueError, match=r"Job\.policy: method 'mpc-base' plans"):
@@ -234,5 +240,5 @@ def test_rebuild_indexes_what_several_runs_wrote(tmp_path: Path, capsys) -> None
     ]  # fmt: skip
     with pytest.raises(SystemExit, match="no episodes"):
         cli.main(["evaluate", "--out", str(tmp_path / "empty"), "--rebuild"])
-    with pytest.raises(SystemExit, match="first_seed must be >= 0"):
+    with pytest.raises(SystemExit, match="first_seed must be an int >= 0"):
         cli.main(["evaluate", "--out", str(tmp_path), "--suite", "random", "--first-seed", "-1"])

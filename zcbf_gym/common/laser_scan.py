@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from zcbf_gym.common.reals import is_finite
+from zcbf_gym.common.validation import check_real
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,34 +52,21 @@ class LaserScan:
             raise ValueError(f"LaserScan.ranges must be 1-D, got shape {ranges.shape}")
         ranges.flags.writeable = False
         object.__setattr__(self, "ranges", ranges)
-        for name in ("angle_min", "angle_increment", "range_min", "range_max"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(
-                value, bool
-            ):
-                raise TypeError(f"LaserScan.{name} must be a real number, got {value!r}")
-            if not is_finite(value):  # math, not numpy: ~0.7 us less per field
-                raise ValueError(f"LaserScan.{name} must be finite, got {value}")
-            object.__setattr__(self, name, float(value))
-        if self.angle_increment == 0.0:
+        # Direct calls, no table: a scan is built every control step.
+        set_ = object.__setattr__
+        set_(self, "angle_min", check_real("LaserScan", "angle_min", self.angle_min))
+        increment = check_real("LaserScan", "angle_increment", self.angle_increment)
+        if increment == 0.0:
             raise ValueError("LaserScan.angle_increment must be non-zero")
-        if self.range_min < 0.0:
-            raise ValueError(f"LaserScan.range_min must be >= 0, got {self.range_min}")
-        if self.range_max <= self.range_min:
-            raise ValueError(
-                f"LaserScan.range_max must be > range_min ({self.range_min}), got {self.range_max}"
-            )
+        set_(self, "angle_increment", increment)
+        set_(self, "range_min", check_real("LaserScan", "range_min", self.range_min, low=0.0))
+        range_max = check_real(
+            "LaserScan", "range_max", self.range_max, low=self.range_min, low_inclusive=False
+        )
+        set_(self, "range_max", range_max)
         if self.time_increment != 0.0 or self.scan_time != 0.0:
-            self._check_timing()
-
-    def _check_timing(self) -> None:
-        for name in ("time_increment", "scan_time"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise TypeError(f"LaserScan.{name} must be a real number [s], got {value!r}")
-            if not (is_finite(value) and value >= 0.0):
-                raise ValueError(f"LaserScan.{name} must be finite and >= 0 [s], got {value}")
-            object.__setattr__(self, name, float(value))
+            for name in ("time_increment", "scan_time"):
+                set_(self, name, check_real("LaserScan", name, getattr(self, name), low=0.0))
 
     @property
     def num_beams(self) -> int:

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zcbf_gym.common.validation import POSITIVE, check_fields, check_int, check_real
+
 
 @dataclass(frozen=True)
 class ObservationLayout:
@@ -37,14 +39,9 @@ class ObservationLayout:
     w_max: float
 
     def __post_init__(self) -> None:
-        if not isinstance(self.num_beams, (int, np.integer)) or self.num_beams <= 0:
-            raise ValueError(
-                f"ObservationLayout.num_beams must be an int > 0, got {self.num_beams}"
-            )
-        for name in ("range_max", "goal_range", "v_max", "w_max"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"ObservationLayout.{name} must be finite and > 0, got {value}")
+        check_fields(self, check_int, {"num_beams": {"low": 1}})
+        positive = ("range_max", "goal_range", "v_max", "w_max")
+        check_fields(self, check_real, {name: POSITIVE for name in positive})
 
     @property
     def size(self) -> int:

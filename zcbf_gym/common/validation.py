@@ -18,23 +18,32 @@ argument, ``owner=""``), says what is allowed and shows what was given, e.g.
 The checks return the normalised value (``float`` for reals, ``int`` for counts, a tuple
 of floats for fixed-length sequences), so a frozen dataclass stores what it checked::
 
-    object.__setattr__(self, "gamma", check_real("FilterConfig", "gamma", self.gamma, low=0.0,
-                                                 low_inclusive=False))
+    object.__setattr__(self, "gamma", check_real("FilterConfig", "gamma", self.gamma, **POSITIVE))
+
+or, for a table of fields with one check each, :func:`check_fields`::
+
+    check_fields(self, check_real, {"gamma": POSITIVE, "buffer_margin": NON_NEGATIVE})
 """
 
 from __future__ import annotations
 
+import math
 import numbers
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
 from zcbf_gym.common.reals import as_float, is_finite
 
 __all__ = [
+    "NON_NEGATIVE",
+    "POSITIVE",
     "as_vector",
     "check_bool",
     "check_choice",
+    "check_fields",
     "check_instance",
     "check_int",
     "check_known_keys",
@@ -47,6 +56,11 @@ __all__ = [
     "is_real",
 ]
 
+POSITIVE: Mapping[str, Any] = MappingProxyType({"low": 0.0, "low_inclusive": False})
+"""The bounds (keywords of :func:`check_real`) of a real number that must be > 0."""
+NON_NEGATIVE: Mapping[str, Any] = MappingProxyType({"low": 0.0})
+"""The bounds of a real number that must be >= 0."""
+
 
 def field_name(owner: str, name: str) -> str:
     """``"owner.name"``, or ``name`` alone when ``owner`` is empty (a function argument)."""
@@ -55,6 +69,9 @@ def field_name(owner: str, name: str) -> str:
 
 def is_real(value: object) -> bool:
     """Whether ``value`` is a real number (int, float, numpy integer/floating), not a bool."""
+    kind = type(value)
+    if kind is float or kind is int:  # the common case, without the ABC check (~10x faster)
+        return True
     if isinstance(value, (bool, np.bool_)):
         return False
     return isinstance(value, numbers.Real)
@@ -88,6 +105,19 @@ def _in_range(
     return high is None or (value <= high if high_inclusive else value < high)
 
 
+def _real_text(
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+    range_text: str | None = None,
+) -> str:
+    """``"a real number in [0, 1]"``: what :func:`check_real` allows, for its messages."""
+    if range_text is None:
+        range_text = _range_text(low, high, low_inclusive, high_inclusive).strip()
+    return f"a real number {range_text}".rstrip()
+
+
 def check_real(
     owner: str,
     name: str,
@@ -103,51 +133,35 @@ def check_real(
 
     ``range_text`` replaces the generated description of the bounds in the messages where
     a bound is derived and its origin says more than its digits, e.g. ``"in (0, 2 pi]
-    [rad]"`` or ``"in [0, 0.1 range_max] = [0, 0.35] [m]"``.
+    [rad]"`` or ``"in [0, 0.1 range_max] = [0, 0.35] [m]"``. The messages are built only
+    on failure: the check runs per scan in :class:`~zcbf_gym.common.laser_scan.LaserScan`.
 
     Raises:
         TypeError: not a real number (``bool`` included).
         ValueError: NaN, inf (an int beyond the float range counts as inf) or out of range.
     """
+    if is_real(value):
+        number = as_float(value)
+        if math.isfinite(number) and _in_range(number, low, high, low_inclusive, high_inclusive):
+            return number
     where = field_name(owner, name)
-    if range_text is None:
-        range_text = _range_text(low, high, low_inclusive, high_inclusive).strip()
-    allowed = f"a real number {range_text}".rstrip()
+    allowed = _real_text(low, high, low_inclusive, high_inclusive, range_text)
     if not is_real(value):
         raise TypeError(f"{where} must be {allowed}, got {value!r}")
     if not is_finite(value):
         raise ValueError(f"{where} must be finite ({allowed}), got {value!r}")
-    number = as_float(value)
-    if not _in_range(number, low, high, low_inclusive, high_inclusive):
-        raise ValueError(f"{where} must be {allowed}, got {value!r}")
-    return number
+    raise ValueError(f"{where} must be {allowed}, got {value!r}")
 
 
-def check_optional_real(
-    owner: str,
-    name: str,
-    value: object,
-    *,
-    low: float | None = None,
-    high: float | None = None,
-    low_inclusive: bool = True,
-    high_inclusive: bool = True,
-) -> float | None:
-    """None if ``value`` is None, else :func:`check_real` (the message allows None too)."""
+def check_optional_real(owner: str, name: str, value: object, **bounds: Any) -> float | None:
+    """None if ``value`` is None, else ``check_real(owner, name, value, **bounds)`` (its
+    TypeError's message allows None too)."""
     if value is None:
         return None
     if not is_real(value):
-        allowed = "a real number" + _range_text(low, high, low_inclusive, high_inclusive)
+        allowed = _real_text(**bounds)
         raise TypeError(f"{field_name(owner, name)} must be {allowed} or None, got {value!r}")
-    return check_real(
-        owner,
-        name,
-        value,
-        low=low,
-        high=high,
-        low_inclusive=low_inclusive,
-        high_inclusive=high_inclusive,
-    )
+    return check_real(owner, name, value, **bounds)
 
 
 def check_int(
@@ -162,14 +176,15 @@ def check_int(
         TypeError: not an integer (a float such as ``3.0`` included, and ``bool``).
         ValueError: out of range.
     """
+    if not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Integral):
+        number = int(value)
+        if _in_range(number, low, high, True, True):
+            return number
     where = field_name(owner, name)
     allowed = "an int" + _range_text(low, high, True, True)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{where} must be {allowed}, got {value!r}")
-    number = int(value)
-    if not _in_range(number, low, high, True, True):
-        raise ValueError(f"{where} must be {allowed}, got {value!r}")
-    return number
+    raise ValueError(f"{where} must be {allowed}, got {value!r}")
 
 
 def check_bool(owner: str, name: str, value: object) -> bool:
@@ -207,17 +222,10 @@ def check_choice(owner: str, name: str, value: object, choices: Collection[str])
 
 
 def check_reals(
-    owner: str,
-    name: str,
-    value: object,
-    size: int,
-    *,
-    low: float | None = None,
-    high: float | None = None,
-    low_inclusive: bool = True,
-    high_inclusive: bool = True,
+    owner: str, name: str, value: object, size: int, **bounds: Any
 ) -> tuple[float, ...]:
-    """``value`` (a sequence or 1-D array of ``size`` reals) as a tuple of floats in range.
+    """``value`` (a sequence or 1-D array of ``size`` reals) as a tuple of floats, each
+    within ``bounds`` (the keywords of :func:`check_real`).
 
     Raises:
         TypeError: not a sequence or array (a string included), or an entry not real.
@@ -230,15 +238,7 @@ def check_reals(
     if len(entries) != size or (isinstance(value, np.ndarray) and value.ndim != 1):
         raise ValueError(f"{where} must hold {size} real numbers, got {value!r}")
     return tuple(
-        check_real(
-            owner,
-            f"{name}[{index}]",
-            entry,
-            low=low,
-            high=high,
-            low_inclusive=low_inclusive,
-            high_inclusive=high_inclusive,
-        )
+        check_real(owner, f"{name}[{index}]", entry, **bounds)
         for index, entry in enumerate(entries)
     )
 
@@ -316,3 +316,17 @@ def as_vector(value: object, size: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite, got {array}")
     return array
+
+
+def check_fields(
+    config: object, check: Callable[..., object], rules: Mapping[str, Mapping[str, Any]]
+) -> None:
+    """Check the fields of a (frozen) dataclass named in ``rules`` and store the results.
+
+    For each ``name: keywords``, ``check(type(config).__name__, name, config.<name>,
+    **keywords)`` (e.g. :func:`check_real` with :data:`POSITIVE`, :func:`check_int` with
+    ``{"low": 1}``) replaces the field with its normalised value; the first bad field raises.
+    """
+    owner = type(config).__name__
+    for name, keywords in rules.items():
+        object.__setattr__(config, name, check(owner, name, getattr(config, name), **keywords))

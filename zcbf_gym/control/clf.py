@@ -27,6 +27,7 @@ import osqp
 import scipy.sparse as sp
 
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import POSITIVE, check_fields, check_int, check_real
 
 logger = logging.getLogger(__name__)
 
@@ -55,13 +56,9 @@ class CLFConfig:
     tolerance: float = 1e-9
 
     def __post_init__(self) -> None:
-        for name in ("decay_rate", "slack_weight", "lookahead", "tolerance"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"CLFConfig.{name} must be finite and > 0, got {value}")
-        rows = self.max_extra_rows
-        if not isinstance(rows, (int, np.integer)) or isinstance(rows, bool) or rows < 0:
-            raise ValueError(f"CLFConfig.max_extra_rows must be an int >= 0, got {rows!r}")
+        positive = ("decay_rate", "slack_weight", "lookahead", "tolerance")
+        check_fields(self, check_real, {name: POSITIVE for name in positive})
+        check_fields(self, check_int, {"max_extra_rows": {"low": 0}})
 
 
 @dataclass(frozen=True)

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
     check_bool,
     check_choice,
+    check_fields,
     check_instance,
     check_int,
     check_real,
@@ -36,27 +41,31 @@ INT_RANGES: dict[str, tuple[int, int]] = {
 and the backup MPC compiled with ``mpc_max_obstacles`` slots when the filter is built, and
 OSQP's iteration limit is a C int."""
 
-REAL_LOWS: dict[str, tuple[float, bool]] = {
-    "buffer_margin": (0.0, True),
-    "buffer_width": (0.0, False),
-    "safe_distance": (0.0, True),
-    "lookahead": (0.0, False),
-    "gamma": (0.0, False),
-    "qp_eps_abs": (0.0, False),
-    "qp_eps_rel": (0.0, False),
-    "feasibility_tolerance": (0.0, False),
-    "stuck_distance": (0.0, False),
-    "stuck_tolerance": (0.0, False),
-    "stuck_skip_time": (0.0, True),
-    "backup_min_time": (0.0, True),
-    "backup_hold_time": (0.0, False),
-    "override_tolerance": (0.0, False),
-    "detour_reach": (0.0, False),
-    "backup_retry_time": (0.0, False),
-    "backup_retry_max": (0.0, False),
-    "max_scan_age": (0.0, False),
+INT_BOUNDS = {name: {"low": low, "high": high} for name, (low, high) in INT_RANGES.items()}
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "buffer_margin": NON_NEGATIVE,
+    "buffer_width": POSITIVE,
+    "safe_distance": NON_NEGATIVE,
+    "lookahead": POSITIVE,
+    "gamma": POSITIVE,
+    "qp_eps_abs": POSITIVE,
+    "qp_eps_rel": POSITIVE,
+    "feasibility_tolerance": POSITIVE,
+    "stuck_distance": POSITIVE,
+    "stuck_tolerance": POSITIVE,
+    "stuck_skip_time": NON_NEGATIVE,
+    "backup_min_time": NON_NEGATIVE,
+    "backup_hold_time": POSITIVE,
+    "override_tolerance": POSITIVE,
+    "detour_reach": POSITIVE,
+    "backup_retry_time": POSITIVE,
+    "backup_retry_max": POSITIVE,
+    "max_scan_age": POSITIVE,
 }
-"""``(low, inclusive)`` of FilterConfig's real fields: all finite, ``>= low`` or ``> low``."""
+"""Bounds of FilterConfig's real fields (all finite; see
+:func:`~zcbf_gym.common.validation.check_fields`)."""
+PAIR_BOUNDS = {"max_pose_jump": {"size": 2, **POSITIVE}, "input_weights": {"size": 2, **POSITIVE}}
+"""Bounds of FilterConfig's pairs of reals (both entries finite and > 0)."""
 
 
 @dataclass(frozen=True)
@@ -191,39 +200,27 @@ class FilterConfig:
         ):
             perception = dataclasses.replace(self.perception, backend=self.backend)
             object.__setattr__(self, "perception", perception)
+        check_fields(self, check_real, REAL_BOUNDS)
+        check_fields(self, check_reals, PAIR_BOUNDS)
+        check_fields(self, check_int, INT_BOUNDS)
         check_instance("FilterConfig", "mpc", self.mpc, MPCConfig, allow_none=True)
         if self.mpc is None:
             backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE)
             object.__setattr__(self, "mpc", backup)
         if self.mpc.backend != self.backend:
             object.__setattr__(self, "mpc", dataclasses.replace(self.mpc, backend=self.backend))
-        for name, (low, inclusive) in REAL_LOWS.items():
-            value = check_real(
-                "FilterConfig", name, getattr(self, name), low=low, low_inclusive=inclusive
-            )
-            object.__setattr__(self, name, value)
-        for name, (low, high) in INT_RANGES.items():
-            value = check_int("FilterConfig", name, getattr(self, name), low=low, high=high)
-            object.__setattr__(self, name, value)
         if self.backup_retry_max < self.backup_retry_time:
             raise ValueError(
                 f"FilterConfig.backup_retry_max must be >= backup_retry_time "
                 f"({self.backup_retry_time}), got {self.backup_retry_max}"
             )
-        for name in ("max_pose_jump", "input_weights"):
-            value = check_reals(
-                "FilterConfig", name, getattr(self, name), 2, low=0.0, low_inclusive=False
-            )
-            object.__setattr__(self, name, value)
         check_choice("FilterConfig", "blend_profile", self.blend_profile, BLEND_PROFILES)
         if self.distance_model not in DISTANCE_MODELS:
             raise ValueError(
                 f"FilterConfig.distance_model must be one of {DISTANCE_MODELS}, "
                 f"got {self.distance_model!r}"
             )
-        object.__setattr__(
-            self, "qp_polish", check_bool("FilterConfig", "qp_polish", self.qp_polish)
-        )
+        check_fields(self, check_bool, {"qp_polish": {}})
         self._validate_mount()
 
     def body_clearance(self, robot_radius: float) -> float:

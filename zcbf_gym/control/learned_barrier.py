@@ -20,7 +20,9 @@ learner and its controller (:mod:`learned_cbf`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -28,26 +30,43 @@ from sklearn.kernel_approximation import RBFSampler
 from sklearn.linear_model import SGDRegressor
 
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.common.validation import check_choice, check_int, check_real
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_choice,
+    check_fields,
+    check_int,
+    check_real,
+)
 
 CONTROLLERS = ("nmpc", "qp")
-REAL_LOWS: dict[str, tuple[float, bool]] = {
-    **{
-        name: (0.0, False)
-        for name in (
-            "length_scale",
-            "unsafe_depth",
-            "label_cap",
-            "learning_rate",
-            "lookahead",
-            "gamma",
-            "dt",
-            "position_weight",
-        )
-    },
-    **{name: (0.0, True) for name in ("terminal_weight", "input_rate_weight", "safe_distance")},
+INT_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "n_features": {"low": 8},
+    "beams_per_scan": {"low": 1},
+    "free_samples_per_beam": {"low": 1},
+    "memory_size": {"low": 1},
+    "batch_size": {"low": 1},
+    "updates_per_step": {"low": 1},
+    "seed": {"low": 0},
+    "horizon": {"low": 1},
+    "max_iterations": {"low": 1},
 }
-"""``(low, inclusive)`` of LearnedCBFConfig's real fields: all finite, ``>= low`` or ``> low``."""
+"""Bounds of LearnedCBFConfig's int fields."""
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "length_scale": POSITIVE,
+    "unsafe_depth": POSITIVE,
+    "label_cap": POSITIVE,
+    "learning_rate": POSITIVE,
+    "lookahead": POSITIVE,
+    "gamma": POSITIVE,
+    "dt": POSITIVE,
+    "position_weight": POSITIVE,
+    "terminal_weight": NON_NEGATIVE,
+    "input_rate_weight": NON_NEGATIVE,
+    "safe_distance": NON_NEGATIVE,
+    "dcbf_decay": {"low": 0.0, "high": 1.0, "low_inclusive": False},
+}
+"""Bounds of LearnedCBFConfig's real fields (all finite)."""
 
 
 @dataclass(frozen=True)
@@ -104,40 +123,14 @@ class LearnedCBFConfig:
     max_iterations: int = 60
 
     def __post_init__(self) -> None:
-        ints = {
-            "n_features": 8,
-            "beams_per_scan": 1,
-            "free_samples_per_beam": 1,
-            "memory_size": 1,
-            "batch_size": 1,
-            "updates_per_step": 1,
-            "seed": 0,
-            "horizon": 1,
-            "max_iterations": 1,
-        }
-        for name, low in ints.items():
-            value = check_int("LearnedCBFConfig", name, getattr(self, name), low=low)
-            object.__setattr__(self, name, value)
+        check_fields(self, check_int, INT_BOUNDS)
         if self.memory_size < self.batch_size:
             raise ValueError(
                 f"LearnedCBFConfig.memory_size ({self.memory_size}) must be >= batch_size "
                 f"({self.batch_size})"
             )
         check_choice("LearnedCBFConfig", "controller", self.controller, CONTROLLERS)
-        for name, (low, inclusive) in REAL_LOWS.items():
-            value = check_real(
-                "LearnedCBFConfig", name, getattr(self, name), low=low, low_inclusive=inclusive
-            )
-            object.__setattr__(self, name, value)
-        decay = check_real(
-            "LearnedCBFConfig",
-            "dcbf_decay",
-            self.dcbf_decay,
-            low=0.0,
-            high=1.0,
-            low_inclusive=False,
-        )
-        object.__setattr__(self, "dcbf_decay", decay)
+        check_fields(self, check_real, REAL_BOUNDS)
 
 
 class LearnedBarrier:

@@ -7,27 +7,43 @@ plan) and the sizes of the NLP's blocks shared by the problem construction
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from zcbf_gym.common.validation import check_bool, check_choice, check_int, check_real, check_str
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_bool,
+    check_choice,
+    check_fields,
+    check_int,
+    check_real,
+    check_str,
+)
 
 SOLVERS = ("fatrop", "ipopt", "sqpmethod")
 STATE_SIZE = 5  # (x, y, theta, v_prev, w_prev)
 INPUT_SIZE = 2
 ELLIPSE_SIZE = 5  # (x_c, y_c, a, b, theta_ob)
-NON_NEGATIVE_WEIGHTS = (
-    "position_weight",
-    "heading_weight",
-    "terminal_weight",
-    "input_weight",
-    "input_rate_weight",
-    "reverse_weight",
-    "lookahead",
-)
-"""MPCConfig's fields that are finite and >= 0 (the weights, and the look-ahead [m])."""
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "dt": POSITIVE,
+    "tolerance": POSITIVE,
+    "reference_weight": POSITIVE,
+    "position_weight": NON_NEGATIVE,
+    "heading_weight": NON_NEGATIVE,
+    "terminal_weight": NON_NEGATIVE,
+    "input_weight": NON_NEGATIVE,
+    "input_rate_weight": NON_NEGATIVE,
+    "reverse_weight": NON_NEGATIVE,
+    "lookahead": NON_NEGATIVE,
+    "dcbf_decay": {"low": 0.0, "high": 1.0, "low_inclusive": False},
+}
+"""Bounds of MPCConfig's real fields (all finite; see
+:func:`~zcbf_gym.common.validation.check_fields`)."""
 
 
 @dataclass(frozen=True)
@@ -87,23 +103,12 @@ class MPCConfig:
     backend: str = "numba"
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "max_iterations"):
-            object.__setattr__(self, name, check_int("MPCConfig", name, getattr(self, name), low=1))
-        bounds = {name: (0.0, False) for name in ("dt", "tolerance", "reference_weight")}
-        bounds.update((name, (0.0, True)) for name in NON_NEGATIVE_WEIGHTS)
-        for name, (low, inclusive) in bounds.items():
-            value = check_real(
-                "MPCConfig", name, getattr(self, name), low=low, low_inclusive=inclusive
-            )
-            object.__setattr__(self, name, value)
-        decay = check_real(
-            "MPCConfig", "dcbf_decay", self.dcbf_decay, low=0.0, high=1.0, low_inclusive=False
-        )
-        object.__setattr__(self, "dcbf_decay", decay)
+        check_fields(self, check_int, {"horizon": {"low": 1}, "max_iterations": {"low": 1}})
+        check_fields(self, check_real, REAL_BOUNDS)
         check_choice("MPCConfig", "backend", self.backend, ("numba", "numpy"))
         check_choice("MPCConfig", "solver", self.solver, SOLVERS)
         check_str("MPCConfig", "qp_solver", self.qp_solver)
-        object.__setattr__(self, "jit", check_bool("MPCConfig", "jit", self.jit))
+        check_fields(self, check_bool, {"jit": {}})
         if self.solver == "fatrop" and not ca.has_nlpsol("fatrop"):
             raise ValueError("MPCConfig.solver 'fatrop' is not available in this CasADi build")
         if self.solver == "sqpmethod" and not ca.has_conic(self.qp_solver):

@@ -8,7 +8,14 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
-from zcbf_gym.common.validation import check_choice, check_instance, check_known_keys, check_real
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    check_choice,
+    check_fields,
+    check_instance,
+    check_known_keys,
+    check_real,
+)
 from zcbf_gym.envs.generator import GeneratorConfig
 
 ENV_ARGUMENTS = frozenset(
@@ -52,9 +59,7 @@ class RewardConfig:
     time_cost: float = 0.01
 
     def __post_init__(self) -> None:
-        for item in fields(self):
-            value = check_real("RewardConfig", item.name, getattr(self, item.name), low=0.0)
-            object.__setattr__(self, item.name, value)
+        check_fields(self, check_real, {item.name: NON_NEGATIVE for item in fields(self)})
 
 
 def positive_arg(name: str, value: Any, upper: float) -> float:

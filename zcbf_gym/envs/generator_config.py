@@ -13,7 +13,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from zcbf_gym.common.validation import check_int, check_known_keys, check_real, check_reals
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_fields,
+    check_int,
+    check_known_keys,
+    check_real,
+    check_reals,
+)
 from zcbf_gym.envs.free_space import MAX_GRID_CELLS, grid_cells
 from zcbf_gym.envs.obstacle_draws import MOTION_KINDS, SHAPE_KINDS
 from zcbf_gym.envs.scenario import MAX_OBSTACLE_SPEED, Arena
@@ -38,6 +46,22 @@ MAX_OBSTACLES = 1000
 MAX_GOALS = 100
 MAX_ATTEMPTS = 10_000
 """Most ``max_attempts`` / ``placement_attempts``: beyond this a config is too crowded."""
+INT_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "n_static": {"low": 0, "high": MAX_OBSTACLES},
+    "n_dynamic": {"low": 0, "high": MAX_OBSTACLES},
+    "n_goals": {"low": 1, "high": MAX_GOALS},
+    "max_attempts": {"low": 1, "high": MAX_ATTEMPTS},
+    "placement_attempts": {"low": 1, "high": MAX_ATTEMPTS},
+}
+"""Bounds of GeneratorConfig's int fields."""
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "min_gap": NON_NEGATIVE,
+    "min_goal_distance": NON_NEGATIVE,
+    "robot_radius": POSITIVE,
+    "clearance_margin": NON_NEGATIVE,
+    "grid_resolution": POSITIVE,
+}
+"""Bounds of GeneratorConfig's real fields (all finite)."""
 
 
 def _range(name: str, value: Any, upper: float = math.inf) -> tuple[float, float]:
@@ -122,37 +146,13 @@ class GeneratorConfig:
         set_(self, "size_range", _range("size_range", self.size_range))
         set_(self, "speed_range", _range("speed_range", self.speed_range, MAX_OBSTACLE_SPEED))
         set_(self, "motion_extent", _range("motion_extent", self.motion_extent))
-        for name, low, high in (
-            ("n_static", 0, MAX_OBSTACLES),
-            ("n_dynamic", 0, MAX_OBSTACLES),
-            ("n_goals", 1, MAX_GOALS),
-            ("max_attempts", 1, MAX_ATTEMPTS),
-            ("placement_attempts", 1, MAX_ATTEMPTS),
-        ):
-            set_(
-                self,
-                name,
-                check_int("GeneratorConfig", name, getattr(self, name), low=low, high=high),
-            )
+        check_fields(self, check_int, INT_BOUNDS)
         if self.n_static + self.n_dynamic > MAX_OBSTACLES:
             raise ValueError(
                 f"GeneratorConfig.n_static + n_dynamic must be <= {MAX_OBSTACLES}, got "
                 f"{self.n_static} + {self.n_dynamic}"
             )
-        for name, strict in (
-            ("min_gap", False),
-            ("min_goal_distance", False),
-            ("robot_radius", True),
-            ("clearance_margin", False),
-            ("grid_resolution", True),
-        ):
-            set_(
-                self,
-                name,
-                check_real(
-                    "GeneratorConfig", name, getattr(self, name), low=0.0, low_inclusive=not strict
-                ),
-            )
+        check_fields(self, check_real, REAL_BOUNDS)
         self._check_sizes()
 
     def _check_sizes(self) -> None:

@@ -27,31 +27,37 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
-from zcbf_gym.common.validation import check_real, check_reals
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_fields,
+    check_real,
+    check_reals,
+)
 from zcbf_gym.envs.lidar_effect_kernels import add_range_noise, mix_pixels_kernel
 from zcbf_gym.envs.lidar_kernels import cast_rays_from, sweep_poses
 
 NO_MOUNT = (0.0, 0.0, 0.0)
 
 
-EFFECT_BOUNDS: dict[str, dict[str, float | bool]] = {
-    "noise_per_metre": {"low": 0.0},
-    "time_increment": {"low": 0.0},
-    "scan_time": {"low": 0.0},
+EFFECT_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "noise_per_metre": NON_NEGATIVE,
+    "time_increment": NON_NEGATIVE,
+    "scan_time": NON_NEGATIVE,
     "mixed_pixel_prob": {"low": 0.0, "high": 1.0},
-    "mixed_pixel_jump": {"low": 0.0, "low_inclusive": False},
+    "mixed_pixel_jump": POSITIVE,
 }
 """Bounds of the effect fields (:func:`~zcbf_gym.common.validation.check_real`)."""
 
 
 def check_effect_fields(config: object) -> None:
     """Validate (and normalise to floats) the effect fields of a ``LidarConfig``."""
-    for name, bounds in EFFECT_BOUNDS.items():
-        value = check_real("LidarConfig", name, getattr(config, name), **bounds)  # type: ignore[arg-type]
-        object.__setattr__(config, name, value)
+    check_fields(config, check_real, EFFECT_BOUNDS)
     mount = check_reals("LidarConfig", "mount", config.mount, 3)  # type: ignore[attr-defined]
     object.__setattr__(config, "mount", mount)
     sweep = (config.num_beams - 1) * config.time_increment  # type: ignore[attr-defined]

@@ -25,6 +25,7 @@ import numpy as np
 import pymunk
 
 from zcbf_gym.common import RobotSpec, unicycle_arc
+from zcbf_gym.common.validation import POSITIVE, check_instance, check_int, check_real
 from zcbf_gym.envs.contact_kernels import first_contact, signed_clearance
 from zcbf_gym.envs.geometry import body_vertices, bounding_radius, obstacle_shapes
 from zcbf_gym.envs.motions import ObstacleMotions
@@ -392,17 +393,8 @@ def _rotated_vertices(obstacle: Obstacle) -> np.ndarray | None:
 def _check_arguments(
     scenario: object, robot: object, rng: object, control_period: float, substeps: int
 ) -> None:
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"World.scenario must be a Scenario, got {type(scenario).__name__}")
-    if not isinstance(robot, RobotSpec):
-        raise TypeError(f"World.robot must be a RobotSpec, got {type(robot).__name__}")
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"World.rng must be a numpy Generator, got {type(rng).__name__}")
-    if isinstance(control_period, bool) or not isinstance(control_period, (int, float)):
-        raise TypeError(f"World.control_period must be a number [s], got {control_period!r}")
-    if not math.isfinite(control_period) or control_period <= 0.0:
-        raise ValueError(f"World.control_period must be finite and > 0 [s], got {control_period}")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)):
-        raise TypeError(f"World.substeps must be an int >= 1, got {substeps!r}")
-    if substeps < 1:
-        raise ValueError(f"World.substeps must be >= 1, got {substeps}")
+    check_instance("World", "scenario", scenario, Scenario)
+    check_instance("World", "robot", robot, RobotSpec)
+    check_instance("World", "rng", rng, np.random.Generator)
+    check_real("World", "control_period", control_period, **POSITIVE)
+    check_int("World", "substeps", substeps, low=1)

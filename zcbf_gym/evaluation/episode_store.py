@@ -21,6 +21,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from zcbf_gym.common.validation import check_fields, check_int, check_str
+
 #: Bump when a method's behaviour changes in a way the hashed settings do not show.
 RESULTS_VERSION = 1
 #: Per-step and summary fields that hold wall-clock timings (differ between runs).
@@ -69,19 +71,13 @@ class Job:
         from zcbf_gym.evaluation.methods import get_method
 
         spec = get_method(self.method)
-        if not isinstance(self.policy, str):
-            raise TypeError(f"Job.policy must be a str, got {type(self.policy).__name__}")
+        check_str("Job", "policy", self.policy)
         if self.policy and not spec.nominal_counts:
             raise ValueError(
                 f"Job.policy: method {self.method!r} plans toward the goal itself and takes no "
                 f"nominal policy; a policy applies to {', '.join(nominal_methods())}"
             )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"Job.seed must be an int >= 0, got {self.seed!r}")
-        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
-            raise ValueError(f"Job.max_steps must be an int >= 1, got {self.max_steps!r}")
-        if self.max_steps < 1:
-            raise ValueError(f"Job.max_steps must be an int >= 1, got {self.max_steps}")
+        check_fields(self, check_int, {"seed": {"low": 0}, "max_steps": {"low": 1}})
         object.__setattr__(self, "generator", tuple(sorted(dict(self.generator).items())))
 
     def to_dict(self) -> dict[str, Any]:

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_choice, check_int
 from zcbf_gym.evaluation.episode_store import (
     INDEX_COLUMNS,
     RESULTS_VERSION,
@@ -250,10 +251,9 @@ def run_jobs(
         ray_address: for the Ray backend.
         progress: show a tqdm bar over the episodes.
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    check_choice("", "backend", backend, BACKENDS)
+    if workers is not None:
+        check_int("", "workers", workers, low=1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     unique = {job_key(job): job for job in jobs}

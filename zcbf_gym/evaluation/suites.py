@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from zcbf_gym.common.validation import check_int
 from zcbf_gym.evaluation.runner import Job, RunReport, episode_path, run_jobs
 
 logger = logging.getLogger(__name__)
@@ -50,10 +51,8 @@ def random_jobs(
     Seeds ``first_seed, ..., first_seed + count - 1`` draw the scenarios. ``policy``
     replaces the methods' nominal policy (see :class:`Job`).
     """
-    if count < 1:
-        raise ValueError(f"count must be >= 1, got {count}")
-    if first_seed < 0:
-        raise ValueError(f"first_seed must be >= 0, got {first_seed}")
+    check_int("", "count", count, low=1)
+    check_int("", "first_seed", first_seed, low=0)
     jobs = []
     for n_static, n_dynamic in densities:
         size = 10.0 if n_static + n_dynamic <= 25 else 14.0

@@ -8,11 +8,16 @@ says why it was chosen; ``scripts/perception_report.py`` measures the consequenc
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from typing import Any
 
 from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
     check_bool,
     check_choice,
+    check_fields,
     check_int,
     check_optional_real,
     check_real,
@@ -59,13 +64,12 @@ _NON_NEGATIVE = (
     "pose_jitter",
     "pose_heading_jitter",
 )
-REAL_LOWS: dict[str, tuple[float, bool]] = {
-    **{name: (0.0, False) for name in _POSITIVE},
-    **{name: (0.0, True) for name in _NON_NEGATIVE},
-    "slow_scan_factor": (1.0, False),
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    **{name: POSITIVE for name in _POSITIVE},
+    **{name: NON_NEGATIVE for name in _NON_NEGATIVE},
+    "slow_scan_factor": {"low": 1.0, "low_inclusive": False},
 }
-"""``(low, inclusive)`` of the float fields: finite and ``>= low`` or ``> low`` (a float field
-not listed: finite)."""
+"""Bounds of the float fields (all finite; a float field not listed: finite)."""
 INT_LOWS = {
     "min_points": 1,
     "ellipse_max_iterations": 1,
@@ -78,6 +82,12 @@ INT_LOWS = {
 }
 """Smallest value of the int fields (0 for one not listed); the largest is :data:`MAX_COUNT`,
 :data:`MAX_SCANS` for ``motion_window`` and ``motion_span``."""
+
+
+def _int_bounds(name: str) -> dict[str, int]:
+    high = MAX_SCANS if name in ("motion_window", "motion_span") else MAX_COUNT
+    return {"low": INT_LOWS.get(name, 0), "high": high}
+
 
 SCAN_COUNT_SECONDS = {
     "motion_window": (1.0, 2),
@@ -332,26 +342,18 @@ class PerceptionConfig:
     initial_acceleration_std: float = 0.5
 
     def __post_init__(self) -> None:
-        owner = "PerceptionConfig"
-        for item in fields(self):
-            name, value = item.name, getattr(self, item.name)
-            if item.type == "bool":
-                object.__setattr__(self, name, check_bool(owner, name, value))
-            elif item.type == "int":
-                high = MAX_SCANS if name in ("motion_window", "motion_span") else MAX_COUNT
-                value = check_int(owner, name, value, low=INT_LOWS.get(name, 0), high=high)
-                object.__setattr__(self, name, value)
-            elif item.type == "float":
-                low, inclusive = REAL_LOWS.get(name, (None, True))
-                value = check_real(owner, name, value, low=low, low_inclusive=inclusive)
-                object.__setattr__(self, name, value)
+        owner, kinds = "PerceptionConfig", {item.name: item.type for item in fields(self)}
+        check_fields(self, check_bool, {name: {} for name, kind in kinds.items() if kind == "bool"})
+        ints = {name: _int_bounds(name) for name, kind in kinds.items() if kind == "int"}
+        check_fields(self, check_int, ints)
+        reals = {name: REAL_BOUNDS.get(name, {}) for name, kind in kinds.items() if kind == "float"}
+        check_fields(self, check_real, reals)
         if self.motion_min_scans > self.motion_window:
             raise ValueError(
                 "PerceptionConfig.motion_min_scans must be <= motion_window "
                 f"= {self.motion_window}, got {self.motion_min_scans}"
             )
-        segment = check_optional_real(owner, "max_segment_length", self.max_segment_length, low=0.0)
-        object.__setattr__(self, "max_segment_length", segment)
+        check_fields(self, check_optional_real, {"max_segment_length": NON_NEGATIVE})
         check_choice(owner, "backend", self.backend, BACKENDS)
         check_choice(owner, "clustering_method", self.clustering_method, CLUSTERING_METHODS)
         check_choice(owner, "ellipse_method", self.ellipse_method, ELLIPSE_METHODS)
