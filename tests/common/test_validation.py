@@ -17,6 +17,7 @@ from zcbf_gym.common.validation import (
     check_fields,
     check_instance,
     check_int,
+    check_ints,
     check_known_keys,
     check_optional_real,
     check_real,
@@ -182,3 +183,19 @@ def test_fields_are_checked_in_order_and_stored_normalised() -> None:
         check_fields(_Settings(gain=0, margin=-1), check_real, {"gain": POSITIVE, "margin": {}})
     with pytest.raises(TypeError, match=r"^_Settings\.count must be an int >= 1, got 2.0$"):
         check_fields(_Settings(count=2.0), check_int, {"count": {"low": 1}})
+
+
+def test_ints_checks_length_kind_and_each_entry() -> None:
+    assert check_ints("Cfg", "rgb", np.array([1, 2, 255], dtype=np.uint8), 3, high=255) == (
+        1,
+        2,
+        255,
+    )
+    with pytest.raises(TypeError, match=r"Cfg\.rgb must be a sequence of 3 ints"):
+        check_ints("Cfg", "rgb", "red", 3)
+    with pytest.raises(ValueError, match=r"Cfg\.rgb must hold 3 ints"):
+        check_ints("Cfg", "rgb", (1, 2), 3)
+    with pytest.raises(TypeError, match=r"Cfg\.rgb\[1\] must be an int in \[0, 255\], got 2.0"):
+        check_ints("Cfg", "rgb", (1, 2.0, 3), 3, low=0, high=255)
+    with pytest.raises(ValueError, match=r"Cfg\.rgb\[2\] must be an int in \[0, 255\], got 256"):
+        check_ints("Cfg", "rgb", (1, 2, 256), 3, low=0, high=255)

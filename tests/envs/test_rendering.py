@@ -161,6 +161,10 @@ def test_overlay_items_are_validated(env: NavigationEnv) -> None:
         PolylineOverlay(((0.0, 0.0),))
     with pytest.raises(ValueError, match="width"):
         EllipseOverlay((0.0, 0.0), (1.0, 0.5), width=0)
+    with pytest.raises(TypeError, match=r"CircleOverlay\.filled must be a bool"):
+        CircleOverlay((0.0, 0.0), 0.5, filled=1)
+    with pytest.raises(TypeError, match=r"TextOverlay\.size must be an int >= 6"):
+        TextOverlay((0.0, 0.0), "x", size=12.0)
     with pytest.raises(TypeError, match="overlay items"):
         env.set_render_overlay("x", [(0.0, 0.0)])
     with pytest.raises(ValueError, match="key"):
@@ -249,8 +253,12 @@ def test_overlay_legend_entries_join_the_band_without_resizing(env, renderer) ->
     assert np.array_equal(after[: renderer.arena_height], before[: renderer.arena_height])
     with pytest.raises(ValueError, match=r"LegendEntry\.kind"):
         LegendEntry("x", MAGENTA, "star")
-    with pytest.raises(TypeError, match=r"LegendEntry\.label"):
+    with pytest.raises(ValueError, match=r"LegendEntry\.label must be a non-empty str"):
         LegendEntry("", MAGENTA)
+    with pytest.raises(TypeError, match=r"LegendEntry\.label must be a non-empty str"):
+        LegendEntry(None, MAGENTA)
+    with pytest.raises(TypeError, match=r"LegendEntry\.color\[0\] must be an int"):
+        LegendEntry("x", (0.5, 0, 0))
 
 
 def test_text_near_the_right_edge_is_shifted_inside_not_cut(env, renderer) -> None:

@@ -46,6 +46,7 @@ __all__ = [
     "check_fields",
     "check_instance",
     "check_int",
+    "check_ints",
     "check_known_keys",
     "check_optional_real",
     "check_real",
@@ -231,16 +232,35 @@ def check_reals(
         TypeError: not a sequence or array (a string included), or an entry not real.
         ValueError: a length other than ``size``, or an entry non-finite or out of range.
     """
-    where = field_name(owner, name)
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
-        raise TypeError(f"{where} must be a sequence of {size} real numbers, got {value!r}")
-    entries = list(np.ravel(value)) if isinstance(value, np.ndarray) else list(value)
-    if len(entries) != size or (isinstance(value, np.ndarray) and value.ndim != 1):
-        raise ValueError(f"{where} must hold {size} real numbers, got {value!r}")
+    entries = _entries(owner, name, value, size, "real numbers")
     return tuple(
         check_real(owner, f"{name}[{index}]", entry, **bounds)
         for index, entry in enumerate(entries)
     )
+
+
+def check_ints(owner: str, name: str, value: object, size: int, **bounds: Any) -> tuple[int, ...]:
+    """``value`` (a sequence or 1-D array of ``size`` ints) as a tuple of ints, each within
+    ``bounds`` (``low``, ``high`` of :func:`check_int`), e.g. an RGB colour.
+
+    Raises:
+        TypeError: not a sequence or array (a string included), or an entry not an int.
+        ValueError: a length other than ``size``, or an entry out of range.
+    """
+    entries = _entries(owner, name, value, size, "ints")
+    return tuple(
+        check_int(owner, f"{name}[{index}]", entry, **bounds) for index, entry in enumerate(entries)
+    )
+
+
+def _entries(owner: str, name: str, value: object, size: int, kind: str) -> list:
+    where = field_name(owner, name)
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+        raise TypeError(f"{where} must be a sequence of {size} {kind}, got {value!r}")
+    entries = list(np.ravel(value)) if isinstance(value, np.ndarray) else list(value)
+    if len(entries) != size or (isinstance(value, np.ndarray) and value.ndim != 1):
+        raise ValueError(f"{where} must hold {size} {kind}, got {value!r}")
+    return entries
 
 
 def check_sequence(owner: str, name: str, value: object, *, min_len: int = 0) -> tuple:

@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from zcbf_gym.common.validation import check_choice, check_fields, check_ints, check_str
+
 Color = tuple[int, int, int]
 
 LEGEND_KINDS = ("patch", "ring", "line", "dot")
@@ -41,21 +43,9 @@ class LegendEntry:
     kind: str = "patch"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.label, str) or not self.label:
-            raise TypeError(f"LegendEntry.label must be a non-empty str, got {self.label!r}")
-        try:
-            rgb = tuple(int(c) for c in self.color)
-        except (TypeError, ValueError):
-            raise TypeError(
-                f"LegendEntry.color must be an RGB triple, got {self.color!r}"
-            ) from None
-        if len(rgb) != 3 or any(not 0 <= c <= 255 for c in rgb):
-            raise ValueError(
-                f"LegendEntry.color must be 3 integers in [0, 255], got {self.color!r}"
-            )
-        object.__setattr__(self, "color", rgb)
-        if self.kind not in LEGEND_KINDS:
-            raise ValueError(f"LegendEntry.kind must be one of {LEGEND_KINDS}, got {self.kind!r}")
+        check_str("LegendEntry", "label", self.label, empty=False)
+        check_fields(self, check_ints, {"color": {"size": 3, "low": 0, "high": 255}})
+        check_choice("LegendEntry", "kind", self.kind, LEGEND_KINDS)
 
 
 def per_row(width: int) -> int:

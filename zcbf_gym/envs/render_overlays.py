@@ -8,13 +8,21 @@ legend band instead. Split from :mod:`zcbf_gym.envs.rendering`, which re-exports
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
-import numpy as np
-
+from zcbf_gym.common.validation import (
+    POSITIVE,
+    check_bool,
+    check_fields,
+    check_instance,
+    check_int,
+    check_ints,
+    check_real,
+    check_reals,
+    check_sequence,
+    check_str,
+)
 from zcbf_gym.envs.render_legend import LegendEntry
 
 Color = tuple[int, int, int]
@@ -23,38 +31,14 @@ Vec2 = tuple[float, float]
 TEXT: Color = (20, 20, 20)
 
 
-def _vec2(owner: str, name: str, value: Any) -> Vec2:
-    try:
-        x, y = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{owner}.{name} must be a pair of numbers, got {value!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
-    return (x, y)
-
-
-def _color(owner: str, value: Any) -> Color:
-    try:
-        rgb = tuple(int(c) for c in value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{owner}.color must be an RGB triple, got {value!r}") from None
-    if len(rgb) != 3 or any(not 0 <= c <= 255 for c in rgb):
-        raise ValueError(f"{owner}.color must be 3 integers in [0, 255], got {value!r}")
-    return rgb  # type: ignore[return-value]
-
-
-def _width(owner: str, value: Any) -> int:
-    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-        raise ValueError(f"{owner}.width must be an int >= 1 [px], got {value!r}")
-    return int(value)
-
-
-def _finite(owner: str, name: str, value: Any, *, positive: bool = False) -> float:
-    value = float(value)
-    if not math.isfinite(value) or (positive and value <= 0.0):
-        kind = "finite and > 0" if positive else "finite"
-        raise ValueError(f"{owner}.{name} must be {kind}, got {value}")
-    return value
+def _set_common(item: object) -> None:
+    """Check and store the colour, the width [px] and the flag of an overlay item."""
+    check_fields(item, check_ints, {"color": {"size": 3, "low": 0, "high": 255}})
+    if hasattr(item, "width"):
+        check_fields(item, check_int, {"width": {"low": 1}})
+    for flag in ("filled", "closed"):
+        if hasattr(item, flag):
+            check_fields(item, check_bool, {flag: {}})
 
 
 @dataclass(frozen=True)
@@ -78,16 +62,11 @@ class EllipseOverlay:
     filled: bool = False
 
     def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "center", _vec2(owner, "center", self.center))
-        a, b = _vec2(owner, "semi_axes", self.semi_axes)
-        if a <= 0.0 or b <= 0.0:
-            raise ValueError(f"{owner}.semi_axes must both be > 0 [m], got {(a, b)}")
-        object.__setattr__(self, "semi_axes", (a, b))
-        object.__setattr__(self, "angle", _finite(owner, "angle", self.angle))
-        object.__setattr__(self, "color", _color(owner, self.color))
-        object.__setattr__(self, "width", _width(owner, self.width))
-        object.__setattr__(self, "filled", bool(self.filled))
+        check_fields(
+            self, check_reals, {"center": {"size": 2}, "semi_axes": {"size": 2, **POSITIVE}}
+        )
+        check_fields(self, check_real, {"angle": {}})
+        _set_common(self)
 
 
 @dataclass(frozen=True)
@@ -102,12 +81,9 @@ class CircleOverlay:
     filled: bool = False
 
     def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "center", _vec2(owner, "center", self.center))
-        object.__setattr__(self, "radius", _finite(owner, "radius", self.radius, positive=True))
-        object.__setattr__(self, "color", _color(owner, self.color))
-        object.__setattr__(self, "width", _width(owner, self.width))
-        object.__setattr__(self, "filled", bool(self.filled))
+        check_fields(self, check_reals, {"center": {"size": 2}})
+        check_fields(self, check_real, {"radius": POSITIVE})
+        _set_common(self)
 
 
 @dataclass(frozen=True)
@@ -122,13 +98,10 @@ class PolylineOverlay:
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
-        points = tuple(_vec2(owner, "points[]", p) for p in self.points)
-        if len(points) < 2:
-            raise ValueError(f"{owner}.points needs at least 2 points, got {len(points)}")
+        points = check_sequence(owner, "points", self.points, min_len=2)
+        points = tuple(check_reals(owner, f"points[{i}]", p, 2) for i, p in enumerate(points))
         object.__setattr__(self, "points", points)
-        object.__setattr__(self, "color", _color(owner, self.color))
-        object.__setattr__(self, "width", _width(owner, self.width))
-        object.__setattr__(self, "closed", bool(self.closed))
+        _set_common(self)
 
 
 @dataclass(frozen=True)
@@ -142,13 +115,10 @@ class TextOverlay:
     size: int = 16
 
     def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "position", _vec2(owner, "position", self.position))
-        if not isinstance(self.text, str):
-            raise TypeError(f"{owner}.text must be a str, got {type(self.text).__name__}")
-        object.__setattr__(self, "color", _color(owner, self.color))
-        if not isinstance(self.size, (int, np.integer)) or self.size < 6:
-            raise ValueError(f"{owner}.size must be an int >= 6 [px], got {self.size!r}")
+        check_fields(self, check_reals, {"position": {"size": 2}})
+        check_str(type(self).__name__, "text", self.text)
+        _set_common(self)
+        check_fields(self, check_int, {"size": {"low": 6}})
 
 
 OverlayItem = EllipseOverlay | CircleOverlay | PolylineOverlay | TextOverlay | LegendEntry
@@ -157,13 +127,10 @@ OVERLAY_TYPES = (EllipseOverlay, CircleOverlay, PolylineOverlay, TextOverlay, Le
 
 def validate_overlay_items(key: str, items: Sequence[OverlayItem]) -> tuple[OverlayItem, ...]:
     """Check an overlay batch for :meth:`NavigationEnv.set_render_overlay`."""
-    if not isinstance(key, str) or not key:
-        raise ValueError(f"overlay key must be a non-empty str, got {key!r}")
+    check_str("", "overlay key", key, empty=False)
     if isinstance(items, OVERLAY_TYPES):
         items = (items,)
-    items = tuple(items)
-    for item in items:
-        if not isinstance(item, OVERLAY_TYPES):
-            names = ", ".join(t.__name__ for t in OVERLAY_TYPES)
-            raise TypeError(f"overlay items must be {names}; got {type(item).__name__}")
+    items = check_sequence("", "overlay items", items)
+    for i, item in enumerate(items):
+        check_instance("", f"overlay items[{i}]", item, OVERLAY_TYPES)
     return items

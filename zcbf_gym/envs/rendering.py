@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_choice, check_int
 from zcbf_gym.envs.render_legend import LegendEntry, band_height, draw_band
 from zcbf_gym.envs.render_overlays import (
     OVERLAY_TYPES,
@@ -141,10 +142,8 @@ class Renderer:
     """
 
     def __init__(self, arena: Arena, *, mode: str, fps: float = 10.0, size: int = 600) -> None:
-        if mode not in ("rgb_array", "human"):
-            raise ValueError(f"Renderer.mode must be 'rgb_array' or 'human', got {mode!r}")
-        if not isinstance(size, int) or size < 64:
-            raise ValueError(f"Renderer.size must be an int >= 64 [px], got {size!r}")
+        check_choice("Renderer", "mode", mode, ("rgb_array", "human"))
+        size = check_int("Renderer", "size", size, low=64)
         self.pygame = import_pygame()
         self.mode = mode
         self.fps = float(fps)

@@ -8,7 +8,6 @@ reader from the file name.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.validation import check_fields, check_real, check_reals
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,12 +38,9 @@ class RecordedScan:
     pose: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.stamp):
-            raise ValueError(f"RecordedScan.stamp must be finite, got {self.stamp}")
+        check_fields(self, check_real, {"stamp": {}})
         if self.pose is not None:
-            pose = np.array(self.pose, dtype=np.float64)
-            if pose.shape != (3,) or not np.isfinite(pose).all():
-                raise ValueError(f"RecordedScan.pose must be 3 finite numbers, got {self.pose}")
+            pose = np.array(check_reals("RecordedScan", "pose", self.pose, 3), dtype=np.float64)
             pose.flags.writeable = False
             object.__setattr__(self, "pose", pose)
 
