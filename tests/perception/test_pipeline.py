@@ -61,12 +61,25 @@ def test_points_go_to_the_world_frame_before_tracking() -> None:
         (np.array([0.0, 0.0, np.inf]), 0.0, "finite"),
         (np.zeros(3), float("nan"), "finite"),
         (np.zeros(3), float("inf"), "finite"),
-        (np.zeros(3), "1.0", "real number"),
     ],
 )
 def test_malformed_input_raises_value_error(pose: np.ndarray, time: object, match: str) -> None:
     perception = LocalPerception()
     with pytest.raises(ValueError, match=match):
+        perception.update(_circle_scan((2.0, 0.0), 0.3, np.zeros(3)), pose, time)
+
+
+@pytest.mark.parametrize(
+    ("pose", "time", "match"),
+    [
+        (np.zeros(3), "1.0", "time must be a real number"),
+        (np.zeros(3), True, "time must be a real number"),
+        (["0", "0", "0"], 0.0, "pose must be a real"),
+    ],
+)
+def test_input_of_the_wrong_kind_raises_type_error(pose: object, time: object, match: str) -> None:
+    perception = LocalPerception()
+    with pytest.raises(TypeError, match=match):
         perception.update(_circle_scan((2.0, 0.0), 0.3, np.zeros(3)), pose, time)
 
 

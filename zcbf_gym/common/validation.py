@@ -213,13 +213,13 @@ def check_choice(owner: str, name: str, value: object, choices: Collection[str])
         TypeError: not a string.
         ValueError: a string that is not among the choices (the message lists them).
     """
+    if isinstance(value, str) and value in choices:
+        return value
     where = field_name(owner, name)
     listed = ", ".join(repr(choice) for choice in choices)
     if not isinstance(value, str):
         raise TypeError(f"{where} must be one of {listed}, got {value!r}")
-    if value not in choices:
-        raise ValueError(f"{where} must be one of {listed}, got {value!r}")
-    return value
+    raise ValueError(f"{where} must be one of {listed}, got {value!r}")
 
 
 def check_reals(

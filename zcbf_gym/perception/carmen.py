@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.validation import check_choice, check_real
 from zcbf_gym.perception.recording import RecordedScan
 
 logger = logging.getLogger(__name__)
@@ -59,19 +60,17 @@ def read_carmen_log(
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
-        ValueError: bad arguments, or a malformed ``FLASER`` line (its line number named).
+        TypeError: an argument of the wrong kind (a string where a number is needed).
+        ValueError: bad argument values, or a malformed ``FLASER`` line (its line number
+            named).
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no CARMEN log at {path}")
-    if pose_source not in POSE_SOURCES:
-        raise ValueError(f"pose_source must be one of {POSE_SOURCES}, got {pose_source!r}")
-    if timestamp not in ("logger", "ipc"):
-        raise ValueError(f"timestamp must be 'logger' or 'ipc', got {timestamp!r}")
-    if not (math.isfinite(range_min) and range_min >= 0.0):
-        raise ValueError(f"range_min must be finite and >= 0 [m], got {range_min}")
-    if not (math.isfinite(range_max) and range_max > range_min):
-        raise ValueError(f"range_max must be finite and > range_min [m], got {range_max}")
+    check_choice("", "pose_source", pose_source, POSE_SOURCES)
+    check_choice("", "timestamp", timestamp, ("logger", "ipc"))
+    range_min = check_real("", "range_min", range_min, low=0.0)
+    range_max = check_real("", "range_max", range_max, low=range_min, low_inclusive=False)
     pose_offset = 0 if pose_source == "laser" else 3
     stamp_offset = 8 if timestamp == "logger" else 6
     opener = gzip.open if path.name.endswith(".gz") else open

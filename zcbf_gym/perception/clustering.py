@@ -33,12 +33,12 @@ measure-zero event for real-valued scans.
 from __future__ import annotations
 
 import functools
-import math
 
 import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import ThreadpoolController
 
+from zcbf_gym.common.validation import check_choice, check_int, check_real
 from zcbf_gym.perception.kernels.clustering import all_finite, dbscan_labels
 
 CLUSTERING_METHODS = ("fast", "sklearn")
@@ -70,21 +70,10 @@ def cluster_points(
         ``(m,)`` int64 labels: ``-1`` for noise, clusters numbered ``0 .. k-1``.
     """
     points = _validated_points(points)
-    if not isinstance(neighbour_distance, (int, float, np.floating, np.integer)) or isinstance(
-        neighbour_distance, bool
-    ):
-        raise TypeError(f"neighbour_distance must be a real number, got {neighbour_distance!r}")
-    # math, not numpy: ~1 us less per call, a tenth of the compiled clustering.
-    if not (math.isfinite(neighbour_distance) and neighbour_distance > 0.0):
-        raise ValueError(f"neighbour_distance must be finite and > 0, got {neighbour_distance}")
-    if not isinstance(min_points, (int, np.integer)) or isinstance(min_points, bool):
-        raise TypeError(f"min_points must be an integer, got {min_points!r}")
-    if min_points < 1:
-        raise ValueError(f"min_points must be >= 1, got {min_points}")
-    if method not in CLUSTERING_METHODS:
-        raise ValueError(f"method must be one of {CLUSTERING_METHODS}, got {method!r}")
-    if backend not in CLUSTERING_BACKENDS:
-        raise ValueError(f"backend must be one of {CLUSTERING_BACKENDS}, got {backend!r}")
+    check_real("", "neighbour_distance", neighbour_distance, low=0.0, low_inclusive=False)
+    check_int("", "min_points", min_points, low=1)
+    check_choice("", "method", method, CLUSTERING_METHODS)
+    check_choice("", "backend", backend, CLUSTERING_BACKENDS)
     if points.shape[0] == 0:
         return np.empty(0, dtype=np.int64)
     if method == "sklearn":

@@ -70,10 +70,9 @@ cluster with a relative margin of ``1e-9`` on both semi-axes, so that
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from zcbf_gym.common.validation import check_choice, check_int, check_real
 from zcbf_gym.perception import ellipse_solvers as solvers
 from zcbf_gym.perception.ellipse_padding import NEWTON_WARM_BAND, WARM_BAND, PaddedClusters
 from zcbf_gym.perception.ellipse_solvers import COLLINEAR_THICKNESS, ENCLOSURE_MARGIN
@@ -326,12 +325,10 @@ def ellipse_values(ellipses: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def _validate_caps(max_iterations: int, max_exact: int | None, backend: str) -> None:
-    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-        raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
-    if max_exact is not None and (not isinstance(max_exact, (int, np.integer)) or max_exact < 0):
-        raise ValueError(f"max_exact must be None or an integer >= 0, got {max_exact!r}")
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    check_int("", "max_iterations", max_iterations, low=1)
+    if max_exact is not None:
+        check_int("", "max_exact", max_exact, low=0)
+    check_choice("", "backend", backend, BACKENDS)
 
 
 def _fit_compiled(
@@ -386,14 +383,12 @@ def _validated(
     if labels.shape != (points.shape[0],) or labels.dtype.kind not in "iu":
         raise ValueError(f"labels must be an integer array of shape ({points.shape[0]},)")
     labels = labels.astype(np.int64, copy=False)
-    if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 0:
-        raise ValueError(f"n_clusters must be an integer >= 0, got {n_clusters!r}")
+    check_int("", "n_clusters", n_clusters, low=0)
     if values and labels.size and (labels.max() >= n_clusters or labels.min() < -1):
         raise ValueError(f"labels must lie in -1 .. n_clusters-1 = {n_clusters - 1}")
-    if not (0.0 < tolerance < 1.0):
-        raise ValueError(f"tolerance must be in (0, 1), got {tolerance}")
-    if not (math.isfinite(min_semi_axis) and min_semi_axis > 0.0):
-        raise ValueError(f"min_semi_axis must be finite and > 0 [m], got {min_semi_axis}")
-    if method not in ELLIPSE_METHODS:
-        raise ValueError(f"method must be one of {ELLIPSE_METHODS}, got {method!r}")
+    check_real(
+        "", "tolerance", tolerance, low=0.0, high=1.0, low_inclusive=False, high_inclusive=False
+    )
+    check_real("", "min_semi_axis", min_semi_axis, low=0.0, low_inclusive=False)
+    check_choice("", "method", method, ELLIPSE_METHODS)
     return points, labels

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 import warnings
 from time import perf_counter
 
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.validation import POSITIVE, as_vector, check_instance, check_int, check_real
 from zcbf_gym.perception import clustering, ellipse, segmentation
 from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.kernels import scan as scan_kernels
@@ -35,8 +35,7 @@ class LocalPerception:
     def __init__(self, config: PerceptionConfig | None = None) -> None:
         if config is None:
             config = PerceptionConfig()
-        if not isinstance(config, PerceptionConfig):
-            raise TypeError(f"config must be a PerceptionConfig, got {type(config).__name__}")
+        check_instance("LocalPerception", "config", config, PerceptionConfig)
         self.config = config
         self._tracks = TrackTable(config)
         self._time: float | None = None
@@ -60,8 +59,10 @@ class LocalPerception:
             time: acquisition time [s]; must be finite and not earlier than the last one.
 
         Raises:
-            TypeError: ``scan`` is not a LaserScan.
-            ValueError: malformed ``pose`` or ``time``.
+            TypeError: ``scan`` is not a LaserScan, ``pose`` holds non-reals (strings,
+                booleans, complex numbers) or ``time`` is not a real number.
+            ValueError: ``pose`` of a shape other than (3,), a non-finite ``pose`` or
+                ``time``, or ``time`` going backwards.
         """
         start = perf_counter()
         pose = self._validate(scan, pose, time)
@@ -153,26 +154,14 @@ class LocalPerception:
             steps: horizon length (>= 0).
             dt: step length [s] (> 0); ``config.scan_period`` when ``None``.
         """
-        if not isinstance(steps, (int, np.integer)) or isinstance(steps, bool) or steps < 0:
-            raise ValueError(f"steps must be an int >= 0, got {steps!r}")
-        if dt is None:
-            dt = self.config.scan_period
-        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 [s], got {dt!r}")
-        return self._tracks.predict(int(steps), float(dt))
+        steps = check_int("", "steps", steps, low=0)
+        dt = self.config.scan_period if dt is None else check_real("", "dt", dt, **POSITIVE)
+        return self._tracks.predict(steps, dt)
 
     def _validate(self, scan: LaserScan, pose: np.ndarray, time: float) -> np.ndarray:
-        if not isinstance(scan, LaserScan):
-            raise TypeError(f"scan must be a LaserScan, got {type(scan).__name__}")
-        pose = np.asarray(pose, dtype=np.float64)
-        if pose.shape != (3,):
-            raise ValueError(f"pose must have shape (3,) (x, y, theta), got {pose.shape}")
-        if not np.isfinite(pose).all():
-            raise ValueError(f"pose must be finite, got {pose}")
-        if isinstance(time, bool) or not isinstance(time, (int, float, np.integer, np.floating)):
-            raise ValueError(f"time must be a real number [s], got {time!r}")
-        if not math.isfinite(time):
-            raise ValueError(f"time must be finite, got {time}")
+        check_instance("", "scan", scan, LaserScan)
+        pose = as_vector(pose, 3, "pose")
+        time = check_real("", "time", time)
         if self._time is not None and time < self._time:
             raise ValueError(f"time must not go backwards: {time} < last time {self._time}")
         self._warn_if_slow(time)

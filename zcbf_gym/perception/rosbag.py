@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.validation import check_choice, check_reals
 from zcbf_gym.perception.recording import RecordedScan
 from zcbf_gym.perception.transforms import TransformBuffer, compose, quaternion_yaw
 
@@ -94,11 +95,8 @@ def read_scans(
     reader_type = _any_reader()
     if not path.exists():
         raise FileNotFoundError(f"no bag at {path}")
-    if pose_source not in POSE_SOURCES:
-        raise ValueError(f"pose_source must be one of {POSE_SOURCES}, got {pose_source!r}")
-    mount_pose = np.asarray(mount, dtype=np.float64)
-    if mount_pose.shape != (3,) or not np.isfinite(mount_pose).all():
-        raise ValueError(f"mount must be 3 finite numbers (x, y, yaw), got {mount!r}")
+    check_choice("", "pose_source", pose_source, POSE_SOURCES)
+    mount_pose = np.array(check_reals("", "mount", mount, 3))
     with reader_type([path]) as reader:
         scans = _connections(reader, path, topic, LASER_SCAN_TYPE)
         topics = {c.topic for c in reader.connections}

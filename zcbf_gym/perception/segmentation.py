@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_choice
 from zcbf_gym.perception.kernels.segmentation import split_labels
 
 TWO_PI = 2.0 * np.pi
@@ -72,8 +73,7 @@ def split_clusters(
         ``(new_labels (m,) int64, n_chunks)``: chunk labels ``0 .. n_chunks-1``, ``-1`` for
         the noise points of ``labels``.
     """
-    if backend not in SEGMENTATION_BACKENDS:
-        raise ValueError(f"backend must be one of {SEGMENTATION_BACKENDS}, got {backend!r}")
+    check_choice("", "backend", backend, SEGMENTATION_BACKENDS)
     points = np.asarray(points, dtype=np.float64)
     labels = np.asarray(labels, dtype=np.int64)
     bearings = np.asarray(bearings, dtype=np.float64)

@@ -17,6 +17,8 @@ from itertools import pairwise
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_real
+
 
 def compose(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """``first * second``: the pose ``second`` (given in ``first``'s frame) in the parent."""
@@ -54,9 +56,9 @@ class TransformBuffer:
     """
 
     def __init__(self, max_gap: float = 1.0) -> None:
-        if not (math.isfinite(max_gap) and max_gap > 0.0):
-            raise ValueError(f"max_gap must be finite and > 0 [s], got {max_gap}")
-        self.max_gap = max_gap
+        self.max_gap = check_real(
+            "TransformBuffer", "max_gap", max_gap, low=0.0, low_inclusive=False
+        )
         self._samples: dict[tuple[str, str], list[tuple[float, float, float, float]]] = defaultdict(
             list
         )

@@ -174,16 +174,16 @@ def test_noise_labels_and_no_clusters() -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("kwargs", "error", "match"),
     [
-        ({"max_exact": -1}, "max_exact"),
-        ({"max_exact": 1.5}, "max_exact"),
-        ({"backend": "cuda"}, "backend"),
-        ({"labels": np.array([0, 0, 2, 2]), "n_clusters": 3}, "cluster 1"),
-        ({"points": np.full((4, 2), np.inf)}, "finite"),
+        ({"max_exact": -1}, ValueError, "max_exact must be an int >= 0"),
+        ({"max_exact": 1.5}, TypeError, "max_exact must be an int >= 0"),
+        ({"backend": "cuda"}, ValueError, "backend"),
+        ({"labels": np.array([0, 0, 2, 2]), "n_clusters": 3}, ValueError, "cluster 1"),
+        ({"points": np.full((4, 2), np.inf)}, ValueError, "finite"),
     ],
 )
-def test_bad_arguments(kwargs: dict, match: str) -> None:
+def test_bad_arguments(kwargs: dict, error: type, match: str) -> None:
     arguments = {
         "points": np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [3.0, 3.0]]),
         "labels": np.array([0, 0, 1, 1]),
@@ -191,7 +191,7 @@ def test_bad_arguments(kwargs: dict, match: str) -> None:
         "backend": "numba",
     }
     arguments.update(kwargs)
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(error, match=match):
         fit_ellipses(**arguments)
 
 
