@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
-from zcbf_gym.common.validation import as_vector, check_int
+from zcbf_gym.common.validation import as_vector, check_int, check_real
 from zcbf_gym.control.mpc_config import (
     ELLIPSE_SIZE,
     INPUT_SIZE,
@@ -241,8 +241,7 @@ class _RecedingHorizonProblem:
             raise ValueError(f"at most max_obstacles={m} obstacles, got {len(obstacles)}")
         if not np.all(np.isfinite(obstacles)) or np.any(obstacles[..., 2:4] <= 0):
             raise ValueError("obstacles must be finite with semi-axes a, b > 0")
-        if not np.isfinite(clearance) or clearance < 0:
-            raise ValueError(f"clearance must be finite and >= 0 [m], got {clearance}")
+        check_real("", "clearance", clearance, low=0.0)
         count = len(obstacles)
         self._ellipses[:count] = obstacles
         parked = self._ellipses[count:]

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -17,6 +16,7 @@ import numpy as np
 import pymunk
 from scipy import ndimage
 
+from zcbf_gym.common.validation import POSITIVE, check_real
 from zcbf_gym.envs.geometry import ORBIT_CHORDS, bounding_radius, world_vertices
 from zcbf_gym.envs.scenario import (
     Arena,
@@ -88,11 +88,11 @@ class FreeSpaceGrid:
             shapes: extra pymunk shapes (world frame) counted as occupied.
 
         Raises:
+            TypeError: for a resolution that is not a real number.
             ValueError: for a resolution that is not finite and > 0 or a grid of more
                 than :data:`MAX_GRID_CELLS` cells.
         """
-        if not (isinstance(resolution, numbers.Real) and 0.0 < resolution < math.inf):
-            raise ValueError(f"FreeSpaceGrid resolution must be finite and > 0, got {resolution}")
+        resolution = check_real("FreeSpaceGrid", "resolution", resolution, **POSITIVE)
         cells = grid_cells(arena, resolution)
         if cells > MAX_GRID_CELLS:
             raise ValueError(

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import pymunk
 
+from zcbf_gym.common.validation import check_instance
 from zcbf_gym.envs.free_space import MAX_GRID_CELLS, FreeSpaceGrid, swept_bounds
 from zcbf_gym.envs.generator_config import (
     MAX_ARENA_SIDE,
@@ -64,10 +65,8 @@ def generate_scenario(config: GeneratorConfig, rng: np.random.Generator) -> Scen
     Raises:
         GenerationError: no valid scenario in ``config.max_attempts`` draws.
     """
-    if not isinstance(config, GeneratorConfig):
-        raise TypeError(f"config must be a GeneratorConfig, got {type(config).__name__}")
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    check_instance("", "config", config, GeneratorConfig)
+    check_instance("", "rng", rng, np.random.Generator)
     for _ in range(config.max_attempts):
         scenario = _try_generate(config, rng)
         if scenario is not None:

@@ -22,6 +22,7 @@ import numpy as np
 import pymunk
 from pymunk._chipmunk_cffi import lib as _chipmunk
 
+from zcbf_gym.common.validation import check_real
 from zcbf_gym.envs.scenario import (
     Bounce,
     Box,
@@ -166,8 +167,7 @@ def shapes_overlap(a: Sequence[pymunk.Shape], b: Sequence[pymunk.Shape], gap: fl
         b: second group of shapes.
         gap: required clearance [m], >= 0.
     """
-    if not math.isfinite(gap) or gap < 0.0:
-        raise ValueError(f"shapes_overlap gap must be finite and >= 0, got {gap}")
+    check_real("shapes_overlap", "gap", gap, low=0.0)
     for shape in (*a, *b):
         shape.cache_bb()
     inflated = [_inflate(shape, gap) for shape in a] if gap > 0.0 else list(a)

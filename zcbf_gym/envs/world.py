@@ -25,7 +25,7 @@ import numpy as np
 import pymunk
 
 from zcbf_gym.common import RobotSpec, unicycle_arc
-from zcbf_gym.common.validation import POSITIVE, check_instance, check_int, check_real
+from zcbf_gym.common.validation import POSITIVE, check_instance, check_int, check_real, check_reals
 from zcbf_gym.envs.contact_kernels import first_contact, signed_clearance
 from zcbf_gym.envs.geometry import body_vertices, bounding_radius, obstacle_shapes
 from zcbf_gym.envs.motions import ObstacleMotions
@@ -171,10 +171,7 @@ class World:
 
         For resets and tests; the pose may be anywhere (even in collision).
         """
-        x, y, theta = (float(v) for v in pose)
-        if not all(math.isfinite(v) for v in (x, y, theta)):
-            raise ValueError(f"World.teleport_robot pose must be finite, got {(x, y, theta)}")
-        self._pose = np.array([x, y, theta])
+        self._pose = np.array(check_reals("World.teleport_robot", "pose", pose, 3))
         self._pymunk_stale = True
         self._clearance = self._clearance_now()
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from zcbf_gym.common.observation import ObservationLayout
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import check_str
 
 
 class Policy(Protocol):
@@ -74,8 +75,7 @@ POLICIES: dict[str, PolicyFactory] = {"mpc": _mpc, "clf": _clf, "go-to-goal": _g
 
 def register_policy(name: str, factory: PolicyFactory) -> None:
     """Make ``factory(env) -> policy`` selectable by ``name`` (e.g. ``--policy NAME``)."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"policy name must be a non-empty str, got {name!r}")
+    check_str("", "policy name", name, empty=False)
     POLICIES[name] = factory
 
 

@@ -28,6 +28,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import zcbf_gym
+from zcbf_gym.common.validation import check_instance
 from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
 from zcbf_gym.training.callbacks import SafetyMetricsCallback, TrainingCounters
 from zcbf_gym.training.config import TrainConfig
@@ -120,8 +121,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, verbose: bool = False
         out_dir: output directory (see the module docstring for its files).
         verbose: also print SB3's log table to stdout.
     """
-    if not isinstance(config, TrainConfig):
-        raise TypeError(f"config must be a TrainConfig, got {type(config).__name__}")
+    check_instance("", "config", config, TrainConfig)
     check_scenarios_fit(config)
     if config.tensorboard:
         _require_tensorboard()
