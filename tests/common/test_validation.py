@@ -24,6 +24,7 @@ from zcbf_gym.common.validation import (
     check_reals,
     check_sequence,
     check_str,
+    check_typed_fields,
     is_real,
 )
 
@@ -199,3 +200,26 @@ def test_ints_checks_length_kind_and_each_entry() -> None:
         check_ints("Cfg", "rgb", (1, 2.0, 3), 3, low=0, high=255)
     with pytest.raises(ValueError, match=r"Cfg\.rgb\[2\] must be an int in \[0, 255\], got 256"):
         check_ints("Cfg", "rgb", (1, 2, 256), 3, low=0, high=255)
+
+
+@dataclass(frozen=True)
+class _Typed:
+    flag: bool = True
+    count: int = 3
+    gain: float = 1.0
+    name: str = "x"
+    pair: tuple[float, float] = (1.0, 2.0)
+
+
+def test_typed_fields_check_each_bool_int_and_float_and_leave_the_others() -> None:
+    typed = _Typed(flag=np.True_, count=np.int64(2), gain=2, name=3, pair="ab")  # type: ignore[arg-type]
+    check_typed_fields(typed, {"count": {"low": 1}, "gain": POSITIVE})
+    assert (typed.flag, typed.count, typed.gain) == (True, 2, 2.0)
+    assert [type(v) for v in (typed.flag, typed.count, typed.gain)] == [bool, int, float]
+    assert (typed.name, typed.pair) == (3, "ab")  # not annotated bool, int or float
+    with pytest.raises(TypeError, match=r"^_Typed\.flag must be a bool, got 1$"):
+        check_typed_fields(_Typed(flag=1), {})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^_Typed\.gain must be finite \(a real number\)"):
+        check_typed_fields(_Typed(gain=math.inf), {})
+    with pytest.raises(ValueError, match=r"^_Typed\.count must be an int >= 1, got 0$"):
+        check_typed_fields(_Typed(count=0), {"count": {"low": 1}})

@@ -139,6 +139,6 @@ def test_grids_beyond_the_cell_cap_are_refused_before_allocation():
     assert grid_cells(huge, 0.05) == 400_000_000 > MAX_GRID_CELLS
     with pytest.raises(ValueError, match=r"FreeSpaceGrid resolution 0\.05 m .* at most 4000000"):
         FreeSpaceGrid.build(huge, (), 0.2, 0.05)
-    with pytest.raises(ValueError, match="FreeSpaceGrid.resolution must be finite"):
+    with pytest.raises(ValueError, match=r"FreeSpaceGrid\.resolution must be finite"):
         FreeSpaceGrid.build(huge, (), 0.2, float("nan"))
     assert FreeSpaceGrid.build(huge, (), 0.2, 1.0).free.shape == (1000, 1000)

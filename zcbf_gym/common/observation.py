@@ -10,7 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zcbf_gym.common.validation import POSITIVE, check_fields, check_int, check_real
+from zcbf_gym.common.validation import (
+    POSITIVE,
+    check_typed_fields,
+)
 
 
 @dataclass(frozen=True)
@@ -39,9 +42,8 @@ class ObservationLayout:
     w_max: float
 
     def __post_init__(self) -> None:
-        check_fields(self, check_int, {"num_beams": {"low": 1}})
         positive = ("range_max", "goal_range", "v_max", "w_max")
-        check_fields(self, check_real, {name: POSITIVE for name in positive})
+        check_typed_fields(self, {"num_beams": {"low": 1}, **dict.fromkeys(positive, POSITIVE)})
 
     @property
     def size(self) -> int:

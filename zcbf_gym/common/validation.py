@@ -23,10 +23,17 @@ of floats for fixed-length sequences), so a frozen dataclass stores what it chec
 or, for a table of fields with one check each, :func:`check_fields`::
 
     check_fields(self, check_real, {"gamma": POSITIVE, "buffer_margin": NON_NEGATIVE})
+
+or, for every field annotated ``bool``, ``int`` or ``float`` at once (each with its
+bounds, a field without any still checked for its kind and finiteness),
+:func:`check_typed_fields`::
+
+    check_typed_fields(self, {"gamma": POSITIVE, "max_active": {"low": 1, "high": 1024}})
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
@@ -53,6 +60,7 @@ __all__ = [
     "check_reals",
     "check_sequence",
     "check_str",
+    "check_typed_fields",
     "field_name",
     "is_real",
 ]
@@ -106,17 +114,15 @@ def _in_range(
     return high is None or (value <= high if high_inclusive else value < high)
 
 
-def _real_text(
-    low: float | None = None,
-    high: float | None = None,
-    low_inclusive: bool = True,
-    high_inclusive: bool = True,
-    range_text: str | None = None,
-) -> str:
-    """``"a real number in [0, 1]"``: what :func:`check_real` allows, for its messages."""
-    if range_text is None:
-        range_text = _range_text(low, high, low_inclusive, high_inclusive).strip()
-    return f"a real number {range_text}".rstrip()
+def _real_text(bounds: Mapping[str, Any]) -> str:
+    """``"a real number in [0, 1]"``: what :func:`check_real` with the keywords ``bounds``
+    allows, for its messages."""
+    text = bounds.get("range_text")
+    if text is None:
+        low_inclusive = bounds.get("low_inclusive", True)
+        high_inclusive = bounds.get("high_inclusive", True)
+        text = _range_text(bounds.get("low"), bounds.get("high"), low_inclusive, high_inclusive)
+    return f"a real number {text.strip()}".rstrip()
 
 
 def check_real(
@@ -146,7 +152,10 @@ def check_real(
         if math.isfinite(number) and _in_range(number, low, high, low_inclusive, high_inclusive):
             return number
     where = field_name(owner, name)
-    allowed = _real_text(low, high, low_inclusive, high_inclusive, range_text)
+    given = {"low": low, "high": high, "range_text": range_text}
+    allowed = _real_text(
+        {**given, "low_inclusive": low_inclusive, "high_inclusive": high_inclusive}
+    )
     if not is_real(value):
         raise TypeError(f"{where} must be {allowed}, got {value!r}")
     if not is_finite(value):
@@ -160,7 +169,7 @@ def check_optional_real(owner: str, name: str, value: object, **bounds: Any) -> 
     if value is None:
         return None
     if not is_real(value):
-        allowed = _real_text(**bounds)
+        allowed = _real_text(bounds)
         raise TypeError(f"{field_name(owner, name)} must be {allowed} or None, got {value!r}")
     return check_real(owner, name, value, **bounds)
 
@@ -350,3 +359,28 @@ def check_fields(
     owner = type(config).__name__
     for name, keywords in rules.items():
         object.__setattr__(config, name, check(owner, name, getattr(config, name), **keywords))
+
+
+def check_typed_fields(config: object, bounds: Mapping[str, Mapping[str, Any]]) -> None:
+    """Check and store every field of the dataclass ``config`` annotated ``bool``, ``int``
+    or ``float``, in their order: :func:`check_bool`, :func:`check_int` or
+    :func:`check_real` with the keywords ``bounds.get(name, {})``.
+
+    So a field added later is checked for its kind (and a float for finiteness) although
+    nobody listed it. Fields of other annotations (tuples, optional values, strings,
+    nested configs) are the caller's.
+    """
+    owner = type(config).__name__
+    for item in dataclasses.fields(config):  # type: ignore[arg-type]
+        kind = item.type if isinstance(item.type, str) else getattr(item.type, "__name__", "")
+        check = _CHECK_OF_TYPE.get(kind)
+        if check is not None:
+            value = check(owner, item.name, getattr(config, item.name), **bounds.get(item.name, {}))
+            object.__setattr__(config, item.name, value)
+
+
+_CHECK_OF_TYPE: dict[str, Callable[..., object]] = {
+    "bool": check_bool,
+    "int": check_int,
+    "float": check_real,
+}

@@ -27,7 +27,10 @@ import osqp
 import scipy.sparse as sp
 
 from zcbf_gym.common.robot_spec import RobotSpec
-from zcbf_gym.common.validation import POSITIVE, check_fields, check_int, check_real
+from zcbf_gym.common.validation import (
+    POSITIVE,
+    check_typed_fields,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -57,8 +60,9 @@ class CLFConfig:
 
     def __post_init__(self) -> None:
         positive = ("decay_rate", "slack_weight", "lookahead", "tolerance")
-        check_fields(self, check_real, {name: POSITIVE for name in positive})
-        check_fields(self, check_int, {"max_extra_rows": {"low": 0}})
+        check_typed_fields(
+            self, {**dict.fromkeys(positive, POSITIVE), "max_extra_rows": {"low": 0}}
+        )
 
 
 @dataclass(frozen=True)

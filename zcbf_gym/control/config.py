@@ -11,13 +11,11 @@ from typing import Any
 from zcbf_gym.common.validation import (
     NON_NEGATIVE,
     POSITIVE,
-    check_bool,
     check_choice,
     check_fields,
     check_instance,
-    check_int,
-    check_real,
     check_reals,
+    check_typed_fields,
 )
 from zcbf_gym.control.barriers import DISTANCE_MODELS
 from zcbf_gym.control.mpc import MPCConfig
@@ -200,9 +198,8 @@ class FilterConfig:
         ):
             perception = dataclasses.replace(self.perception, backend=self.backend)
             object.__setattr__(self, "perception", perception)
-        check_fields(self, check_real, REAL_BOUNDS)
+        check_typed_fields(self, {**REAL_BOUNDS, **INT_BOUNDS})
         check_fields(self, check_reals, PAIR_BOUNDS)
-        check_fields(self, check_int, INT_BOUNDS)
         check_instance("FilterConfig", "mpc", self.mpc, MPCConfig, allow_none=True)
         if self.mpc is None:
             backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE)
@@ -220,7 +217,6 @@ class FilterConfig:
                 f"FilterConfig.distance_model must be one of {DISTANCE_MODELS}, "
                 f"got {self.distance_model!r}"
             )
-        check_fields(self, check_bool, {"qp_polish": {}})
         self._validate_mount()
 
     def body_clearance(self, robot_radius: float) -> float:

@@ -34,24 +34,22 @@ from zcbf_gym.common.validation import (
     NON_NEGATIVE,
     POSITIVE,
     check_choice,
-    check_fields,
-    check_int,
-    check_real,
+    check_typed_fields,
 )
 
 CONTROLLERS = ("nmpc", "qp")
-INT_BOUNDS: dict[str, Mapping[str, Any]] = {
-    "n_features": {"low": 8},
-    "beams_per_scan": {"low": 1},
-    "free_samples_per_beam": {"low": 1},
-    "memory_size": {"low": 1},
-    "batch_size": {"low": 1},
-    "updates_per_step": {"low": 1},
-    "seed": {"low": 0},
-    "horizon": {"low": 1},
-    "max_iterations": {"low": 1},
+INT_LOWS = {
+    "n_features": 8,
+    "beams_per_scan": 1,
+    "free_samples_per_beam": 1,
+    "memory_size": 1,
+    "batch_size": 1,
+    "updates_per_step": 1,
+    "seed": 0,
+    "horizon": 1,
+    "max_iterations": 1,
 }
-"""Bounds of LearnedCBFConfig's int fields."""
+"""Smallest values of LearnedCBFConfig's int fields."""
 REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
     "length_scale": POSITIVE,
     "unsafe_depth": POSITIVE,
@@ -123,14 +121,14 @@ class LearnedCBFConfig:
     max_iterations: int = 60
 
     def __post_init__(self) -> None:
-        check_fields(self, check_int, INT_BOUNDS)
+        ints = {name: {"low": low} for name, low in INT_LOWS.items()}
+        check_typed_fields(self, {**ints, **REAL_BOUNDS})
         if self.memory_size < self.batch_size:
             raise ValueError(
                 f"LearnedCBFConfig.memory_size ({self.memory_size}) must be >= batch_size "
                 f"({self.batch_size})"
             )
         check_choice("LearnedCBFConfig", "controller", self.controller, CONTROLLERS)
-        check_fields(self, check_real, REAL_BOUNDS)
 
 
 class LearnedBarrier:

@@ -17,12 +17,9 @@ import numpy as np
 from zcbf_gym.common.validation import (
     NON_NEGATIVE,
     POSITIVE,
-    check_bool,
     check_choice,
-    check_fields,
-    check_int,
-    check_real,
     check_str,
+    check_typed_fields,
 )
 
 SOLVERS = ("fatrop", "ipopt", "sqpmethod")
@@ -103,12 +100,12 @@ class MPCConfig:
     backend: str = "numba"
 
     def __post_init__(self) -> None:
-        check_fields(self, check_int, {"horizon": {"low": 1}, "max_iterations": {"low": 1}})
-        check_fields(self, check_real, REAL_BOUNDS)
+        check_typed_fields(
+            self, REAL_BOUNDS | {"horizon": {"low": 1}, "max_iterations": {"low": 1}}
+        )
         check_choice("MPCConfig", "backend", self.backend, ("numba", "numpy"))
         check_choice("MPCConfig", "solver", self.solver, SOLVERS)
         check_str("MPCConfig", "qp_solver", self.qp_solver)
-        check_fields(self, check_bool, {"jit": {}})
         if self.solver == "fatrop" and not ca.has_nlpsol("fatrop"):
             raise ValueError("MPCConfig.solver 'fatrop' is not available in this CasADi build")
         if self.solver == "sqpmethod" and not ca.has_conic(self.qp_solver):

@@ -11,10 +11,10 @@ from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
 from zcbf_gym.common.validation import (
     NON_NEGATIVE,
     check_choice,
-    check_fields,
     check_instance,
     check_known_keys,
     check_real,
+    check_typed_fields,
 )
 from zcbf_gym.envs.generator import GeneratorConfig
 
@@ -59,7 +59,7 @@ class RewardConfig:
     time_cost: float = 0.01
 
     def __post_init__(self) -> None:
-        check_fields(self, check_real, {item.name: NON_NEGATIVE for item in fields(self)})
+        check_typed_fields(self, {item.name: NON_NEGATIVE for item in fields(self)})
 
 
 def positive_arg(name: str, value: Any, upper: float) -> float:

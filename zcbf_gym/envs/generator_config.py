@@ -16,11 +16,9 @@ from typing import Any
 from zcbf_gym.common.validation import (
     NON_NEGATIVE,
     POSITIVE,
-    check_fields,
-    check_int,
     check_known_keys,
-    check_real,
     check_reals,
+    check_typed_fields,
 )
 from zcbf_gym.envs.free_space import MAX_GRID_CELLS, grid_cells
 from zcbf_gym.envs.obstacle_draws import MOTION_KINDS, SHAPE_KINDS
@@ -146,13 +144,12 @@ class GeneratorConfig:
         set_(self, "size_range", _range("size_range", self.size_range))
         set_(self, "speed_range", _range("speed_range", self.speed_range, MAX_OBSTACLE_SPEED))
         set_(self, "motion_extent", _range("motion_extent", self.motion_extent))
-        check_fields(self, check_int, INT_BOUNDS)
+        check_typed_fields(self, {**INT_BOUNDS, **REAL_BOUNDS})
         if self.n_static + self.n_dynamic > MAX_OBSTACLES:
             raise ValueError(
                 f"GeneratorConfig.n_static + n_dynamic must be <= {MAX_OBSTACLES}, got "
                 f"{self.n_static} + {self.n_dynamic}"
             )
-        check_fields(self, check_real, REAL_BOUNDS)
         self._check_sizes()
 
     def _check_sizes(self) -> None:

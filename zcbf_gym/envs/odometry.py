@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from zcbf_gym.common.validation import NON_NEGATIVE, check_fields, check_real
+from zcbf_gym.common.validation import NON_NEGATIVE, check_typed_fields
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ class OdometryConfig:
     heading_noise_per_distance: float = 0.0
 
     def __post_init__(self) -> None:
-        check_fields(self, check_real, {item.name: NON_NEGATIVE for item in fields(self)})
+        check_typed_fields(self, {item.name: NON_NEGATIVE for item in fields(self)})
 
     @property
     def exact(self) -> bool:

@@ -13,15 +13,13 @@ from dataclasses import dataclass
 
 from zcbf_gym.common.validation import (
     POSITIVE,
-    check_bool,
     check_fields,
     check_instance,
-    check_int,
     check_ints,
-    check_real,
     check_reals,
     check_sequence,
     check_str,
+    check_typed_fields,
 )
 from zcbf_gym.envs.render_legend import LegendEntry
 
@@ -31,14 +29,14 @@ Vec2 = tuple[float, float]
 TEXT: Color = (20, 20, 20)
 
 
+SCALAR_BOUNDS = {"radius": POSITIVE, "width": {"low": 1}, "size": {"low": 6}}
+"""Bounds of the items' scalar fields: radius [m], line width [px], font size [px]."""
+
+
 def _set_common(item: object) -> None:
-    """Check and store the colour, the width [px] and the flag of an overlay item."""
+    """Check and store the colour and the scalar fields (numbers, flags) of an item."""
     check_fields(item, check_ints, {"color": {"size": 3, "low": 0, "high": 255}})
-    if hasattr(item, "width"):
-        check_fields(item, check_int, {"width": {"low": 1}})
-    for flag in ("filled", "closed"):
-        if hasattr(item, flag):
-            check_fields(item, check_bool, {flag: {}})
+    check_typed_fields(item, SCALAR_BOUNDS)
 
 
 @dataclass(frozen=True)
@@ -65,7 +63,6 @@ class EllipseOverlay:
         check_fields(
             self, check_reals, {"center": {"size": 2}, "semi_axes": {"size": 2, **POSITIVE}}
         )
-        check_fields(self, check_real, {"angle": {}})
         _set_common(self)
 
 
@@ -82,7 +79,6 @@ class CircleOverlay:
 
     def __post_init__(self) -> None:
         check_fields(self, check_reals, {"center": {"size": 2}})
-        check_fields(self, check_real, {"radius": POSITIVE})
         _set_common(self)
 
 
@@ -118,7 +114,6 @@ class TextOverlay:
         check_fields(self, check_reals, {"position": {"size": 2}})
         check_str(type(self).__name__, "text", self.text)
         _set_common(self)
-        check_fields(self, check_int, {"size": {"low": 6}})
 
 
 OverlayItem = EllipseOverlay | CircleOverlay | PolylineOverlay | TextOverlay | LegendEntry

@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from zcbf_gym.common.validation import check_fields, check_int, check_str
+from zcbf_gym.common.validation import check_str, check_typed_fields
 
 #: Bump when a method's behaviour changes in a way the hashed settings do not show.
 RESULTS_VERSION = 1
@@ -77,7 +77,7 @@ class Job:
                 f"Job.policy: method {self.method!r} plans toward the goal itself and takes no "
                 f"nominal policy; a policy applies to {', '.join(nominal_methods())}"
             )
-        check_fields(self, check_int, {"seed": {"low": 0}, "max_steps": {"low": 1}})
+        check_typed_fields(self, {"seed": {"low": 0}, "max_steps": {"low": 1}})
         object.__setattr__(self, "generator", tuple(sorted(dict(self.generator).items())))
 
     def to_dict(self) -> dict[str, Any]:

@@ -15,12 +15,11 @@ from typing import Any
 from zcbf_gym.common.validation import (
     NON_NEGATIVE,
     POSITIVE,
-    check_bool,
     check_choice,
     check_fields,
-    check_int,
     check_optional_real,
     check_real,
+    check_typed_fields,
 )
 from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
@@ -342,12 +341,9 @@ class PerceptionConfig:
     initial_acceleration_std: float = 0.5
 
     def __post_init__(self) -> None:
-        owner, kinds = "PerceptionConfig", {item.name: item.type for item in fields(self)}
-        check_fields(self, check_bool, {name: {} for name, kind in kinds.items() if kind == "bool"})
-        ints = {name: _int_bounds(name) for name, kind in kinds.items() if kind == "int"}
-        check_fields(self, check_int, ints)
-        reals = {name: REAL_BOUNDS.get(name, {}) for name, kind in kinds.items() if kind == "float"}
-        check_fields(self, check_real, reals)
+        owner = "PerceptionConfig"
+        ints = {item.name: _int_bounds(item.name) for item in fields(self) if item.type == "int"}
+        check_typed_fields(self, {**REAL_BOUNDS, **ints})
         if self.motion_min_scans > self.motion_window:
             raise ValueError(
                 "PerceptionConfig.motion_min_scans must be <= motion_window "

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.common.validation import check_fields, check_real, check_reals
+from zcbf_gym.common.validation import check_reals, check_typed_fields
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,7 +38,7 @@ class RecordedScan:
     pose: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        check_fields(self, check_real, {"stamp": {}})
+        check_typed_fields(self, {})
         if self.pose is not None:
             pose = np.array(check_reals("RecordedScan", "pose", self.pose, 3), dtype=np.float64)
             pose.flags.writeable = False

@@ -10,14 +10,11 @@ from typing import Any
 from zcbf_gym.common.validation import (
     NON_NEGATIVE,
     POSITIVE,
-    check_bool,
     check_choice,
-    check_fields,
-    check_int,
     check_known_keys,
-    check_real,
     check_reals,
     check_str,
+    check_typed_fields,
 )
 
 #: Safety filter choices of a training run: ``"none"`` trains without any wrapper.
@@ -28,19 +25,19 @@ LEARN_FROM = ("policy", "executed")
 VEC_ENV_KINDS = ("auto", "dummy", "subproc")
 #: Multiprocessing start methods accepted for ``SubprocVecEnv`` (``None``: SB3's default).
 START_METHODS = (None, "fork", "forkserver", "spawn")
-#: Bounds of TrainConfig's int fields.
-INT_BOUNDS: dict[str, dict[str, Any]] = {
-    "total_timesteps": {"low": 1},
-    "n_envs": {"low": 1},
-    "seed": {"low": 0},
-    "n_static": {"low": 0},
-    "n_dynamic": {"low": 0},
-    "max_episode_steps": {"low": 1},
-    "n_steps": {"low": 1},
-    "batch_size": {"low": 2},
-    "n_epochs": {"low": 1},
-    "checkpoint_freq": {"low": 0},
-    "torch_threads": {"low": 1},
+#: Smallest values of TrainConfig's int fields.
+INT_LOWS = {
+    "total_timesteps": 1,
+    "n_envs": 1,
+    "seed": 0,
+    "n_static": 0,
+    "n_dynamic": 0,
+    "max_episode_steps": 1,
+    "n_steps": 1,
+    "batch_size": 2,
+    "n_epochs": 1,
+    "checkpoint_freq": 0,
+    "torch_threads": 1,
 }
 #: Bounds of TrainConfig's real fields (:func:`~zcbf_gym.common.validation.check_real`).
 REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
@@ -147,7 +144,8 @@ class TrainConfig:
                 "(filter_method other than 'none'): without one the executed action is the "
                 "policy's"
             )
-        check_fields(self, check_int, INT_BOUNDS)
+        ints = {name: {"low": low} for name, low in INT_LOWS.items()}
+        check_typed_fields(self, {**ints, **REAL_BOUNDS})
         rollout = self.n_steps * self.n_envs
         if rollout < 2:
             raise ValueError(f"TrainConfig.n_steps * n_envs must be >= 2, got {rollout}")
@@ -156,8 +154,6 @@ class TrainConfig:
                 f"TrainConfig.batch_size must be in [2, n_steps * n_envs] = [2, {rollout}], "
                 f"got {self.batch_size}"
             )
-        check_fields(self, check_real, REAL_BOUNDS)
-        check_fields(self, check_bool, {"tensorboard": {}, "progress_bar": {}})
         check_str("TrainConfig", "device", self.device, empty=False)
         self._check_arena()
 
