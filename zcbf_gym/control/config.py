@@ -61,7 +61,7 @@ REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
     "max_scan_age": POSITIVE,
 }
 """Bounds of FilterConfig's real fields (all finite; see
-:func:`~zcbf_gym.common.validation.check_fields`)."""
+:func:`~zcbf_gym.common.validation.check_typed_fields`)."""
 PAIR_BOUNDS = {"max_pose_jump": {"size": 2, **POSITIVE}, "input_weights": {"size": 2, **POSITIVE}}
 """Bounds of FilterConfig's pairs of reals (both entries finite and > 0)."""
 

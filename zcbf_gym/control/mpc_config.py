@@ -40,7 +40,7 @@ REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
     "dcbf_decay": {"low": 0.0, "high": 1.0, "low_inclusive": False},
 }
 """Bounds of MPCConfig's real fields (all finite; see
-:func:`~zcbf_gym.common.validation.check_fields`)."""
+:func:`~zcbf_gym.common.validation.check_typed_fields`)."""
 
 
 @dataclass(frozen=True)

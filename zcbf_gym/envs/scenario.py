@@ -25,6 +25,7 @@ from typing import Any
 
 from zcbf_gym.common.reals import as_float
 from zcbf_gym.common.validation import (
+    POSITIVE,
     check_instance,
     check_real,
     check_reals,
@@ -98,10 +99,6 @@ def _set(obj: object, name: str, value: Any) -> None:
     object.__setattr__(obj, name, value)
 
 
-_POSITIVE: dict[str, Any] = {"low": 0.0, "low_inclusive": False}
-"""The bounds of a length that must be > 0 (:func:`~zcbf_gym.common.validation.check_real`)."""
-
-
 def _point_tuple(owner: str, name: str, value: Any, min_count: int) -> tuple[Vec2, ...]:
     """``value``, at least ``min_count`` points ``(x, y)`` [m], as a tuple of float pairs."""
     points = check_sequence(owner, name, value, min_len=min_count)
@@ -145,7 +142,7 @@ class Circle:
     radius: float
 
     def __post_init__(self) -> None:
-        _set(self, "radius", check_real("Circle", "radius", self.radius, **_POSITIVE))
+        _set(self, "radius", check_real("Circle", "radius", self.radius, **POSITIVE))
 
 
 @dataclass(frozen=True)
@@ -157,8 +154,8 @@ class Box:
     height: float
 
     def __post_init__(self) -> None:
-        _set(self, "width", check_real("Box", "width", self.width, **_POSITIVE))
-        _set(self, "height", check_real("Box", "height", self.height, **_POSITIVE))
+        _set(self, "width", check_real("Box", "width", self.width, **POSITIVE))
+        _set(self, "height", check_real("Box", "height", self.height, **POSITIVE))
 
 
 @dataclass(frozen=True)
@@ -411,7 +408,7 @@ class Scenario:
         _set(self, "obstacles", obstacles)
         _set(self, "start", check_reals("Scenario", "start", self.start, 3))
         _set(self, "goals", _point_tuple("Scenario", "goals", self.goals, 1))
-        radius = check_real("Scenario", "robot_radius", self.robot_radius, **_POSITIVE)
+        radius = check_real("Scenario", "robot_radius", self.robot_radius, **POSITIVE)
         _set(self, "robot_radius", radius)
         margin = check_real("Scenario", "clearance_margin", self.clearance_margin, low=0.0)
         _set(self, "clearance_margin", margin)
