@@ -10,6 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zcbf_gym.common.validation import (
+    POSITIVE,
+    check_typed_fields,
+)
+
 
 @dataclass(frozen=True)
 class ObservationLayout:
@@ -37,14 +42,8 @@ class ObservationLayout:
     w_max: float
 
     def __post_init__(self) -> None:
-        if not isinstance(self.num_beams, (int, np.integer)) or self.num_beams <= 0:
-            raise ValueError(
-                f"ObservationLayout.num_beams must be an int > 0, got {self.num_beams}"
-            )
-        for name in ("range_max", "goal_range", "v_max", "w_max"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"ObservationLayout.{name} must be finite and > 0, got {value}")
+        positive = ("range_max", "goal_range", "v_max", "w_max")
+        check_typed_fields(self, {"num_beams": {"low": 1}, **dict.fromkeys(positive, POSITIVE)})
 
     @property
     def size(self) -> int:

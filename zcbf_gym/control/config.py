@@ -4,15 +4,21 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
-import numpy as np
-
-from zcbf_gym.common.reals import is_finite
-from zcbf_gym.common.validation import check_choice
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_choice,
+    check_fields,
+    check_instance,
+    check_reals,
+    check_typed_fields,
+)
 from zcbf_gym.control.barriers import barrier_names
 from zcbf_gym.control.mpc import MPCConfig
-from zcbf_gym.control.validation import require_int
 from zcbf_gym.control.zones import BLEND_PROFILES
 from zcbf_gym.perception.config import BACKENDS, PerceptionConfig
 
@@ -32,6 +38,32 @@ INT_RANGES: dict[str, tuple[int, int]] = {
 (defaults 16, 4000, 8, 36) and refuse typos: the QP is allocated with ``max_active`` rows
 and the backup MPC compiled with ``mpc_max_obstacles`` slots when the filter is built, and
 OSQP's iteration limit is a C int."""
+
+INT_BOUNDS = {name: {"low": low, "high": high} for name, (low, high) in INT_RANGES.items()}
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "buffer_margin": NON_NEGATIVE,
+    "buffer_width": POSITIVE,
+    "safe_distance": NON_NEGATIVE,
+    "lookahead": POSITIVE,
+    "gamma": POSITIVE,
+    "qp_eps_abs": POSITIVE,
+    "qp_eps_rel": POSITIVE,
+    "feasibility_tolerance": POSITIVE,
+    "stuck_distance": POSITIVE,
+    "stuck_tolerance": POSITIVE,
+    "stuck_skip_time": NON_NEGATIVE,
+    "backup_min_time": NON_NEGATIVE,
+    "backup_hold_time": POSITIVE,
+    "override_tolerance": POSITIVE,
+    "detour_reach": POSITIVE,
+    "backup_retry_time": POSITIVE,
+    "backup_retry_max": POSITIVE,
+    "max_scan_age": POSITIVE,
+}
+"""Bounds of FilterConfig's real fields (all finite; see
+:func:`~zcbf_gym.common.validation.check_typed_fields`)."""
+PAIR_BOUNDS = {"max_pose_jump": {"size": 2, **POSITIVE}, "input_weights": {"size": 2, **POSITIVE}}
+"""Bounds of FilterConfig's pairs of reals (both entries finite and > 0)."""
 
 
 @dataclass(frozen=True)
@@ -160,83 +192,29 @@ class FilterConfig:
     sensor_mount: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.perception, PerceptionConfig):
-            raise TypeError("FilterConfig.perception must be a PerceptionConfig")
+        check_instance("FilterConfig", "perception", self.perception, PerceptionConfig)
         if self.backend is None:
             object.__setattr__(self, "backend", self.perception.backend)
-        elif self.backend not in BACKENDS:
-            raise ValueError(
-                f"FilterConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
-            )
-        elif self.backend != self.perception.backend:
+        elif check_choice("FilterConfig", "backend", self.backend, BACKENDS) != (
+            self.perception.backend
+        ):
             perception = dataclasses.replace(self.perception, backend=self.backend)
             object.__setattr__(self, "perception", perception)
+        check_typed_fields(self, {**REAL_BOUNDS, **INT_BOUNDS})
+        check_fields(self, check_reals, PAIR_BOUNDS)
+        check_instance("FilterConfig", "mpc", self.mpc, MPCConfig, allow_none=True)
         if self.mpc is None:
             backup = MPCConfig(lookahead=self.lookahead, tolerance=BACKUP_MPC_TOLERANCE)
             object.__setattr__(self, "mpc", backup)
-        if not isinstance(self.mpc, MPCConfig):
-            raise TypeError("FilterConfig.mpc must be an MPCConfig or None")
         if self.mpc.backend != self.backend:
             object.__setattr__(self, "mpc", dataclasses.replace(self.mpc, backend=self.backend))
-        rules = {
-            "buffer_margin": (0.0, True),
-            "buffer_width": (0.0, False),
-            "safe_distance": (0.0, True),
-            "lookahead": (0.0, False),
-            "gamma": (0.0, False),
-            "qp_eps_abs": (0.0, False),
-            "qp_eps_rel": (0.0, False),
-            "feasibility_tolerance": (0.0, False),
-            "stuck_distance": (0.0, False),
-            "stuck_tolerance": (0.0, False),
-            "stuck_skip_time": (0.0, True),
-            "backup_min_time": (0.0, True),
-            "backup_hold_time": (0.0, False),
-            "override_tolerance": (0.0, False),
-            "detour_reach": (0.0, False),
-            "backup_retry_time": (0.0, False),
-            "backup_retry_max": (0.0, False),
-            "max_scan_age": (0.0, False),
-        }
-        for name, (low, inclusive) in rules.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(f"FilterConfig.{name} must be a float, got {value!r}")
-            ok = is_finite(value) and (value >= low if inclusive else value > low)
-            if not ok:
-                bound = ">=" if inclusive else ">"
-                raise ValueError(
-                    f"FilterConfig.{name} must be finite and {bound} {low}, got {value}"
-                )
-            object.__setattr__(self, name, float(value))
-        for name, (low, high) in INT_RANGES.items():
-            require_int("FilterConfig", name, getattr(self, name), low, high)
         if self.backup_retry_max < self.backup_retry_time:
             raise ValueError(
                 f"FilterConfig.backup_retry_max must be >= backup_retry_time "
                 f"({self.backup_retry_time}), got {self.backup_retry_max}"
             )
-        jump = tuple(self.max_pose_jump)
-        numbers = all(isinstance(j, (int, float)) and not isinstance(j, bool) for j in jump)
-        if len(jump) != 2 or not numbers or not all(is_finite(j) and j > 0 for j in jump):
-            raise ValueError(
-                f"FilterConfig.max_pose_jump must be two finite values > 0 (m, rad), got {jump}"
-            )
-        object.__setattr__(self, "max_pose_jump", (float(jump[0]), float(jump[1])))
-        if self.blend_profile not in BLEND_PROFILES:
-            raise ValueError(
-                f"FilterConfig.blend_profile must be one of {BLEND_PROFILES}, "
-                f"got {self.blend_profile!r}"
-            )
+        check_choice("FilterConfig", "blend_profile", self.blend_profile, BLEND_PROFILES)
         check_choice("FilterConfig", "distance_model", self.distance_model, barrier_names())
-        weights = tuple(self.input_weights)
-        if len(weights) != 2 or not all(is_finite(w) and w > 0 for w in weights):
-            raise ValueError(
-                f"FilterConfig.input_weights must be two finite values > 0, got {weights}"
-            )
-        object.__setattr__(self, "input_weights", (float(weights[0]), float(weights[1])))
-        if not isinstance(self.qp_polish, bool):
-            raise TypeError("FilterConfig.qp_polish must be a bool")
         self._validate_mount()
 
     def body_clearance(self, robot_radius: float) -> float:
@@ -265,19 +243,10 @@ class FilterConfig:
         return self.buffer_margin, self.buffer_margin + self.buffer_width
 
     def _validate_mount(self) -> None:
-        mount = self.sensor_mount
-        if not isinstance(mount, (tuple, list, np.ndarray)) or len(mount) != 3:
-            raise TypeError(
-                f"FilterConfig.sensor_mount must be (x [m], y [m], yaw [rad]), got {mount!r}"
-            )
-        if any(isinstance(v, bool) or not isinstance(v, (int, float, np.number)) for v in mount):
-            raise TypeError(f"FilterConfig.sensor_mount must hold real numbers, got {mount!r}")
-        if not all(is_finite(v) for v in mount):
-            raise ValueError(f"FilterConfig.sensor_mount must be finite, got {mount!r}")
-        x, y, yaw = (float(v) for v in mount)
+        x, y, yaw = check_reals("FilterConfig", "sensor_mount", self.sensor_mount, 3)
         if math.hypot(x, y) > MAX_MOUNT_OFFSET:
             raise ValueError(
                 "FilterConfig.sensor_mount must have its translation within "
-                f"{MAX_MOUNT_OFFSET} m of the robot centre, got {mount!r}"
+                f"{MAX_MOUNT_OFFSET} m of the robot centre, got {self.sensor_mount!r}"
             )
         object.__setattr__(self, "sensor_mount", (x, y, yaw))

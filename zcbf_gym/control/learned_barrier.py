@@ -20,7 +20,9 @@ learner and its controller (:mod:`learned_cbf`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -28,10 +30,42 @@ from sklearn.kernel_approximation import RBFSampler
 from sklearn.linear_model import SGDRegressor
 
 from zcbf_gym.common.laser_scan import LaserScan
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_choice,
+    check_typed_fields,
+)
 from zcbf_gym.control.config import FilterConfig
-from zcbf_gym.control.validation import require_int
 
 CONTROLLERS = ("nmpc", "qp")
+INT_LOWS = {
+    "n_features": 8,
+    "beams_per_scan": 1,
+    "free_samples_per_beam": 1,
+    "memory_size": 1,
+    "batch_size": 1,
+    "updates_per_step": 1,
+    "seed": 0,
+    "horizon": 1,
+    "max_iterations": 1,
+}
+"""Smallest values of LearnedCBFConfig's int fields."""
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "length_scale": POSITIVE,
+    "unsafe_depth": POSITIVE,
+    "label_cap": POSITIVE,
+    "learning_rate": POSITIVE,
+    "lookahead": POSITIVE,
+    "gamma": POSITIVE,
+    "dt": POSITIVE,
+    "position_weight": POSITIVE,
+    "terminal_weight": NON_NEGATIVE,
+    "input_rate_weight": NON_NEGATIVE,
+    "safe_distance": NON_NEGATIVE,
+    "dcbf_decay": {"low": 0.0, "high": 1.0, "low_inclusive": False},
+}
+"""Bounds of LearnedCBFConfig's real fields (all finite)."""
 
 
 @dataclass(frozen=True)
@@ -88,45 +122,14 @@ class LearnedCBFConfig:
     max_iterations: int = 60
 
     def __post_init__(self) -> None:
-        ints = {
-            "n_features": 8,
-            "beams_per_scan": 1,
-            "free_samples_per_beam": 1,
-            "memory_size": 1,
-            "batch_size": 1,
-            "updates_per_step": 1,
-            "seed": 0,
-            "horizon": 1,
-            "max_iterations": 1,
-        }
-        for name, low in ints.items():
-            require_int("LearnedCBFConfig", name, getattr(self, name), low)
+        ints = {name: {"low": low} for name, low in INT_LOWS.items()}
+        check_typed_fields(self, {**ints, **REAL_BOUNDS})
         if self.memory_size < self.batch_size:
             raise ValueError(
                 f"LearnedCBFConfig.memory_size ({self.memory_size}) must be >= batch_size "
                 f"({self.batch_size})"
             )
-        if self.controller not in CONTROLLERS:
-            raise ValueError(
-                f"LearnedCBFConfig.controller must be one of {CONTROLLERS}, got {self.controller!r}"
-            )
-        if not (0.0 < self.dcbf_decay <= 1.0):
-            raise ValueError(
-                f"LearnedCBFConfig.dcbf_decay must be in (0, 1], got {self.dcbf_decay}"
-            )
-        for name in ("terminal_weight", "input_rate_weight"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"LearnedCBFConfig.{name} must be finite and >= 0, got {value}")
-        for name in ("length_scale", "unsafe_depth", "label_cap", "learning_rate", "lookahead",
-                     "gamma", "dt", "position_weight"):  # fmt: skip
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"LearnedCBFConfig.{name} must be finite and > 0, got {value!r}")
-        if not (math.isfinite(self.safe_distance) and self.safe_distance >= 0):
-            raise ValueError(
-                f"LearnedCBFConfig.safe_distance must be finite and >= 0, got {self.safe_distance}"
-            )
+        check_choice("LearnedCBFConfig", "controller", self.controller, CONTROLLERS)
 
     def lookahead_clearance(self, robot_radius: float) -> float:
         """``r + R_safe + L`` [m]: the learned ``f`` at the look-ahead point minus this is

@@ -7,15 +7,40 @@ plan) and the sizes of the NLP's blocks shared by the problem construction
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_choice,
+    check_str,
+    check_typed_fields,
+)
 
 SOLVERS = ("fatrop", "ipopt", "sqpmethod")
 STATE_SIZE = 5  # (x, y, theta, v_prev, w_prev)
 INPUT_SIZE = 2
 ELLIPSE_SIZE = 5  # (x_c, y_c, a, b, theta_ob)
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "dt": POSITIVE,
+    "tolerance": POSITIVE,
+    "reference_weight": POSITIVE,
+    "position_weight": NON_NEGATIVE,
+    "heading_weight": NON_NEGATIVE,
+    "terminal_weight": NON_NEGATIVE,
+    "input_weight": NON_NEGATIVE,
+    "input_rate_weight": NON_NEGATIVE,
+    "reverse_weight": NON_NEGATIVE,
+    "lookahead": NON_NEGATIVE,
+    "dcbf_decay": {"low": 0.0, "high": 1.0, "low_inclusive": False},
+}
+"""Bounds of MPCConfig's real fields (all finite; see
+:func:`~zcbf_gym.common.validation.check_typed_fields`)."""
 
 
 @dataclass(frozen=True)
@@ -75,32 +100,12 @@ class MPCConfig:
     backend: str = "numba"
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "max_iterations"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"MPCConfig.{name} must be an int >= 1, got {value!r}")
-        for name in ("dt", "tolerance", "reference_weight"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"MPCConfig.{name} must be finite and > 0, got {value}")
-        for name in (
-            "position_weight",
-            "heading_weight",
-            "terminal_weight",
-            "input_weight",
-            "input_rate_weight",
-            "reverse_weight",
-            "lookahead",
-        ):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"MPCConfig.{name} must be finite and >= 0, got {value}")
-        if not (0.0 < self.dcbf_decay <= 1.0):
-            raise ValueError(f"MPCConfig.dcbf_decay must be in (0, 1], got {self.dcbf_decay}")
-        if self.backend not in ("numba", "numpy"):
-            raise ValueError(f"MPCConfig.backend must be 'numba' or 'numpy', got {self.backend!r}")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"MPCConfig.solver must be one of {SOLVERS}, got {self.solver!r}")
+        check_typed_fields(
+            self, REAL_BOUNDS | {"horizon": {"low": 1}, "max_iterations": {"low": 1}}
+        )
+        check_choice("MPCConfig", "backend", self.backend, ("numba", "numpy"))
+        check_choice("MPCConfig", "solver", self.solver, SOLVERS)
+        check_str("MPCConfig", "qp_solver", self.qp_solver)
         if self.solver == "fatrop" and not ca.has_nlpsol("fatrop"):
             raise ValueError("MPCConfig.solver 'fatrop' is not available in this CasADi build")
         if self.solver == "sqpmethod" and not ca.has_conic(self.qp_solver):

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from zcbf_gym.common.robot_spec import RobotSpec
+from zcbf_gym.common.validation import as_vector, check_int, check_real
 from zcbf_gym.control.barriers import Barrier, resolve_barrier
 from zcbf_gym.control.mpc_config import (
     ELLIPSE_SIZE,
@@ -26,7 +27,6 @@ from zcbf_gym.control.mpc_config import (
 )
 from zcbf_gym.control.mpc_guess import clear_of_obstacles, goal_cost, pursuit_plan, rollout
 from zcbf_gym.control.mpc_model import build_nlp, solver_options
-from zcbf_gym.control.validation import as_vector
 
 logger = logging.getLogger(__name__)
 
@@ -70,9 +70,8 @@ class _RecedingHorizonProblem:
         max_obstacles: int,
         barrier: str | Barrier = "radial",
     ) -> None:
-        if not isinstance(max_obstacles, (int, np.integer)) or max_obstacles < 0:
-            raise ValueError(f"max_obstacles must be an int >= 0, got {max_obstacles!r}")
-        self.robot, self.config, self.max_obstacles = robot, config, int(max_obstacles)
+        max_obstacles = check_int("", "max_obstacles", max_obstacles, low=0)
+        self.robot, self.config, self.max_obstacles = robot, config, max_obstacles
         self.barrier = resolve_barrier(barrier)
         A, b = robot.input_set
         self._extra_A, self._extra_b = A[4:], b[4:]  # the box rows become variable bounds
@@ -252,8 +251,7 @@ class _RecedingHorizonProblem:
             raise ValueError(f"at most max_obstacles={m} obstacles, got {len(obstacles)}")
         if not np.all(np.isfinite(obstacles)) or np.any(obstacles[..., 2:4] <= 0):
             raise ValueError("obstacles must be finite with semi-axes a, b > 0")
-        if not np.isfinite(clearance) or clearance < 0:
-            raise ValueError(f"clearance must be finite and >= 0 [m], got {clearance}")
+        check_real("", "clearance", clearance, low=0.0)
         count = len(obstacles)
         self._ellipses[:count] = obstacles
         parked = self._ellipses[count:]

@@ -9,14 +9,17 @@ checks of the settings, and the caps that keep a request from exhausting memory
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from zcbf_gym.common.reals import as_float
+from zcbf_gym.common.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    check_known_keys,
+    check_reals,
+    check_typed_fields,
+)
 from zcbf_gym.envs.free_space import MAX_GRID_CELLS, grid_cells
 from zcbf_gym.envs.obstacle_draws import MOTION_KINDS, SHAPE_KINDS
 from zcbf_gym.envs.scenario import MAX_OBSTACLE_SPEED, Arena
@@ -24,23 +27,12 @@ from zcbf_gym.envs.scenario import MAX_OBSTACLE_SPEED, Arena
 
 def _weights(name: str, value: Any, kinds: tuple[str, ...]) -> tuple[float, ...]:
     if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(kinds))
-        if unknown:
-            raise ValueError(f"GeneratorConfig.{name}: unknown keys {unknown} (allowed: {kinds})")
+        check_known_keys("GeneratorConfig", name, value, kinds)
         value = [value.get(kind, 0.0) for kind in kinds]
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise TypeError(
-            f"GeneratorConfig.{name} must be {len(kinds)} weights {kinds}, got {value!r}"
-        )
-    if any(isinstance(w, (bool, np.bool_)) or not isinstance(w, numbers.Real) for w in value):
-        raise TypeError(f"GeneratorConfig.{name} weights must be numbers, got {value!r}")
-    weights = tuple(float(w) for w in value)
-    if len(weights) != len(kinds):
-        raise ValueError(f"GeneratorConfig.{name} needs {len(kinds)} weights {kinds}")
-    if any(not math.isfinite(w) or w < 0.0 for w in weights) or sum(weights) <= 0.0:
+    weights = check_reals("GeneratorConfig", name, value, len(kinds), low=0.0)
+    if sum(weights) <= 0.0:
         raise ValueError(
-            f"GeneratorConfig.{name} weights must be finite, >= 0, with a positive sum; "
-            f"got {weights}"
+            f"GeneratorConfig.{name} weights {kinds} must have a positive sum, got {weights}"
         )
     return weights
 
@@ -52,25 +44,26 @@ MAX_OBSTACLES = 1000
 MAX_GOALS = 100
 MAX_ATTEMPTS = 10_000
 """Most ``max_attempts`` / ``placement_attempts``: beyond this a config is too crowded."""
-
-
-def _pair(name: str, value: Any) -> tuple[float, float]:
-    """``value`` as two finite floats, or a TypeError/ValueError naming the field."""
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise TypeError(f"GeneratorConfig.{name} must be a pair of numbers, got {value!r}")
-    if len(value) != 2:
-        raise ValueError(f"GeneratorConfig.{name} must have 2 entries, got {len(value)}: {value!r}")
-    for entry in value:
-        if isinstance(entry, (bool, np.bool_)) or not isinstance(entry, numbers.Real):
-            raise TypeError(f"GeneratorConfig.{name} entries must be numbers, got {value!r}")
-    low, high = (float(v) for v in value)
-    if not (math.isfinite(low) and math.isfinite(high)):
-        raise ValueError(f"GeneratorConfig.{name} entries must be finite, got {value!r}")
-    return (low, high)
+INT_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "n_static": {"low": 0, "high": MAX_OBSTACLES},
+    "n_dynamic": {"low": 0, "high": MAX_OBSTACLES},
+    "n_goals": {"low": 1, "high": MAX_GOALS},
+    "max_attempts": {"low": 1, "high": MAX_ATTEMPTS},
+    "placement_attempts": {"low": 1, "high": MAX_ATTEMPTS},
+}
+"""Bounds of GeneratorConfig's int fields."""
+REAL_BOUNDS: dict[str, Mapping[str, Any]] = {
+    "min_gap": NON_NEGATIVE,
+    "min_goal_distance": NON_NEGATIVE,
+    "robot_radius": POSITIVE,
+    "clearance_margin": NON_NEGATIVE,
+    "grid_resolution": POSITIVE,
+}
+"""Bounds of GeneratorConfig's real fields (all finite)."""
 
 
 def _range(name: str, value: Any, upper: float = math.inf) -> tuple[float, float]:
-    low, high = _pair(name, value)
+    low, high = check_reals("GeneratorConfig", name, value, 2)
     if not 0.0 < low <= high <= upper:
         raise ValueError(
             f"GeneratorConfig.{name} must satisfy 0 < low <= high <= {upper}, got {value}"
@@ -137,55 +130,27 @@ class GeneratorConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        width, height = _pair("arena_size", self.arena_size)
-        if not (0.0 < width <= MAX_ARENA_SIDE and 0.0 < height <= MAX_ARENA_SIDE):
-            raise ValueError(
-                f"GeneratorConfig.arena_size must be (width, height) in (0, {MAX_ARENA_SIDE}] "
-                f"[m], got {self.arena_size}"
-            )
-        set_(self, "arena_size", (width, height))
+        arena = check_reals(
+            "GeneratorConfig",
+            "arena_size",
+            self.arena_size,
+            2,
+            low=0.0,
+            high=MAX_ARENA_SIDE,
+            low_inclusive=False,
+        )
+        set_(self, "arena_size", arena)
         set_(self, "shape_mix", _weights("shape_mix", self.shape_mix, SHAPE_KINDS))
         set_(self, "motion_mix", _weights("motion_mix", self.motion_mix, MOTION_KINDS))
         set_(self, "size_range", _range("size_range", self.size_range))
         set_(self, "speed_range", _range("speed_range", self.speed_range, MAX_OBSTACLE_SPEED))
         set_(self, "motion_extent", _range("motion_extent", self.motion_extent))
-        for name, low, high in (
-            ("n_static", 0, MAX_OBSTACLES),
-            ("n_dynamic", 0, MAX_OBSTACLES),
-            ("n_goals", 1, MAX_GOALS),
-            ("max_attempts", 1, MAX_ATTEMPTS),
-            ("placement_attempts", 1, MAX_ATTEMPTS),
-        ):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, np.integer))
-                or not low <= value <= high
-            ):
-                raise ValueError(
-                    f"GeneratorConfig.{name} must be an int in [{low}, {high}], got {value!r}"
-                )
-            set_(self, name, int(value))
+        check_typed_fields(self, {**INT_BOUNDS, **REAL_BOUNDS})
         if self.n_static + self.n_dynamic > MAX_OBSTACLES:
             raise ValueError(
                 f"GeneratorConfig.n_static + n_dynamic must be <= {MAX_OBSTACLES}, got "
                 f"{self.n_static} + {self.n_dynamic}"
             )
-        for name, strict in (
-            ("min_gap", False),
-            ("min_goal_distance", False),
-            ("robot_radius", True),
-            ("clearance_margin", False),
-            ("grid_resolution", True),
-        ):
-            value = getattr(self, name)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-                raise TypeError(f"GeneratorConfig.{name} must be a number, got {value!r}")
-            value = as_float(value)
-            if not math.isfinite(value) or value < 0.0 or (strict and value == 0.0):
-                bound = "> 0" if strict else ">= 0"
-                raise ValueError(f"GeneratorConfig.{name} must be finite and {bound}, got {value}")
-            set_(self, name, value)
         self._check_sizes()
 
     def _check_sizes(self) -> None:

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import pymunk
 from pymunk._chipmunk_cffi import lib as _chipmunk
 
+from zcbf_gym.common.validation import check_real
 from zcbf_gym.envs.path_motions import ORBIT_CHORDS
 from zcbf_gym.envs.shapes import Circle, body_vertices, bounding_radius, world_vertices
 from zcbf_gym.envs.swept_area import Capsule, Piece, Rectangle
@@ -121,8 +122,7 @@ def shapes_overlap(a: Sequence[pymunk.Shape], b: Sequence[pymunk.Shape], gap: fl
         b: second group of shapes.
         gap: required clearance [m], >= 0.
     """
-    if not math.isfinite(gap) or gap < 0.0:
-        raise ValueError(f"shapes_overlap gap must be finite and >= 0, got {gap}")
+    check_real("shapes_overlap", "gap", gap, low=0.0)
     for shape in (*a, *b):
         shape.cache_bb()
     inflated = [_inflate(shape, gap) for shape in a] if gap > 0.0 else list(a)

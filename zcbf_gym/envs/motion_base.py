@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from zcbf_gym.common.validation import check_real, check_reals
-from zcbf_gym.envs.swept_area import Bounds, Piece, Vec2, union_bounds, union_distance
+from zcbf_gym.envs.swept_area import Bounds, Piece, union_bounds, union_distance
 
 if TYPE_CHECKING:
     from zcbf_gym.envs.scenario import Obstacle
@@ -200,15 +200,6 @@ def fold_sign(unfolded: np.ndarray, width: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- parameter checks
-def check_points(owner: str, name: str, value: object, min_count: int) -> tuple[Vec2, ...]:
-    """``value`` (a sequence of ``(x, y)`` points [m], at least ``min_count``) as a tuple."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
-        raise TypeError(f"{owner}.{name} must be a sequence of (x, y) points, got {value!r}")
-    if len(value) < min_count:
-        raise ValueError(f"{owner}.{name} needs at least {min_count} points, got {len(value)}")
-    return tuple(check_reals(owner, f"{name}[{i}]", p, 2) for i, p in enumerate(value))  # type: ignore[misc]
-
-
 def check_region(owner: str, name: str, value: object) -> tuple[float, float, float, float]:
     """``value`` = ``(x_min, y_min, x_max, y_max)`` [m], with ``x_min < x_max`` and
     ``y_min < y_max``."""

@@ -25,6 +25,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from zcbf_gym.common.validation import NON_NEGATIVE, check_typed_fields
+
 
 @dataclass(frozen=True)
 class OdometryConfig:
@@ -44,13 +46,7 @@ class OdometryConfig:
     heading_noise_per_distance: float = 0.0
 
     def __post_init__(self) -> None:
-        for item in fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise TypeError(f"OdometryConfig.{item.name} must be a real number, got {value!r}")
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"OdometryConfig.{item.name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, item.name, float(value))
+        check_typed_fields(self, {item.name: NON_NEGATIVE for item in fields(self)})
 
     @property
     def exact(self) -> bool:

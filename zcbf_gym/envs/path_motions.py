@@ -22,11 +22,10 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from zcbf_gym.common.validation import check_real, check_reals
+from zcbf_gym.common.validation import check_points, check_real, check_reals
 from zcbf_gym.envs.motion_base import (
     Motion,
     MotionStepper,
-    check_points,
     check_positive_speed,
     check_speed,
     fold,

@@ -20,6 +20,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from zcbf_gym.common.validation import (
+    POSITIVE,
+    check_instance,
+    check_points,
+    check_real,
+    check_reals,
+    check_sequence,
+    check_str,
+)
 from zcbf_gym.envs.motion_base import MAX_OBSTACLE_SPEED, Motion
 from zcbf_gym.envs.motion_registry import is_registered, motion_names
 from zcbf_gym.envs.path_motions import Orbit, Waypoints
@@ -32,11 +41,7 @@ from zcbf_gym.envs.shapes import (
     Region,
     Shape,
     Vec2,
-    _points,
-    _positive,
-    _real,
     _set,
-    _vector,
     body_half_extents,
 )
 
@@ -71,10 +76,8 @@ class Arena:
     y_max: float
 
     def __post_init__(self) -> None:
-        _set(self, "x_min", _real("Arena", "x_min", self.x_min))
-        _set(self, "y_min", _real("Arena", "y_min", self.y_min))
-        _set(self, "x_max", _real("Arena", "x_max", self.x_max))
-        _set(self, "y_max", _real("Arena", "y_max", self.y_max))
+        for name in ("x_min", "y_min", "x_max", "y_max"):
+            _set(self, name, check_real("Arena", name, getattr(self, name)))
         if self.x_max <= self.x_min or self.y_max <= self.y_min:
             raise ValueError(f"Arena must have x_min < x_max and y_min < y_max, got {self.bounds}")
 
@@ -112,18 +115,16 @@ class Obstacle:
 
     def __post_init__(self) -> None:
         owner = f"Obstacle {self.name!r}" if self.name else "Obstacle"
-        if not isinstance(self.shape, SHAPE_TYPES):
-            raise TypeError(f"{owner}.shape must be a Circle, Box or Polygon, got {self.shape!r}")
+        check_instance(owner, "shape", self.shape, SHAPE_TYPES)
         if self.motion is not None and not is_registered(self.motion):
             raise TypeError(
                 f"{owner}.motion must be None or a registered motion "
                 f"({', '.join(motion_names())}; see zcbf_gym.envs.motion_registry), "
                 f"got {self.motion!r}"
             )
-        if not isinstance(self.name, str):
-            raise TypeError(f"{owner}.name must be a str, got {self.name!r}")
-        _set(self, "position", _vector(owner, "position", self.position, 2))
-        _set(self, "angle", _real(owner, "angle", self.angle))
+        check_str(owner, "name", self.name)
+        _set(self, "position", check_reals(owner, "position", self.position, 2))
+        _set(self, "angle", check_real(owner, "angle", self.angle))
         if self.motion is not None:
             self.motion.check_fits(owner, self)
 
@@ -169,19 +170,16 @@ class Scenario:
     clearance_margin: float = 0.05
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arena, Arena):
-            raise TypeError(f"Scenario.arena must be an Arena, got {self.arena!r}")
-        obstacles = tuple(self.obstacles)
+        check_instance("Scenario", "arena", self.arena, Arena)
+        obstacles = check_sequence("Scenario", "obstacles", self.obstacles)
         for i, obstacle in enumerate(obstacles):
-            if not isinstance(obstacle, Obstacle):
-                raise TypeError(f"Scenario.obstacles[{i}] must be an Obstacle, got {obstacle!r}")
+            check_instance("Scenario", f"obstacles[{i}]", obstacle, Obstacle)
         _set(self, "obstacles", obstacles)
-        _set(self, "start", _vector("Scenario", "start", self.start, 3))
-        _set(self, "goals", _points("Scenario", "goals", self.goals, 1))
-        _set(self, "robot_radius", _positive("Scenario", "robot_radius", self.robot_radius))
-        margin = _real("Scenario", "clearance_margin", self.clearance_margin)
-        if margin < 0.0:
-            raise ValueError(f"Scenario.clearance_margin must be >= 0, got {margin}")
+        _set(self, "start", check_reals("Scenario", "start", self.start, 3))
+        _set(self, "goals", check_points("Scenario", "goals", self.goals, 1))
+        radius = check_real("Scenario", "robot_radius", self.robot_radius, **POSITIVE)
+        _set(self, "robot_radius", radius)
+        margin = check_real("Scenario", "clearance_margin", self.clearance_margin, low=0.0)
         _set(self, "clearance_margin", margin)
         # Imported here, not at the top: the checks use pymunk, and importing the value
         # types alone should not load it. (No import cycle: the checks and the geometry

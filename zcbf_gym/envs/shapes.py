@@ -10,13 +10,12 @@ Re-exported by :mod:`zcbf_gym.envs.scenario`; lengths in metres, angles in radia
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from zcbf_gym.common.reals import as_float
+from zcbf_gym.common.validation import POSITIVE, check_points, check_real
 
 if TYPE_CHECKING:
     from zcbf_gym.envs.scenario import Obstacle
@@ -26,39 +25,6 @@ Region = tuple[float, float, float, float]
 
 
 # ---------------------------------------------------------------- conversion helpers
-def _real(owner: str, name: str, value: Any, *, finite: bool = True) -> float:
-    """``value`` as a float; TypeError for non-numbers (and bools), ValueError for inf/NaN."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
-    result = as_float(value)
-    if finite and not math.isfinite(result):
-        raise ValueError(f"{owner}.{name} must be finite, got {result}")
-    return result
-
-
-def _positive(owner: str, name: str, value: Any) -> float:
-    result = _real(owner, name, value)
-    if result <= 0.0:
-        raise ValueError(f"{owner}.{name} must be > 0, got {result}")
-    return result
-
-
-def _vector(owner: str, name: str, value: Any, size: int) -> tuple[float, ...]:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise TypeError(f"{owner}.{name} must be a sequence of {size} numbers, got {value!r}")
-    if len(value) != size:
-        raise ValueError(f"{owner}.{name} must have {size} entries, got {len(value)}")
-    return tuple(_real(owner, f"{name}[{i}]", v) for i, v in enumerate(value))
-
-
-def _points(owner: str, name: str, value: Any, min_count: int) -> tuple[Vec2, ...]:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise TypeError(f"{owner}.{name} must be a sequence of (x, y) points, got {value!r}")
-    if len(value) < min_count:
-        raise ValueError(f"{owner}.{name} needs at least {min_count} points, got {len(value)}")
-    return tuple(_vector(owner, f"{name}[{i}]", p, 2) for i, p in enumerate(value))  # type: ignore[misc]
-
-
 def _set(obj: object, name: str, value: Any) -> None:
     object.__setattr__(obj, name, value)
 
@@ -71,7 +37,7 @@ class Circle:
     radius: float
 
     def __post_init__(self) -> None:
-        _set(self, "radius", _positive("Circle", "radius", self.radius))
+        _set(self, "radius", check_real("Circle", "radius", self.radius, **POSITIVE))
 
 
 @dataclass(frozen=True)
@@ -83,8 +49,8 @@ class Box:
     height: float
 
     def __post_init__(self) -> None:
-        _set(self, "width", _positive("Box", "width", self.width))
-        _set(self, "height", _positive("Box", "height", self.height))
+        _set(self, "width", check_real("Box", "width", self.width, **POSITIVE))
+        _set(self, "height", check_real("Box", "height", self.height, **POSITIVE))
 
 
 @dataclass(frozen=True)
@@ -95,7 +61,7 @@ class Polygon:
     vertices: tuple[Vec2, ...]
 
     def __post_init__(self) -> None:
-        vertices = _points("Polygon", "vertices", self.vertices, 3)
+        vertices = check_points("Polygon", "vertices", self.vertices, 3)
         _set(self, "vertices", vertices)
         total_turn = 0.0
         for i in range(len(vertices)):

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from zcbf_gym.common.validation import check_choice, check_int
 from zcbf_gym.evaluation.episode_store import (
     INDEX_COLUMNS,
     RESULTS_VERSION,
@@ -260,10 +261,9 @@ def run_jobs(
         plugins: imported by every worker before its episodes (default: the plugins
             loaded in this process, :func:`zcbf_gym.plugins.loaded_plugins`).
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    check_choice("", "backend", backend, BACKENDS)
+    if workers is not None:
+        check_int("", "workers", workers, low=1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     unique = {job_key(job): job for job in jobs}
