@@ -28,7 +28,8 @@ from time import perf_counter
 
 import numpy as np
 
-from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
+from zcbf_gym.evaluation.replay import recording_config
+from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.pipeline import LocalPerception
 from zcbf_gym.perception.recording import read_recording
 from zcbf_gym.perception.types import PerceptionResult
@@ -100,7 +101,7 @@ def report_recordings() -> None:
             "main": PerceptionConfig(association_speed=0.0),
             "10 Hz": PerceptionConfig(),
             "period": PerceptionConfig.for_scan_period(period),
-            "after": PerceptionConfig.for_scan_period(period, **RECORDED_POSE_ERROR),
+            "after": recording_config(scans, any_pose=True),
         }
         perceptions = {key: LocalPerception(config) for key, config in configs.items()}
         tallies = {key: Tally() for key in configs}

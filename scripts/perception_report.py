@@ -19,8 +19,10 @@ against the env's ground truth (``perception_env_scenes.py``, asserted by
 shared CARMEN logs and the stationary bag, before (10 Hz defaults) and after (the config
 for the recording's scan period and recorded poses), asserted by
 ``tests/perception/test_recordings.py`` and ``tests/perception/test_rosbag.py``.
+``--moving EPISODES`` adds issue #13's targets on a fast robot with every sensor effect on
+(``perception_moving_scenes.py``, asserted by ``tests/perception/test_moving_targets.py``).
 Usage: ``PYTHONPATH=. python scripts/perception_report.py [--seeds N] [--env]
-[--recordings]``.
+[--recordings] [--moving EPISODES]``.
 """
 
 from __future__ import annotations
@@ -323,6 +325,14 @@ def main() -> None:
     parser.add_argument(
         "--recordings", action="store_true", help="also replay the shared real recordings"
     )
+    parser.add_argument(
+        "--moving",
+        type=int,
+        default=0,
+        metavar="EPISODES",
+        help="also score issue #13's fast-robot scenes (every sensor effect on) over "
+        "EPISODES seeds",
+    )
     args = parser.parse_args()
     header = (
         f"{'scenario':>9} {'seed':>4} {'static %':>8} {'flips':>5} {'latency max [s]':>15} "
@@ -344,6 +354,10 @@ def main() -> None:
         from perception_recordings import report_recordings
 
         report_recordings()
+    if args.moving:
+        from perception_moving_scenes import report_moving
+
+        report_moving(args.moving)
 
 
 if __name__ == "__main__":

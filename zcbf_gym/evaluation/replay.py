@@ -131,12 +131,14 @@ def recording_config(
     """Perception parameters for a recording: its median scan period
     (:meth:`PerceptionConfig.for_scan_period`, so a 4 Hz or 0.5 Hz log keeps the 10 Hz
     defaults' durations) and, where the poses are recorded ones (SLAM, odometry, /tf),
-    the pose-error terms of :data:`~zcbf_gym.perception.config.RECORDED_POSE_ERROR`."""
+    the pose-error terms of :data:`~zcbf_gym.perception.config.RECORDED_POSE_ERROR` and
+    ``pose_beam="first"``: a recorded pose belongs to the scan's stamp, beam 0's time (as
+    ROS defines it), which the deskewing of scans with a ``time_increment`` needs."""
     stamps = np.array([s.stamp for s in scans])
     steps = np.diff(stamps)
     steps = steps[steps > 0.0]
     period = float(np.median(steps)) if steps.size else PerceptionConfig().scan_period
-    overrides: dict[str, Any] = dict(RECORDED_POSE_ERROR) if any_pose else {}
+    overrides: dict[str, Any] = {**RECORDED_POSE_ERROR, "pose_beam": "first"} if any_pose else {}
     return PerceptionConfig.for_scan_period(period, backend=backend, **overrides)
 
 

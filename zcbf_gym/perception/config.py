@@ -11,10 +11,13 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from zcbf_gym.common.reals import is_finite
+from zcbf_gym.common.validation import check_choice
 from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 
 BACKENDS = ("numba", "numpy")
+POSE_BEAMS = ("last", "first")
+"""Which beam of a scan its pose belongs to (``PerceptionConfig.pose_beam``)."""
 """Implementations of the per-scan hot path: compiled kernels or the numpy reference."""
 MAX_COUNT = 2**31 - 1
 """Largest value of an int field: the kernels take them as machine integers."""
@@ -227,6 +230,15 @@ class PerceptionConfig:
             dynamic (its velocity is initialised from its displacement history).
         initial_acceleration_std: acceleration standard deviation [m/s^2] (> 0) at the same
             moment (the acceleration starts at zero).
+        deskew: put each beam of a scan with ``time_increment`` > 0 in the world frame
+            from the sensor pose at its own instant, with the motion since the last pose
+            (:mod:`zcbf_gym.perception.deskew`); no effect on scans whose beams share one
+            instant (``time_increment`` 0, e.g. the CARMEN logs). On by default: on a
+            robot at 1 m/s a 5 Hz sweep moves 20 cm between its first and last beam.
+        pose_beam: which beam the pose and time given to ``update`` belong to:
+            ``"last"`` (the newest beam; the env's ``odometry_pose`` and ``sim_time``, the
+            default) or ``"first"`` (beam 0: a ROS stamp, with the pose interpolated at
+            it, as :func:`~zcbf_gym.perception.recording.read_recording` gives them).
     """
 
     backend: str = "numba"
@@ -273,6 +285,8 @@ class PerceptionConfig:
     pose_heading_jitter: float = 0.0
     initial_velocity_std: float = 0.3
     initial_acceleration_std: float = 0.5
+    deskew: bool = True
+    pose_beam: str = "last"
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -356,6 +370,7 @@ class PerceptionConfig:
                 "PerceptionConfig.motion_min_scans must be <= motion_window "
                 f"= {self.motion_window}, got {self.motion_min_scans}"
             )
+        check_choice("PerceptionConfig", "pose_beam", self.pose_beam, POSE_BEAMS)
         self._validate_segment_length()
         self._validate_ellipse_caps()
         if self.backend not in BACKENDS:

@@ -9,7 +9,7 @@ from time import perf_counter
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
-from zcbf_gym.perception import clustering, ellipse, segmentation
+from zcbf_gym.perception import clustering, deskew, ellipse, segmentation
 from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.kernels import scan as scan_kernels
 from zcbf_gym.perception.kernels import tracking as tracking_kernels
@@ -20,7 +20,9 @@ from zcbf_gym.perception.types import PerceptionResult
 class LocalPerception:
     """Turns each LiDAR scan and robot pose into tracked obstacle ellipses.
 
-    The scan points are put in the world frame with the pose first, so that static
+    The scan points are put in the world frame with the pose first (each beam from the
+    pose at its own instant when the beams are taken one after the other,
+    :mod:`zcbf_gym.perception.deskew`), so that static
     obstacles stay put while the robot moves; then DBSCAN clusters, cut into chunks of
     bounded path length (:mod:`zcbf_gym.perception.segmentation`, a deviation from the
     paper for walls), one minimum bounding ellipse per chunk, gated Hungarian association
@@ -40,12 +42,14 @@ class LocalPerception:
         self.config = config
         self._tracks = TrackTable(config)
         self._time: float | None = None
+        self._pose: np.ndarray | None = None
         self._warned_slow = False
 
     def reset(self) -> None:
         """Forget all tracks (start of an episode); ids restart at 0."""
         self._tracks.reset()
         self._time = None
+        self._pose = None
 
     def update(self, scan: LaserScan, pose: np.ndarray, time: float) -> PerceptionResult:
         """Process one scan.
@@ -56,7 +60,11 @@ class LocalPerception:
 
         Args:
             scan: the LiDAR sweep, in the sensor frame.
-            pose: sensor pose ``(x [m], y [m], theta [rad])`` in the world frame, shape (3,).
+            pose: sensor pose ``(x [m], y [m], theta [rad])`` in the world frame, shape (3,),
+                at ``time``: the instant of the newest beam (``config.pose_beam="last"``,
+                the env's) or of beam 0 (``"first"``, a ROS stamp); a scan with
+                ``time_increment`` > 0 is deskewed with the motion since the last pose
+                (:mod:`zcbf_gym.perception.deskew`).
             time: acquisition time [s]; must be finite and not earlier than the last one.
 
         Raises:
@@ -66,7 +74,8 @@ class LocalPerception:
         start = perf_counter()
         pose = self._validate(scan, pose, time)
         c = self.config
-        if c.backend == "numba":
+        rates = self._sweep_rates(scan, pose, time)
+        if c.backend == "numba" and rates is None:
             points, bearings, n_nan, n_inf = scan_kernels.world_points(
                 scan.ranges,
                 scan.angle_min,
@@ -75,11 +84,27 @@ class LocalPerception:
                 scan.range_max,
                 pose,
             )
+        elif c.backend == "numba":
+            points, bearings, n_nan, n_inf = scan_kernels.world_points_deskewed(
+                scan.ranges,
+                scan.angle_min,
+                scan.angle_increment,
+                scan.range_min,
+                scan.range_max,
+                pose,
+                rates,
+                deskew.first_beam_offset(scan, c.pose_beam),
+                scan.time_increment,
+            )
         else:
             ranges = scan.ranges
             n_nan = int(np.count_nonzero(np.isnan(ranges)))
             n_inf = int(np.count_nonzero(np.isinf(ranges)))
-            points = scan.to_points(pose)
+            if rates is None:
+                points = scan.to_points(pose)
+            else:
+                offset = deskew.first_beam_offset(scan, c.pose_beam)
+                points, bearings = deskew.deskewed_points(scan, pose, rates, offset)
         n_dropped = scan.num_beams - points.shape[0]
         t_points = perf_counter()
 
@@ -90,7 +115,7 @@ class LocalPerception:
         t_cluster = perf_counter()
         n_clusters = n_dbscan_clusters
         if c.max_segment_length and n_clusters:
-            if c.backend == "numpy":
+            if c.backend == "numpy" and rates is None:
                 bearings = segmentation.beam_bearings(scan.angles[scan.valid_mask()], pose[2])
             labels, n_clusters = segmentation.split_clusters(
                 points, labels, bearings, c.max_segment_length, c.neighbour_distance, c.backend
@@ -113,6 +138,7 @@ class LocalPerception:
 
         detection_ids = self._tracks.step(ellipses, float(time), points, labels, pose)
         self._time = float(time)
+        self._pose = pose
         result = self._result(points, labels, detection_ids)
         end = perf_counter()
         result.diagnostics.update(
@@ -141,6 +167,14 @@ class LocalPerception:
             time_total=end - start,
         )
         return result
+
+    def _sweep_rates(self, scan: LaserScan, pose: np.ndarray, time: float) -> np.ndarray | None:
+        """The sensor's rates over the sweep for deskewing (:mod:`.deskew`), ``None`` when
+        there is nothing to deskew: ``deskew`` off, beams taken at one instant
+        (``time_increment`` 0), or no previous pose."""
+        if not (self.config.deskew and scan.time_increment > 0.0) or self._time is None:
+            return None
+        return deskew.sensor_rates(pose, self._pose, float(time) - self._time)
 
     def predict(self, steps: int, dt: float | None = None) -> np.ndarray:
         """Ellipses ``(n_tracks, steps, 5)`` ``[x, y, a, b, theta]`` for k = 1..steps ahead.

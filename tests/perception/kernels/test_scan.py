@@ -9,7 +9,8 @@ from support.scan_cases import random_scene, ray_cast
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.perception import LocalPerception, PerceptionConfig
-from zcbf_gym.perception.kernels.scan import world_points
+from zcbf_gym.perception.deskew import deskewed_points, first_beam_offset
+from zcbf_gym.perception.kernels.scan import world_points, world_points_deskewed
 from zcbf_gym.perception.segmentation import beam_bearings
 
 
@@ -75,3 +76,56 @@ def test_pipeline_front_is_the_same_with_either_backend() -> None:
             np.testing.assert_array_equal(p_a, p_b)
             np.testing.assert_array_equal(l_a, l_b)
             assert d_a == d_b
+
+
+@pytest.mark.parametrize("n_beams", [0, 1, 360, 4000])
+@pytest.mark.parametrize("pose_beam", ["last", "first"])
+def test_deskewed_points_equal_numpy(n_beams, pose_beam) -> None:
+    rng = np.random.default_rng(n_beams + 7)
+    for _ in range(5):
+        ranges = rng.uniform(-0.5, 5.0, n_beams)
+        ranges[rng.random(n_beams) < 0.1] = np.nan
+        scan = LaserScan(
+            rng.uniform(-4, 4), rng.uniform(1e-3, 0.1), 0.1, 3.5, ranges, time_increment=1e-4
+        )
+        pose = np.array([rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-10, 10)])
+        rates = rng.uniform(-2.0, 2.0, 3)
+        offset = first_beam_offset(scan, pose_beam)
+        points, bearings, n_nan, n_inf = world_points_deskewed(
+            scan.ranges,
+            scan.angle_min,
+            scan.angle_increment,
+            scan.range_min,
+            scan.range_max,
+            pose,
+            rates,
+            offset,
+            scan.time_increment,
+        )
+        expected_points, expected_bearings = deskewed_points(scan, pose, rates, offset)
+        np.testing.assert_array_equal(points, expected_points)
+        np.testing.assert_array_equal(bearings, expected_bearings)
+        assert n_nan == np.isnan(ranges).sum() and n_inf == np.isinf(ranges).sum()
+
+
+def test_the_deskewed_front_is_the_same_with_either_backend() -> None:
+    # A sensor driving and turning while it sweeps: every scan after the first deskewed.
+    rng = np.random.default_rng(5)
+    scans, poses = [], []
+    for k in range(8):
+        pose = np.array([0.1 * k, 0.05 * k, 0.2 * k])
+        scan = ray_cast(random_scene(rng, 20, tuple(pose)), tuple(pose), noise_std=0.01, rng=rng)
+        ranges = scan.ranges.copy()
+        scans.append(LaserScan(-np.pi, scan.angle_increment, 0.12, 3.5, ranges, 2e-4, 0.1))
+        poses.append(pose)
+    for pose_beam in ("last", "first"):
+        numba = front_of(PerceptionConfig(pose_beam=pose_beam), scans, poses)
+        numpy = front_of(PerceptionConfig(backend="numpy", pose_beam=pose_beam), scans, poses)
+        for (p_a, l_a, d_a), (p_b, l_b, d_b) in zip(numba, numpy, strict=True):
+            np.testing.assert_array_equal(p_a, p_b)
+            np.testing.assert_array_equal(l_a, l_b)
+            assert d_a == d_b
+    # Deskewing moved the points: the first scan (no motion known yet) is as before.
+    plain = front_of(PerceptionConfig(deskew=False), scans, poses)
+    np.testing.assert_array_equal(plain[0][0], numba[0][0])
+    assert not np.array_equal(plain[1][0], numba[1][0])

@@ -64,3 +64,49 @@ def world_points(
             bearings[k] = np.mod(phi, TWO_PI)
             k += 1
     return points, bearings, n_nan, n_inf
+
+
+@kernel
+def world_points_deskewed(
+    ranges: np.ndarray,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    pose: np.ndarray,
+    rates: np.ndarray,
+    first_offset: float,
+    time_increment: float,
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """:func:`world_points` with beam ``i`` taken from the pose ``pose + rates * tau_i``,
+    ``tau_i = first_offset + i * time_increment`` [s] (``rates (3,)``: world-frame
+    ``(vx [m/s], vy [m/s], w [rad/s])``); the numpy reference is
+    :func:`zcbf_gym.perception.deskew.deskewed_points`, the same operations in order."""
+    n = ranges.shape[0]
+    n_valid = 0
+    n_nan = 0
+    n_inf = 0
+    for i in range(n):
+        r = ranges[i]
+        if r >= range_min and r <= range_max:
+            n_valid += 1
+        elif np.isnan(r):
+            n_nan += 1
+        elif np.isinf(r):
+            n_inf += 1
+    points = np.empty((n_valid, 2))
+    bearings = np.empty(n_valid)
+    k = 0
+    for i in range(n):
+        r = ranges[i]
+        if r >= range_min and r <= range_max:
+            tau = first_offset + time_increment * i
+            x = pose[0] + rates[0] * tau
+            y = pose[1] + rates[1] * tau
+            theta = pose[2] + rates[2] * tau
+            phi = (angle_min + angle_increment * i) + theta
+            points[k, 0] = x + r * np.cos(phi)
+            points[k, 1] = y + r * np.sin(phi)
+            bearings[k] = np.mod(phi, TWO_PI)
+            k += 1
+    return points, bearings, n_nan, n_inf
