@@ -237,11 +237,13 @@ def run_moving_episode(
     duration: float = 20.0,
     config: PerceptionConfig | None = None,
     odometry: str = "wheel",
+    record: list | None = None,
     **lidar_overrides: object,
 ) -> MovingMetrics:
     """One seeded episode (``lidar``: a preset name; by default the seed alternates
     :data:`MOVING_LIDARS`; ``lidar_overrides`` change its fields, e.g. to switch an
-    effect off), scored as the module docstring says."""
+    effect off), scored as the module docstring says. ``record`` (a list) gets every
+    ``(scan, odometry pose, time)`` the perception was given."""
     preset = lidar or MOVING_LIDARS[seed % len(MOVING_LIDARS)]
     sensor = dataclasses.replace(LIDAR_PRESETS[preset], **lidar_overrides)
     period = sensor.scan_time
@@ -284,6 +286,8 @@ def run_moving_episode(
         previous_velocity = velocity
         odometry = env.odometry_pose
         result = perception.update(env.scan, odometry, t)
+        if record is not None:
+            record.append((env.scan, odometry, t))
         metrics.times.append(result.diagnostics["time_total"])
         rotation, shift = odometry_to_true(odometry, truth["robot_pose"])
         if result.points.shape[0]:
@@ -295,21 +299,22 @@ def run_moving_episode(
     return metrics
 
 
-def run_moving(seeds: range, **overrides: object) -> MovingMetrics:
-    """All episodes of ``seeds``, summed; ``overrides`` change fields of each episode's
+def run_moving(seeds: range, lidar: str | None = None, **overrides: object) -> MovingMetrics:
+    """All episodes of ``seeds`` (with the LiDAR preset ``lidar``; by default each seed's
+    of :data:`MOVING_LIDARS`), summed; ``overrides`` change fields of each episode's
     :func:`moving_config` (e.g. ``deskew=False``)."""
     total = MovingMetrics()
     for seed in seeds:
-        period = LIDAR_PRESETS[MOVING_LIDARS[seed % len(MOVING_LIDARS)]].scan_time
-        config = dataclasses.replace(moving_config(period), **overrides)
-        total.add(run_moving_episode(seed, config=config))
+        preset = lidar or MOVING_LIDARS[seed % len(MOVING_LIDARS)]
+        config = dataclasses.replace(moving_config(LIDAR_PRESETS[preset].scan_time), **overrides)
+        total.add(run_moving_episode(seed, lidar=preset, config=config))
     return total
 
 
 def report_moving(episodes: int) -> None:
-    """Print the three figures of issue #13 over ``episodes`` seeds, without and with
-    deskewing (interleaved per seed is not needed: the figures are not timings; the time
-    per scan is printed beside the ``np.add`` yardstick of the same run)."""
+    """Print the three figures of issue #13 over ``episodes`` seeds with each LiDAR preset
+    of :data:`MOVING_LIDARS` and both together, without and with deskewing; the time per
+    scan beside the ``np.add`` yardstick of the same run."""
     from perception_recordings import _yardstick
 
     print(
@@ -318,11 +323,41 @@ def report_moving(episodes: int) -> None:
         f"{'median [ms]':>11}"
     )
     for name, overrides in (("no deskew", {"deskew": False}), ("default", {})):
-        m = run_moving(range(episodes), **overrides)
+        total = MovingMetrics()
+        for preset in MOVING_LIDARS:
+            m = run_moving(range(episodes), preset, **overrides)
+            total.add(m)
+            _print_moving(preset, name, m)
+        _print_moving("both", name, total)
+    for preset in MOVING_LIDARS:
+        times = interleaved_times(preset)
         print(
-            f"{'':>15} {name:>9} {m.episodes:8d} {m.collisions:8d} "
-            f"{100 * m.static_share:8.2f} {100 * m.wall_share:8.2f} {len(m.latencies):9d} "
-            f"{100 * m.detected_share:8.1f} {m.velocity_rms:6.3f} {m.reversal_rms:9.3f} "
-            f"{1e3 * np.median(m.times):11.3f}"
+            f"{preset:>15} time per scan on the same scans (seed 1), interleaved: no deskew "
+            f"{1e3 * times[0]:.3f} ms, default {1e3 * times[1]:.3f} ms (medians)"
         )
     print(f"np.add on 8 floats: {1e6 * _yardstick():.3f} us (yardstick)")
+
+
+def interleaved_times(lidar: str, seed: int = 1, rounds: int = 3) -> tuple[float, float]:
+    """Median time [s] per scan without and with deskewing on the scans of one episode,
+    the two configs alternating scan by scan (``rounds`` passes)."""
+    scans: list = []
+    run_moving_episode(seed, lidar=lidar, record=scans)
+    base = moving_config(LIDAR_PRESETS[lidar].scan_time)
+    configs = (dataclasses.replace(base, deskew=False), base)
+    times: tuple[list[float], list[float]] = ([], [])
+    for _ in range(rounds):
+        perceptions = [LocalPerception(config) for config in configs]
+        for scan, pose, t in scans:
+            for perception, out in zip(perceptions, times, strict=True):
+                out.append(perception.update(scan, pose, t).diagnostics["time_total"])
+    return float(np.median(times[0])), float(np.median(times[1]))
+
+
+def _print_moving(lidar: str, name: str, m: MovingMetrics) -> None:
+    print(
+        f"{lidar:>15} {name:>9} {m.episodes:8d} {m.collisions:8d} "
+        f"{100 * m.static_share:8.2f} {100 * m.wall_share:8.2f} {len(m.latencies):9d} "
+        f"{100 * m.detected_share:8.1f} {m.velocity_rms:6.3f} {m.reversal_rms:9.3f} "
+        f"{1e3 * np.median(m.times):11.3f}"
+    )
