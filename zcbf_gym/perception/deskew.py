@@ -7,8 +7,8 @@ between its first and last beam, a 5 Hz one (LDS-01, 0.2 s) 20 cm, and turning a
 2 rad/s a 0.2 s sweep turns by 0.4 rad: every point taken from the scan's one pose is
 off by that much, differently on either side of the sweep's seam and differently as the
 robot accelerates or turns, which moves static obstacles and walls from scan to scan
-(measured on the ``perception_report.py --moving`` scenes: without deskewing 7 % of the
-wall-chunk track-frames were dynamic, 1 % without the skew).
+(measured on the ``perception_report.py --moving 12`` scenes: 8.6 % of the wall-chunk
+track-frames dynamic without deskewing, 3.3 % with it).
 
 The sensor's motion over the sweep is taken as constant: its world-frame rates
 ``(vx, vy, w)`` over the last scan period, from this scan's pose and the previous one
