@@ -99,7 +99,10 @@ def _binary(tmp_path: Path) -> str:
         (["run", "--scenario", "nosuch"], "--scenario 'nosuch': unknown scenario 'nosuch'"),
         (["run", "--robot", "bogus"], "--robot: unknown preset 'bogus'; known: "),
         (["run", "--scenario", "{tmp}/missing.yaml"], "No such file or directory"),
-        (["run", "--scenario", "{bad_yaml}"], r"bad\.yaml: Scenario\.start must hold 3 real numbers"),
+        (
+            ["run", "--scenario", "{bad_yaml}"],
+            r"bad\.yaml: Scenario\.start must hold 3 real numbers",
+        ),
         (["run", "--scenario", "{binary}"], r"binary\.json: not a UTF-8 text scenario file"),
         (["run", "--seed", "-1"], "--seed must be >= 0, got -1"),
         (["run", "--max-steps", "0"], "--max-steps must be >= 1, got 0"),

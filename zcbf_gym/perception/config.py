@@ -25,6 +25,8 @@ from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
 
 BACKENDS = ("numba", "numpy")
+POSE_BEAMS = ("last", "first")
+"""Which beam of a scan its pose belongs to (``PerceptionConfig.pose_beam``)."""
 """Implementations of the per-scan hot path: compiled kernels or the numpy reference."""
 MAX_COUNT = 2**31 - 1
 """Largest value of an int field: the kernels take them as machine integers."""
@@ -293,6 +295,15 @@ class PerceptionConfig:
             dynamic (its velocity is initialised from its displacement history).
         initial_acceleration_std: acceleration standard deviation [m/s^2] (> 0) at the same
             moment (the acceleration starts at zero).
+        deskew: put each beam of a scan with ``time_increment`` > 0 in the world frame
+            from the sensor pose at its own instant, with the motion since the last pose
+            (:mod:`zcbf_gym.perception.deskew`); no effect on scans whose beams share one
+            instant (``time_increment`` 0, e.g. the CARMEN logs). On by default: on a
+            robot at 1 m/s a 5 Hz sweep moves 20 cm between its first and last beam.
+        pose_beam: which beam the pose and time given to ``update`` belong to:
+            ``"last"`` (the newest beam; the env's ``odometry_pose`` and ``sim_time``, the
+            default) or ``"first"`` (beam 0: a ROS stamp, with the pose interpolated at
+            it, as :func:`~zcbf_gym.perception.recording.read_recording` gives them).
     """
 
     backend: str = "numba"
@@ -339,6 +350,8 @@ class PerceptionConfig:
     pose_heading_jitter: float = 0.0
     initial_velocity_std: float = 0.3
     initial_acceleration_std: float = 0.5
+    deskew: bool = True
+    pose_beam: str = "last"
 
     def __post_init__(self) -> None:
         owner = "PerceptionConfig"
@@ -353,6 +366,7 @@ class PerceptionConfig:
         check_choice(owner, "backend", self.backend, BACKENDS)
         check_choice(owner, "clustering_method", self.clustering_method, CLUSTERING_METHODS)
         check_choice(owner, "ellipse_method", self.ellipse_method, ELLIPSE_METHODS)
+        check_choice(owner, "pose_beam", self.pose_beam, POSE_BEAMS)
 
     @classmethod
     def for_scan_period(cls, scan_period: float, **overrides: object) -> PerceptionConfig:
