@@ -31,7 +31,7 @@ import numpy as np
 from zcbf_gym.evaluation.replay import recording_config
 from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.pipeline import LocalPerception
-from zcbf_gym.perception.recording import read_recording
+from zcbf_gym.perception.readers import read_recording
 from zcbf_gym.perception.types import PerceptionResult
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"

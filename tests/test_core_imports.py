@@ -23,6 +23,7 @@ CORE_MODULES = (
     "zcbf_gym.perception",
     "zcbf_gym.perception.rosbag",
     "zcbf_gym.perception.carmen",
+    "zcbf_gym.perception.readers",
     "zcbf_gym.perception.recording",
     "zcbf_gym.control",
     "zcbf_gym.control.filter",

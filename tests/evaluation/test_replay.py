@@ -115,7 +115,7 @@ def test_replay_command_writes_the_summary_and_names_bad_input(
 def test_the_config_follows_the_recording(moving_robot_bag: Path, tmp_path: Path) -> None:
     from zcbf_gym.evaluation.replay import recording_config
     from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
-    from zcbf_gym.perception.recording import read_recording
+    from zcbf_gym.perception.readers import read_recording
 
     scans = list(read_recording(moving_robot_bag))
     config = recording_config(scans, any_pose=True, backend="numpy")

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from zcbf_gym.perception.carmen import read_carmen_log
-from zcbf_gym.perception.recording import read_recording
+from zcbf_gym.perception.readers import read_recording
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "carmen"
 

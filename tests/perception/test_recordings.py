@@ -17,7 +17,8 @@ import pytest
 
 from zcbf_gym.perception import LocalPerception
 from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
-from zcbf_gym.perception.recording import RecordedScan, read_recording
+from zcbf_gym.perception.readers import read_recording
+from zcbf_gym.perception.recording import RecordedScan
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "carmen"
 

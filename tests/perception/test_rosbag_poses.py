@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from support.bag_writer import BagWriter
 
-from zcbf_gym.perception.recording import read_recording
+from zcbf_gym.perception.readers import read_recording
 from zcbf_gym.perception.rosbag import read_scans
 from zcbf_gym.perception.transforms import compose
 

@@ -1,7 +1,7 @@
 """Replay a real recording through the perception (and optionally the safety filter).
 
 ``zcbf-gym replay <bag or log>`` calls :func:`replay`: every scan of a ROS bag or CARMEN
-log (:func:`zcbf_gym.perception.recording.read_recording`) goes through
+log (:func:`zcbf_gym.perception.readers.read_recording`) goes through
 :class:`~zcbf_gym.perception.pipeline.LocalPerception` at its sensor pose, or through a
 :class:`~zcbf_gym.control.filter.SafetyFilter` holding a constant nominal command. It
 writes ``scans.csv`` (one row per scan: points, clusters, tracks, dynamic tracks, time),
@@ -32,7 +32,8 @@ from zcbf_gym.common.robot_spec import RobotSpec
 from zcbf_gym.common.validation import check_int
 from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
 from zcbf_gym.perception.pipeline import LocalPerception
-from zcbf_gym.perception.recording import RecordedScan, read_recording
+from zcbf_gym.perception.readers import read_recording
+from zcbf_gym.perception.recording import RecordedScan
 from zcbf_gym.perception.types import PerceptionResult
 
 logger = logging.getLogger(__name__)

@@ -303,7 +303,7 @@ class PerceptionConfig:
         pose_beam: which beam the pose and time given to ``update`` belong to:
             ``"last"`` (the newest beam; the env's ``odometry_pose`` and ``sim_time``, the
             default) or ``"first"`` (beam 0: a ROS stamp, with the pose interpolated at
-            it, as :func:`~zcbf_gym.perception.recording.read_recording` gives them).
+            it, as :func:`~zcbf_gym.perception.readers.read_recording` gives them).
     """
 
     backend: str = "numba"

@@ -2,16 +2,13 @@
 
 A user replays their own robot through the perception (``zcbf-gym replay``) from a ROS bag
 (:mod:`zcbf_gym.perception.rosbag`) or a CARMEN log (:mod:`zcbf_gym.perception.carmen`);
-both readers yield :class:`RecordedScan` values, and :func:`read_recording` picks the
-reader from the file name.
+both readers yield :class:`RecordedScan` values, and
+:func:`zcbf_gym.perception.readers.read_recording` picks the reader from the file name.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -43,34 +40,3 @@ class RecordedScan:
             pose = np.array(check_reals("RecordedScan", "pose", self.pose, 3), dtype=np.float64)
             pose.flags.writeable = False
             object.__setattr__(self, "pose", pose)
-
-
-CARMEN_SUFFIXES = (".log", ".log.gz", ".clf", ".clf.gz")
-
-
-def read_recording(path: str | Path, **options: Any) -> Iterator[RecordedScan]:
-    """Yield the scans of a ROS bag (``.bag`` file or ROS 2 bag folder) or a CARMEN log.
-
-    ``options`` go to :func:`zcbf_gym.perception.rosbag.read_scans` or
-    :func:`zcbf_gym.perception.carmen.read_carmen_log`.
-
-    Raises:
-        FileNotFoundError: ``path`` does not exist.
-        ValueError: the file is neither a bag nor a CARMEN log (by its name).
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no recording at {path}")
-    name = path.name.lower()
-    if any(name.endswith(suffix) for suffix in CARMEN_SUFFIXES):
-        from zcbf_gym.perception.carmen import read_carmen_log
-
-        return read_carmen_log(path, **options)
-    if name.endswith((".bag", ".db3", ".mcap")) or path.is_dir():
-        from zcbf_gym.perception.rosbag import read_scans
-
-        return read_scans(path, **options)
-    raise ValueError(
-        f"{path}: not a recording this package reads (a ROS bag .bag, a ROS 2 bag folder, "
-        f"or a CARMEN log {', '.join(CARMEN_SUFFIXES)})"
-    )
