@@ -96,6 +96,7 @@ def _save_gif(frames: list[np.ndarray], frame_period: float, target: Path) -> No
 def _check_run_args(args: argparse.Namespace) -> None:
     """Every value of ``run``/``enjoy`` that argparse cannot check, before any output."""
     from zcbf_gym.common import ROBOT_PRESETS
+    from zcbf_gym.control.barriers import barrier_names
     from zcbf_gym.control.methods import filter_method_names
     from zcbf_gym.policies import POLICIES
 
@@ -104,6 +105,8 @@ def _check_run_args(args: argparse.Namespace) -> None:
     if args.filter not in filter_method_names():
         known = list(filter_method_names())
         fail(args, f"--filter: unknown filter {args.filter!r}; known: {known}")
+    if args.barrier not in barrier_names():
+        fail(args, f"--barrier: unknown barrier {args.barrier!r}; known: {list(barrier_names())}")
     if args.max_steps < 1:
         fail(args, f"--max-steps must be >= 1, got {args.max_steps}")
     if args.seed < 0:
@@ -132,6 +135,8 @@ def _run(args: argparse.Namespace) -> int:
         summary = record.summary()
         summary.update(scenario=summary["scenario"] or stem, policy=args.policy)
         summary["filter"] = args.filter
+        if args.barrier != "radial":
+            summary["barrier"] = args.barrier
         files = _write_outputs(env, record, out, stem, gif_stride)
         summary["files"] = {name: str(file) for name, file in files.items()}
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -149,6 +154,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _make_env(args: argparse.Namespace) -> gym.Env:
+    from zcbf_gym.control.config import FilterConfig
     from zcbf_gym.wrappers import SafetyFilterWrapper
 
     env = gym.make(
@@ -158,7 +164,7 @@ def _make_env(args: argparse.Namespace) -> gym.Env:
         render_mode="rgb_array",
         max_episode_steps=args.max_steps,
     )
-    return SafetyFilterWrapper(env, method=args.filter)
+    return SafetyFilterWrapper(env, FilterConfig(distance_model=args.barrier), method=args.filter)
 
 
 def _write_outputs(
@@ -308,6 +314,17 @@ def _add_train_parser(commands: Any) -> None:
     train.set_defaults(handler=_train, parser=train)
 
 
+def _add_barrier_argument(parser: argparse.ArgumentParser) -> None:
+    from zcbf_gym.control.barriers import barrier_names
+
+    parser.add_argument(
+        "--barrier",
+        default="radial",
+        help=f"the filter's barrier, FilterConfig.distance_model: {', '.join(barrier_names())}"
+        " or a --plugin's",
+    )
+
+
 def _add_enjoy_parser(commands: Any) -> None:
     enjoy = commands.add_parser("enjoy", help="run a trained model like 'run' runs a policy")
     enjoy.add_argument("--model", required=True, help="a model .zip saved by 'train'")
@@ -325,6 +342,7 @@ def _add_enjoy_parser(commands: Any) -> None:
     )
     enjoy.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     enjoy.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
+    _add_barrier_argument(enjoy)
     add_plugin_argument(enjoy)
     enjoy.set_defaults(handler=_enjoy, parser=enjoy)
 
@@ -357,6 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--robot", default="turtlebot3_burger", help="robot preset")
+    _add_barrier_argument(run)
     add_plugin_argument(run)
     run.set_defaults(handler=_run, parser=run)
     listing = commands.add_parser("list", help="list scenarios, policies and methods")

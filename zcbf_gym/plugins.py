@@ -51,6 +51,16 @@ def _load_file(path: Path) -> ModuleType:
     return module
 
 
+def _worker_spec(spec: str, module: ModuleType) -> str:
+    """How a worker process finds the plugin: its file, absolute, where it is one module
+    (a worker, e.g. Ray's, need not share this process's ``sys.path``, on which a dotted
+    name was found), else (a package) the dotted name."""
+    file = getattr(module, "__file__", None)
+    if file and Path(file).name != "__init__.py":
+        return str(Path(file).resolve())
+    return spec
+
+
 def load_plugin(spec: str) -> ModuleType:
     """Import the plugin ``spec`` (a dotted module name or a ``.py`` path) and remember it.
 
@@ -60,13 +70,15 @@ def load_plugin(spec: str) -> ModuleType:
     """
     if not isinstance(spec, str):
         raise TypeError(f"plugin must be a module name or a .py path, got {spec!r}")
-    key = str(Path(spec).resolve()) if _is_path(spec) else spec
     try:
-        module = _load_file(Path(key)) if _is_path(spec) else importlib.import_module(spec)
+        module = (
+            _load_file(Path(spec).resolve()) if _is_path(spec) else importlib.import_module(spec)
+        )
     except PluginError:
         raise
     except Exception as error:
         raise PluginError(f"{type(error).__name__}: {error}") from error
+    key = _worker_spec(spec, module)
     if key not in _LOADED:
         _LOADED.append(key)
     return module

@@ -168,6 +168,24 @@ def test_job_validation_names_the_field() -> None:
         Job("mpc-base", "paper-static-1", 0, 10, policy="clf")
 
 
+def test_a_barrier_job_checks_its_name_keeps_default_keys_and_runs_it(tmp_path: Path) -> None:
+    default = Job("cbf-zone", "paper-static-1", 0, 30)
+    exact = Job("cbf-zone", "paper-static-1", 0, 30, barrier="exact")
+    assert "barrier" not in default.to_dict() and Job.from_dict(exact.to_dict()) == exact
+    # The default's key is what it was before the field existed (the baseline's file name).
+    assert job_key(default) == job_key(Job("cbf-zone", "paper-static-1", 0, 30, barrier=""))
+    assert job_key(default) != job_key(exact)
+    with pytest.raises(ValueError, match=r"Job\.barrier must be one of 'radial', 'exact'"):
+        Job("cbf-zone", "paper-static-1", 0, 30, barrier="elliptic")
+    with pytest.raises(TypeError, match=r"Job\.barrier must be a str"):
+        Job("cbf-zone", "paper-static-1", 0, 30, barrier=None)
+    with pytest.raises(ValueError, match=r"Job\.barrier: method 'nmpc-cbf' learns its barrier"):
+        Job("nmpc-cbf", "paper-static-1", 0, 30, barrier="exact")
+    report = run_jobs([exact], tmp_path, backend="serial", progress=False)
+    payload = json.loads(episode_path(tmp_path, job_key(exact)).read_text())
+    assert payload["job"]["barrier"] == "exact" and len(report.ran) == 1
+
+
 class _Spin:
     """Turns on the spot at full rate: unlike any built-in policy at a goal straight ahead."""
 

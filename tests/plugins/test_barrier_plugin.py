@@ -171,3 +171,52 @@ def test_a_seeded_episode_keeps_its_barrier_nonnegative(method: str) -> None:
             break
     assert "backup" in modes and h_min >= 0.0
     env.close()
+
+
+@pytest.mark.parametrize("workers", ["1", pytest.param("2", marks=pytest.mark.slow)])
+def test_evaluate_runs_the_filters_on_the_plugin_barrier(tmp_path, workers: str) -> None:
+    """``zcbf-gym evaluate --plugin ... --barrier scaled-radial``: the filter methods and the
+    mpc-all baseline run on it (worker processes import the plugin too); the jobs' keys and
+    payloads name the barrier, so their results never mix with the radial ones."""
+    import json
+
+    from zcbf_gym import cli
+
+    argv = ["evaluate", "--plugin", "plugins.barrier_plugin", "--barrier", plugin.NAME,
+            "--methods", "cbf-zone,mpc-all", "--scenarios", "paper-static-1", "--seeds", "0",
+            "--max-steps", "120", "--workers", workers, "--no-figures", "-q",
+            "--out", str(tmp_path)]  # fmt: skip
+    assert cli.main(argv) == 0
+    payloads = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("episodes/*.json"))]
+    assert [p["job"]["method"] for p in payloads] == ["cbf-zone", "mpc-all"]
+    for payload in payloads:
+        assert payload["job"]["barrier"] == plugin.NAME
+        assert payload["summary"]["collisions"] == 0 and payload["summary"]["steps"] >= 1
+
+
+def test_run_takes_the_plugin_barrier_and_refuses_an_unknown_one(tmp_path, capsys) -> None:
+    import json
+
+    from zcbf_gym import cli
+
+    argv = [
+        "run",
+        "--plugin",
+        "plugins.barrier_plugin",
+        "--barrier",
+        plugin.NAME,
+        "--scenario",
+        "paper-static-1",
+        "--max-steps",
+        "40",
+        "-q",
+        "--out",
+        str(tmp_path),
+    ]
+    assert cli.main(argv) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["barrier"] == plugin.NAME and summary["collisions"] == 0
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["run", "--barrier", "no-such-barrier", "--out", str(tmp_path / "x")])
+    assert exit_info.value.code == 2
+    assert "--barrier: unknown barrier 'no-such-barrier'" in capsys.readouterr().err

@@ -139,3 +139,13 @@ def test_training_config_accepts_the_plugin_method() -> None:
     env = make_training_env(NAME, max_episode_steps=5, plugins=(PLUGIN,))
     assert isinstance(env, SafetyFilterWrapper) and env.method == NAME
     env.close()
+
+
+def test_workers_get_the_plugins_file_not_a_name_only_this_sys_path_resolves() -> None:
+    """Ray's workers do not share pytest's (or a user's cwd) ``sys.path`` entry that made
+    ``plugins.filter_method_plugin`` importable: they are handed the module's file."""
+    from zcbf_gym.plugins import load_plugin, loaded_plugins
+
+    load_plugin(PLUGIN)
+    assert str(Path(filter_method_plugin.__file__).resolve()) in loaded_plugins()
+    assert PLUGIN not in loaded_plugins()

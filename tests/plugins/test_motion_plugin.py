@@ -138,13 +138,17 @@ def test_the_safety_filter_tracks_and_avoids_the_plugin_obstacle(scenario):
     assert min(clearances) > 0.0
 
 
-def test_cli_evaluate_runs_a_scenario_file_with_the_plugin_motion(scenario, tmp_path, capsys):
-    # No --plugin option on this branch: the plugin is imported in this (serial) process.
+@pytest.mark.parametrize("workers", ["1", pytest.param("2", marks=pytest.mark.slow)])
+def test_cli_evaluate_runs_a_scenario_file_with_the_plugin_motion(
+    scenario, tmp_path, capsys, workers: str
+):
+    """``--plugin`` names the motion's module: worker processes (``--workers 2``) import it
+    before they load the scenario file, as this process did."""
     path = save_scenario(scenario, tmp_path / "eight.yaml")
     out = tmp_path / "results"
-    argv = ["evaluate", "--scenarios", str(path), "--methods", "cbf-zone", "--seeds", "0",
-            "--max-steps", "100", "--workers", "1", "--no-figures", "--out", str(out),
-            "--quiet"]  # fmt: skip
+    argv = ["evaluate", "--plugin", "plugins.motion_plugin", "--scenarios", str(path),
+            "--methods", "cbf-zone", "--seeds", "0", "--max-steps", "100", "--workers", workers,
+            "--no-figures", "--out", str(out), "--quiet"]  # fmt: skip
     assert cli.main(argv) == 0
     assert "1 episodes (1 run, 0 resumed)" in capsys.readouterr().out
     (row,) = json.loads((out / "index.json").read_text())

@@ -73,12 +73,12 @@ from zcbf_gym.control.methods import (
     BLEND_NOMINAL,
     BLEND_SAFE,
     BLEND_ZONE,
+    BUILTIN_FILTER_METHODS,
     SAFE_INPUT_BACKUP,
     SAFE_INPUT_BACKUP_ALWAYS,
     SAFE_INPUT_PASS_THROUGH,
     FilterMethod,
     as_filter_method,
-    filter_method_names,
 )
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 from zcbf_gym.control.sensor_faults import SensorMonitor, tracks_at
@@ -89,7 +89,7 @@ logger = logging.getLogger(__name__)
 
 #: The built-in methods' names (kept for older callers): :func:`filter_method_names` is
 #: the live list, with the methods registered later (plugins).
-FILTER_METHODS = filter_method_names()
+FILTER_METHODS = BUILTIN_FILTER_METHODS
 
 
 class _Step(NamedTuple):

@@ -214,3 +214,5 @@ for _builtin in (
 ):  # fmt: skip
     register_filter_method(_builtin)
 del _builtin
+#: The built-in methods' names, in their order (registered above, before any plugin).
+BUILTIN_FILTER_METHODS = filter_method_names()

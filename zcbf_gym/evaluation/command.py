@@ -201,12 +201,13 @@ def evaluate_command(args: argparse.Namespace) -> int:
         if args.suite == "random":
             densities = args.density or RANDOM_DENSITIES
             jobs = random_jobs(methods, args.count, args.max_steps, densities, args.first_seed,
-                               policy)  # fmt: skip
+                               policy, args.barrier)  # fmt: skip
         else:
             scenarios = _names(args.scenarios) if args.scenarios else list(PAPER_SCENARIOS)
             check_scenarios(args, "--scenarios", scenarios)
-            jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios, policy)
-    except ValueError as error:  # random_jobs' and Job's checks (count, seed, policy)
+            jobs = paper_jobs(methods, args.seeds, args.max_steps, scenarios, policy,
+                              args.barrier)  # fmt: skip
+    except ValueError as error:  # random_jobs' and Job's checks (count, seed, policy, barrier)
         fail(args, str(error))
     check_out(args, args.out)
     backend = "ray" if args.ray else ("serial" if args.workers == 1 else "process")
@@ -225,6 +226,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
 
 def add_evaluate_parser(commands: Any) -> None:
     """Register ``evaluate`` on the ``zcbf-gym`` sub-command parser."""
+    from zcbf_gym.control.barriers import barrier_names
     from zcbf_gym.evaluation.methods import METHODS
 
     parser = commands.add_parser(
@@ -260,6 +262,13 @@ def add_evaluate_parser(commands: Any) -> None:
         default="",
         help="nominal policy of the filtering methods: a model .zip saved by 'zcbf-gym "
         "train' or a built-in name (mpc, clf, go-to-goal); default: each method's own",
+    )
+    parser.add_argument(
+        "--barrier",
+        default="",
+        help=f"the filters' barrier, FilterConfig.distance_model ({', '.join(barrier_names())}, "
+        "or a --plugin's); default radial. One barrier per --out folder: the tables do not "
+        "tell barriers apart",
     )
     parser.add_argument("--max-steps", type=int, default=3000, help="time limit per episode")
     parser.add_argument(

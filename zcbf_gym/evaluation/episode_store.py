@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from zcbf_gym.common.validation import check_str, check_typed_fields
+from zcbf_gym.common.validation import check_choice, check_str, check_typed_fields
 
 #: Bump when a method's behaviour changes in a way the hashed settings do not show.
 RESULTS_VERSION = 1
@@ -58,6 +58,10 @@ class Job:
             :data:`~zcbf_gym.policies.POLICIES` name or ``"ppo:<model.zip>"`` for a
             model saved by ``zcbf-gym train``. Only for the methods that filter a nominal
             input (``cbf-zone``, ``mpc-zone``, ``cbf-all``, ``none``).
+        barrier: the filter's barrier, ``FilterConfig.distance_model`` (``""``: the
+            default, ``"radial"``): a registered barrier name (a plugin's too, see
+            :func:`zcbf_gym.control.barriers.register_barrier`). Not for ``nmpc-cbf``,
+            whose barrier is learned.
     """
 
     method: str
@@ -66,6 +70,7 @@ class Job:
     max_steps: int
     generator: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
     policy: str = ""
+    barrier: str = ""
 
     def __post_init__(self) -> None:
         from zcbf_gym.evaluation.methods import get_method
@@ -78,11 +83,27 @@ class Job:
                 f"nominal policy; a policy applies to {', '.join(nominal_methods())}"
             )
         check_typed_fields(self, {"seed": {"low": 0}, "max_steps": {"low": 1}})
+        self._check_barrier(spec.takes_barrier)
         object.__setattr__(self, "generator", tuple(sorted(dict(self.generator).items())))
+
+    def _check_barrier(self, takes_barrier: bool) -> None:
+        from zcbf_gym.control.barriers import barrier_names
+
+        check_str("Job", "barrier", self.barrier)
+        if not self.barrier:
+            return
+        if not takes_barrier:
+            raise ValueError(
+                f"Job.barrier: method {self.method!r} learns its barrier from the scans and "
+                "takes no ellipse barrier"
+            )
+        check_choice("Job", "barrier", self.barrier, barrier_names())
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
         data["generator"] = dict(self.generator)
+        if not self.barrier:  # the default: payloads and keys stay as before the field
+            del data["barrier"]
         return data
 
     @classmethod
@@ -94,6 +115,7 @@ class Job:
             int(data["max_steps"]),
             tuple(dict(data.get("generator", {})).items()),
             str(data.get("policy", "")),
+            str(data.get("barrier", "")),
         )
 
 
@@ -129,11 +151,22 @@ def _method_settings(method: str) -> str:
     """What the method's behaviour depends on besides the job (hashed into the key)."""
     from zcbf_gym.control.config import FilterConfig
     from zcbf_gym.control.learned_cbf import LearnedCBFConfig
+    from zcbf_gym.control.methods import (
+        BUILTIN_FILTER_METHODS,
+        filter_method_names,
+        get_filter_method,
+    )
     from zcbf_gym.evaluation.methods import WALL_SLOTS, get_method
 
     spec = get_method(method)
     settings = repr(LearnedCBFConfig()) if method == "nmpc-cbf" else repr(FilterConfig())
-    return f"{RESULTS_VERSION}|{spec.policy}|{WALL_SLOTS}|{settings}"
+    text = f"{RESULTS_VERSION}|{spec.policy}|{WALL_SLOTS}|{settings}"
+    if method not in BUILTIN_FILTER_METHODS and method in filter_method_names():
+        # A plugin's method: its declaration too, so re-registering the name with other
+        # behaviour (replace=True) does not resume the old results. (The built-ins' keys
+        # stay what they were before the registry existed.)
+        text += "|" + repr(get_filter_method(method))
+    return text
 
 
 def job_key(job: Job) -> str:

@@ -41,6 +41,8 @@ import gymnasium as gym
 
 #: Extra MPC slots of ``mpc-all`` for the wall segments the perception reports.
 WALL_SLOTS = 8
+#: The filter's barrier unless a job names another (``FilterConfig().distance_model``).
+DEFAULT_BARRIER = "radial"
 
 
 @dataclass(frozen=True)
@@ -53,47 +55,54 @@ class MethodSpec:
         policy: nominal policy name (:data:`zcbf_gym.policies.POLICIES`).
         nominal_counts: the nominal policy is part of the controller (its time is added to
             the filter's optimisation time in Table II).
-        wrap: ``wrap(env, n_obstacles) -> env`` adds the method's safety layer.
+        wrap: ``wrap(env, n_obstacles, barrier) -> env`` adds the method's safety layer;
+            ``barrier`` is the filter's ``FilterConfig.distance_model`` (a registered
+            barrier name, ``"radial"`` by default).
+        takes_barrier: the method's barriers are the configured ellipse barrier (every
+            method but ``nmpc-cbf``, whose barrier is learned from the scans).
     """
 
     name: str
     label: str
     policy: str
     nominal_counts: bool
-    wrap: Callable[[gym.Env, int], gym.Env]
+    wrap: Callable[[gym.Env, int, str], gym.Env]
+    takes_barrier: bool = True
 
 
-def _filter(method: str) -> Callable[[gym.Env, int], gym.Env]:
-    def wrap(env: gym.Env, n_obstacles: int) -> gym.Env:
+def _filter(method: str) -> Callable[[gym.Env, int, str], gym.Env]:
+    def wrap(env: gym.Env, n_obstacles: int, barrier: str = DEFAULT_BARRIER) -> gym.Env:
+        from zcbf_gym.control.config import FilterConfig
         from zcbf_gym.wrappers import SafetyFilterWrapper
 
-        return SafetyFilterWrapper(env, method=method)
+        config = FilterConfig(distance_model=barrier)
+        return SafetyFilterWrapper(env, config, method=method)
 
     return wrap
 
 
-def _mpc_all(env: gym.Env, n_obstacles: int) -> gym.Env:
+def _mpc_all(env: gym.Env, n_obstacles: int, barrier: str = DEFAULT_BARRIER) -> gym.Env:
     from zcbf_gym.control.config import FilterConfig
     from zcbf_gym.wrappers import SafetyFilterWrapper
 
-    config = FilterConfig(mpc_max_obstacles=n_obstacles + WALL_SLOTS)
+    config = FilterConfig(mpc_max_obstacles=n_obstacles + WALL_SLOTS, distance_model=barrier)
     return SafetyFilterWrapper(env, config=config, method="mpc-all")
 
 
-def _mpc_base(env: gym.Env, n_obstacles: int) -> gym.Env:
+def _mpc_base(env: gym.Env, n_obstacles: int, barrier: str = DEFAULT_BARRIER) -> gym.Env:
     from zcbf_gym.control.config import FilterConfig
     from zcbf_gym.control.filter import SafetyFilter
     from zcbf_gym.evaluation.baselines.ground_truth import NUM_WALLS, GroundTruthPerception
     from zcbf_gym.wrappers import SafetyFilterWrapper
 
-    config = FilterConfig(mpc_max_obstacles=n_obstacles + NUM_WALLS)
+    config = FilterConfig(mpc_max_obstacles=n_obstacles + NUM_WALLS, distance_model=barrier)
     ground_truth_filter = SafetyFilter(
         env.unwrapped.robot, config, "mpc-all", perception=GroundTruthPerception(env)
     )
     return SafetyFilterWrapper(env, safety_filter=ground_truth_filter)
 
 
-def _nmpc_cbf(env: gym.Env, n_obstacles: int) -> gym.Env:
+def _nmpc_cbf(env: gym.Env, n_obstacles: int, barrier: str = DEFAULT_BARRIER) -> gym.Env:
     from zcbf_gym.control.learned_cbf import LearnedCBFFilter
     from zcbf_gym.wrappers import SafetyFilterWrapper
 
@@ -106,7 +115,7 @@ _BASELINES: dict[str, MethodSpec] = {
     for spec in (
         MethodSpec("mpc-base", "MPC-Base", "go-to-goal", False, _mpc_base),
         MethodSpec("mpc-all", "MPC-All", "go-to-goal", False, _mpc_all),
-        MethodSpec("nmpc-cbf", "NMPC-CBF", "go-to-goal", False, _nmpc_cbf),
+        MethodSpec("nmpc-cbf", "NMPC-CBF", "go-to-goal", False, _nmpc_cbf, takes_barrier=False),
     )
 }
 #: The five methods of the paper, in its table order.

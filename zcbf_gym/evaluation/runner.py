@@ -85,7 +85,7 @@ def make_job_env(job: Job) -> Any:
     import gymnasium as gym
 
     import zcbf_gym
-    from zcbf_gym.evaluation.methods import get_method
+    from zcbf_gym.evaluation.methods import DEFAULT_BARRIER, get_method
 
     gym.register_envs(zcbf_gym)
     if job.generator:
@@ -94,7 +94,7 @@ def make_job_env(job: Job) -> Any:
     else:
         env = gym.make("zcbf_gym/Navigation-v0", scenario=job.scenario,
                        max_episode_steps=job.max_steps)  # fmt: skip
-    return get_method(job.method).wrap(env, _num_obstacles(job))
+    return get_method(job.method).wrap(env, _num_obstacles(job), job.barrier or DEFAULT_BARRIER)
 
 
 class _SnapshotPolicy:

@@ -29,10 +29,11 @@ SUITES = ("paper", "random")
 
 def paper_jobs(
     methods: Sequence[str], seeds: Sequence[int], max_steps: int,
-    scenarios: Sequence[str] = PAPER_SCENARIOS, policy: str = "",
+    scenarios: Sequence[str] = PAPER_SCENARIOS, policy: str = "", barrier: str = "",
 ) -> list[Job]:  # fmt: skip
-    """Every method on every scenario with every seed (``policy``: see :class:`Job`)."""
-    return [Job(m, s, int(seed), max_steps, policy=policy)
+    """Every method on every scenario with every seed (``policy``, ``barrier``: see
+    :class:`Job`)."""
+    return [Job(m, s, int(seed), max_steps, policy=policy, barrier=barrier)
             for s in scenarios for m in methods for seed in seeds]  # fmt: skip
 
 
@@ -43,13 +44,14 @@ def random_jobs(
     densities: Sequence[tuple[int, int]] = RANDOM_DENSITIES,
     first_seed: int = 0,
     policy: str = "",
+    barrier: str = "",
 ) -> list[Job]:
     """``count`` seeded random scenarios per density, every method on each.
 
     The generator's arena is sized for the density (10 x 10 m up to 25 obstacles, as in
     ``zcbf-gym train``; 14 x 14 m beyond) so the generator's gap rules stay satisfiable.
     Seeds ``first_seed, ..., first_seed + count - 1`` draw the scenarios. ``policy``
-    replaces the methods' nominal policy (see :class:`Job`).
+    replaces the methods' nominal policy and ``barrier`` the filter's (see :class:`Job`).
     """
     check_int("", "count", count, low=1)
     check_int("", "first_seed", first_seed, low=0)
@@ -60,7 +62,7 @@ def random_jobs(
                      ("arena_size", (size, size)))  # fmt: skip
         label = f"random-s{n_static}-d{n_dynamic}"
         for seed in range(first_seed, first_seed + count):
-            jobs += [Job(m, label, seed, max_steps, generator, policy) for m in methods]
+            jobs += [Job(m, label, seed, max_steps, generator, policy, barrier) for m in methods]
     return jobs
 
 
