@@ -90,7 +90,7 @@ def test_overlays_are_drawn_when_rendering():
     plain = env.render()
     env.step(np.zeros(2, dtype=np.float32))
     base = env.unwrapped
-    assert "safety_filter" in base._overlays
+    assert "safety_filter" in base._scene.overlays
     with_overlay = env.render()
     assert with_overlay.shape == plain.shape
     assert np.any(with_overlay != plain)

@@ -1,11 +1,19 @@
-"""Arguments of :class:`~zcbf_gym.envs.navigation.NavigationEnv`: reward weights and checks."""
+"""Arguments of :class:`~zcbf_gym.envs.navigation.NavigationEnv`: their checks, the reward
+weights, and the scenario argument resolved (:class:`ScenarioSource`).
+
+They are apart from the env so that its constructor reads as a list of arguments, and so
+that what each argument accepts (and the error it raises) is stated once.
+"""
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
+
+import numpy as np
 
 from zcbf_gym.common import ROBOT_PRESETS, RobotSpec
 from zcbf_gym.common.validation import (
@@ -16,7 +24,11 @@ from zcbf_gym.common.validation import (
     check_real,
     check_typed_fields,
 )
-from zcbf_gym.envs.generator import GeneratorConfig
+from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
+from zcbf_gym.envs.scenario import Scenario
+
+ScenarioSpec = str | os.PathLike | Scenario | GeneratorConfig
+"""What the env's ``scenario`` argument accepts (:func:`resolve_scenario` reads it)."""
 
 ENV_ARGUMENTS = frozenset(
     {
@@ -122,3 +134,37 @@ def generator_settings_arg(
             stacklevel=3,
         )
     return settings
+
+
+class ScenarioSource:
+    """Where the env's episodes come from: a fixed scenario, resolved once, or a random
+    spec, drawn anew on every reset.
+
+    Args:
+        spec: the env's ``scenario`` argument.
+        generator_settings: checked generator settings (:func:`generator_settings_arg`),
+            used when ``spec`` is ``"random"`` (now or after :meth:`set`).
+    """
+
+    def __init__(self, spec: ScenarioSpec, generator_settings: Mapping[str, Any]) -> None:
+        self._generator_settings = generator_settings
+        self.set(spec)
+
+    def set(self, spec: ScenarioSpec) -> None:
+        """Use ``spec`` from the next :meth:`draw` on; a bad spec raises and leaves the
+        previous one in place."""
+        if isinstance(spec, GeneratorConfig):
+            random_spec: GeneratorConfig | None = spec
+        elif isinstance(spec, str) and spec == "random":
+            random_spec = GeneratorConfig(**self._generator_settings)
+        else:
+            random_spec = None
+        fixed = None if random_spec else resolve_scenario(spec)
+        self._random_spec, self._fixed_scenario = random_spec, fixed
+
+    def draw(self, rng: np.random.Generator) -> Scenario:
+        """The next episode's scenario: the fixed one, or a draw from ``rng``."""
+        if self._random_spec is not None:
+            return resolve_scenario(self._random_spec, rng)
+        assert self._fixed_scenario is not None
+        return self._fixed_scenario

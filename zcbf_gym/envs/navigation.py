@@ -1,44 +1,50 @@
-"""The LiDAR navigation environment, registered as ``zcbf_gym/Navigation-v0``."""
+"""The LiDAR navigation environment, registered as ``zcbf_gym/Navigation-v0``.
+
+:class:`NavigationEnv` is the Gymnasium API and the order of events in an episode; what
+it runs are modules of their own: the arguments and the scenario source
+(:mod:`~zcbf_gym.envs.env_config`), the physics (:mod:`~zcbf_gym.envs.world`), the
+sensors (:mod:`~zcbf_gym.envs.sensors`), the observation
+(:mod:`~zcbf_gym.envs.observation_encoding`), the reward, the episode's end and the info
+dict (:mod:`~zcbf_gym.envs.goal_progress`), the pictures (:mod:`~zcbf_gym.envs.scene_view`),
+and the read-only views (:mod:`~zcbf_gym.envs.env_views`) with the evaluation-only truth
+(:mod:`~zcbf_gym.envs.ground_truth`).
+"""
 
 from __future__ import annotations
 
-import math
-import os
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 
-from zcbf_gym.common import LaserScan, ObservationLayout, RobotSpec
+from zcbf_gym.common import ObservationLayout, RobotSpec
 from zcbf_gym.common.actions import validate_action
 from zcbf_gym.common.validation import check_choice, check_int, check_known_keys
 from zcbf_gym.envs.env_config import (
     RewardConfig,
+    ScenarioSource,
+    ScenarioSpec,
     dataclass_arg,
     generator_settings_arg,
     positive_arg,
     robot_arg,
 )
-from zcbf_gym.envs.generator import GeneratorConfig, resolve_scenario
-from zcbf_gym.envs.lidar import LidarConfig, make_lidar
-from zcbf_gym.envs.lidar_kernels import encode_scan
-from zcbf_gym.envs.odometry import Odometry, OdometryConfig
-from zcbf_gym.envs.rendering import (
-    OverlayItem,
-    Renderer,
-    RenderFrame,
-    goal_caption,
-    validate_overlay_items,
-)
-from zcbf_gym.envs.scenario import Scenario
+from zcbf_gym.envs.env_views import NavigationViews
+from zcbf_gym.envs.goal_progress import GoalProgress
+from zcbf_gym.envs.lidar import LidarConfig
+from zcbf_gym.envs.observation_encoding import encode_observation
+from zcbf_gym.envs.odometry import OdometryConfig
+from zcbf_gym.envs.rendering import OverlayItem
+from zcbf_gym.envs.scene_view import SceneView
 from zcbf_gym.envs.sensor_presets import lidar_arg, odometry_arg
+from zcbf_gym.envs.sensors import EpisodeSensors
 from zcbf_gym.envs.world import World
 
-ScenarioSpec = str | os.PathLike | Scenario | GeneratorConfig
+__all__ = ["NavigationEnv", "RewardConfig", "ScenarioSpec"]
 
 
-class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
+class NavigationEnv(NavigationViews, gym.Env[np.ndarray, np.ndarray]):
     """A unicycle robot with a 2-D LiDAR must visit goals in order among unknown obstacles.
 
     ## Description
@@ -182,7 +188,7 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._control_period = positive_arg("control_period", control_period, 1.0)
         self._substeps = substeps
         self._goal_tolerance = positive_arg("goal_tolerance", goal_tolerance, 10.0)
-        self._generator_settings = generator_settings_arg(
+        settings = generator_settings_arg(
             generator, generator_settings, self._robot.radius, scenario
         )
         self._layout = ObservationLayout(
@@ -197,24 +203,9 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = gym.spaces.Box(
             self._layout.low(), self._layout.high(), dtype=np.float32
         )
-        self._scenario: Scenario | None = None
-        self._set_scenario_spec(scenario)
-        self._overlays: dict[str, tuple[OverlayItem, ...]] = {}
-        self._renderer: Renderer | None = None
+        self._scenarios = ScenarioSource(scenario, settings)
+        self._scene = SceneView(render_mode, self.metadata["render_fps"])
         self._world: World | None = None
-
-    # ------------------------------------------------------------ configuration
-    def _set_scenario_spec(self, spec: ScenarioSpec) -> None:
-        """Resolve a fixed scenario once; random specs are drawn on every reset."""
-        if isinstance(spec, GeneratorConfig):
-            random_spec: GeneratorConfig | None = spec
-        elif isinstance(spec, str) and spec == "random":
-            random_spec = GeneratorConfig(**self._generator_settings)
-        else:
-            random_spec = None
-        # Resolve before assigning: a bad spec leaves the previous one in place.
-        fixed = None if random_spec else resolve_scenario(spec)
-        self._random_spec, self._fixed_scenario = random_spec, fixed
 
     # ------------------------------------------------------------ gymnasium API
     def reset(
@@ -225,52 +216,30 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         options = {} if options is None else options
         check_known_keys("NavigationEnv", "reset", options, ("scenario",), what="options")
         if "scenario" in options:
-            self._set_scenario_spec(options["scenario"])
+            self._scenarios.set(options["scenario"])
         scenario_rng, world_rng, lidar_rng = self.np_random.spawn(3)
-        if self._random_spec is not None:
-            scenario = resolve_scenario(self._random_spec, scenario_rng)
-        else:
-            scenario = self._fixed_scenario
-        assert scenario is not None
-        self._scenario = scenario
-        self._world = World(
+        self._scenario = scenario = self._scenarios.draw(scenario_rng)
+        self._world = world = World(
             scenario,
             self._robot,
             world_rng,
             control_period=self._control_period,
             substeps=self._substeps,
         )
-        if self._world.in_collision():
+        if world.in_collision():
             raise ValueError(
                 f"NavigationEnv: the robot ({self._robot.name}, radius {self._robot.radius} m) "
                 f"starts in collision in scenario {scenario.name!r}; the scenario was checked "
                 f"for a robot radius of {scenario.robot_radius} m"
             )
-        self._lidar = make_lidar(self._lidar_config, self._world)
-        self._lidar_rng = lidar_rng
-        self._sweeping = self._lidar_config.time_increment > 0.0
-        self._odometry: Odometry | None = None
-        if not self._odometry_config.exact:
-            # A child of the LiDAR's generator: spawning leaves its stream (and the env's
-            # children of later resets) as they were without odometry drift.
-            odometry_rng = lidar_rng.spawn(1)[0]
-            start = (*self._world.robot_pose[:2], self._world.robot_heading_unwrapped)
-            self._odometry = Odometry(self._odometry_config, np.array(start), odometry_rng)
-        goals = np.array(scenario.goals, dtype=np.float64).reshape(-1, 2)
-        goals.flags.writeable = False
-        self._goals = goals
-        self._goal_index = 0
-        self._collided = False
+        self._sensors = EpisodeSensors(self._lidar_config, self._odometry_config, world, lidar_rng)
+        self._progress = GoalProgress(
+            scenario.goals, self._goal_tolerance, self._reward, world.robot_pose
+        )
         self._last_input = np.zeros(2)
-        self._scan = self._lidar.scan(lidar_rng)
-        pose = self._world.robot_pose
-        self._distance = self._goal_distance(pose)
-        estimate = pose if self._odometry is None else self._odometry.pose
-        self._overlays.clear()
-        if self._renderer is not None:
-            self._renderer.set_arena(scenario.arena)
-        info = self._info(False, False, self._world.min_clearance())
-        observation = self._observe(estimate)
+        self._scene.reset(scenario.arena)
+        info = self._progress.info(False, False, world.min_clearance(), world.time)
+        observation = self._observe(self._sensors.pose_estimate)
         if self.render_mode == "human":
             self.render()
         return observation, info
@@ -281,80 +250,21 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         world = self._world
         if world is None:
             raise RuntimeError("NavigationEnv.step called before reset()")
-        u = self._action_to_input(action)
+        u = self._robot.action_to_input(validate_action(action, "NavigationEnv action"))
         collision = world.step(u)
         self._last_input = u
-        pose = world.robot_pose
-        if self._sweeping:
-            self._lidar.record_motion(u)
-        self._scan = self._lidar.scan(self._lidar_rng)
-        estimate = pose
-        if self._odometry is not None:
-            self._odometry.update(pose, world.robot_heading_unwrapped)
-            estimate = self._odometry.pose
-        distance = self._goal_distance(pose)
-        reward = self._reward.progress_weight * (self._distance - distance) - self._reward.time_cost
-        goal_reached = (
-            not collision
-            and self._goal_index < len(self._goals)
-            and distance <= self._goal_tolerance
-        )
-        if goal_reached:
-            reward += self._reward.goal_bonus
-            self._goal_index += 1
-            distance = self._goal_distance(pose)
-        if collision:
-            reward -= self._reward.collision_penalty
-            self._collided = True
-        self._distance = distance
-        terminated = collision or self._goal_index >= len(self._goals)
-        observation = self._observe(estimate)
-        info = self._info(collision, goal_reached, world.min_clearance())
+        self._sensors.update(u)
+        reward, goal_reached, terminated = self._progress.score(world.robot_pose, collision)
+        observation = self._observe(self._sensors.pose_estimate)
+        info = self._progress.info(collision, goal_reached, world.min_clearance(), world.time)
         if self.render_mode == "human":
             self.render()
-        return observation, float(reward), bool(terminated), False, info
-
-    def _action_to_input(self, action: Any) -> np.ndarray:
-        """Validate the action and map it onto ``(v, w)`` (:meth:`RobotSpec.action_to_input`)."""
-        return self._robot.action_to_input(validate_action(action, "NavigationEnv action"))
-
-    def _goal_distance(self, pose: np.ndarray) -> float:
-        gx, gy = self._goals[min(self._goal_index, len(self._goals) - 1)].tolist()
-        x, y, _ = pose.tolist()
-        return math.hypot(gx - x, gy - y)
+        return observation, reward, terminated, False, info
 
     def _observe(self, pose: np.ndarray) -> np.ndarray:
-        """:meth:`ObservationLayout.encode` of the current state, with the scan field from
-        a kernel (the numpy version was a sixth of the step; a test checks both agree).
-        ``pose``: the robot's pose estimate (odometry), from which it sees its goal."""
-        gx, gy = self._goals[min(self._goal_index, len(self._goals) - 1)].tolist()
-        x, y, theta = pose.tolist()
-        dx, dy = gx - x, gy - y
-        c, s = math.cos(theta), math.sin(theta)
-        layout = self._layout
-        observation = np.empty(layout.size, dtype=np.float32)
-        encode_scan(self._scan.ranges, self._scan.range_min, layout.range_max, observation)
-        goal_range = layout.goal_range
-        v, w = self._last_input.tolist()
-        observation[layout.num_beams :] = (
-            min(1.0, max(-1.0, (c * dx + s * dy) / goal_range)),
-            min(1.0, max(-1.0, (c * dy - s * dx) / goal_range)),
-            min(1.0, max(-1.0, v / layout.v_max)),
-            min(1.0, max(-1.0, w / layout.w_max)),
-        )
-        return observation
-
-    def _info(self, collision: bool, goal_reached: bool, min_clearance: float) -> dict[str, Any]:
-        assert self._world is not None
-        return {
-            "cost": 1.0 if collision else 0.0,
-            "collision": bool(collision),
-            "goal_reached": bool(goal_reached),
-            "is_success": bool(self._goal_index >= len(self._goals) and not self._collided),
-            "goal_index": int(self._goal_index),
-            "min_clearance": float(min_clearance),
-            "time": float(self._world.time),
-        }
+        """The observation now, the goal seen from ``pose`` (the robot's pose estimate)."""
+        scan, goal = self._sensors.scan, self._progress.current
+        return encode_observation(self._layout, scan, goal, pose, self._last_input)
 
     # ------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:
@@ -366,24 +276,11 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
             )
             return None
         world = self._require_world("render")
-        if self._renderer is None:
-            assert self._scenario is not None
-            self._renderer = Renderer(
-                self._scenario.arena, mode=self.render_mode, fps=self.metadata["render_fps"]
-            )
-        pose = world.robot_pose
-        frame = RenderFrame(
-            obstacle_outlines=world.obstacle_outlines(),
-            obstacle_moving=[obstacle.is_moving for obstacle in world.obstacles],
-            robot_pose=pose,
-            robot_radius=self._robot.radius,
-            scan_points=self._scan.to_points(self._lidar_pose()),
-            goals=self._goals,
-            goal_index=self._goal_index,
-            overlays=dict(self._overlays),
-            caption=f"t = {world.time:6.1f} s   {goal_caption(self._goal_index, len(self._goals))}",
+        scan_points = self._sensors.scan.to_points(self._sensors.sensor_pose())
+        progress = self._progress
+        return self._scene.draw(
+            world, self._robot.radius, scan_points, progress.goals, progress.index
         )
-        return self._renderer.render(frame)
 
     def set_render_overlay(self, key: str, items: Sequence[OverlayItem]) -> None:
         """Draw ``items`` (world coordinates) on top of every frame until replaced.
@@ -391,132 +288,12 @@ class NavigationEnv(gym.Env[np.ndarray, np.ndarray]):
         Each ``key`` holds one batch (a later call with the same key replaces it), so
         several owners can draw independently. ``reset()`` clears all overlays.
         """
-        self._overlays[key] = validate_overlay_items(key, items)
+        self._scene.set_overlay(key, items)
 
     def clear_render_overlays(self, key: str | None = None) -> None:
         """Remove the overlay batch ``key``, or all batches when ``key`` is ``None``."""
-        if key is None:
-            self._overlays.clear()
-        else:
-            self._overlays.pop(key, None)
+        self._scene.clear_overlays(key)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._scene.close()
         super().close()
-
-    # ------------------------------------------------------------ read-only state
-    def _require_world(self, what: str) -> World:
-        if self._world is None:
-            raise RuntimeError(f"NavigationEnv.{what} is available after reset()")
-        return self._world
-
-    @property
-    def scan(self) -> LaserScan:
-        """The latest LiDAR scan (a frozen value, safe to keep)."""
-        self._require_world("scan")
-        return self._scan
-
-    @property
-    def scan_stamp(self) -> float:
-        """Simulated time [s] of the latest scan's first beam, its ROS header stamp: the
-        last beam is taken now, beam ``i`` at ``scan_stamp + i * scan.time_increment``."""
-        world = self._require_world("scan_stamp")
-        return float(world.time) - (self._scan.num_beams - 1) * self._scan.time_increment
-
-    def _lidar_pose(self) -> np.ndarray:
-        """Where the scan is drawn from: the sensor's pose now (the mount composed)."""
-        return self._lidar.sensor_pose()
-
-    @property
-    def odometry_pose(self) -> np.ndarray:
-        """Robot pose ``(x [m], y [m], theta [rad])`` from odometry, a fresh array: the
-        true pose with exact odometry (the default), else the drifting estimate of
-        :class:`~zcbf_gym.envs.odometry.Odometry`."""
-        world = self._require_world("odometry_pose")
-        return world.robot_pose if self._odometry is None else self._odometry.pose
-
-    @property
-    def odometry_config(self) -> OdometryConfig:
-        return self._odometry_config
-
-    @property
-    def robot(self) -> RobotSpec:
-        return self._robot
-
-    @property
-    def control_period(self) -> float:
-        """Time each action is held [s]."""
-        return self._control_period
-
-    @property
-    def observation_layout(self) -> ObservationLayout:
-        return self._layout
-
-    @property
-    def lidar_config(self) -> LidarConfig:
-        return self._lidar_config
-
-    @property
-    def reward_config(self) -> RewardConfig:
-        return self._reward
-
-    @property
-    def goal_tolerance(self) -> float:
-        """Goal radius [m]."""
-        return self._goal_tolerance
-
-    @property
-    def scenario(self) -> Scenario:
-        """The scenario of the current episode."""
-        self._require_world("scenario")
-        assert self._scenario is not None
-        return self._scenario
-
-    @property
-    def goals(self) -> np.ndarray:
-        """Goal positions ``(n_goals, 2)`` [m], a fresh array."""
-        self._require_world("goals")
-        return self._goals.copy()
-
-    @property
-    def goal_index(self) -> int:
-        """Index of the current goal, which is also the number reached so far."""
-        self._require_world("goal_index")
-        return self._goal_index
-
-    @property
-    def current_goal(self) -> np.ndarray:
-        """The goal being pursued ``(x, y)`` [m] (the last one once all are reached)."""
-        self._require_world("current_goal")
-        return self._goals[min(self._goal_index, len(self._goals) - 1)].copy()
-
-    @property
-    def sim_time(self) -> float:
-        """Simulated time since reset [s]."""
-        return float(self._require_world("sim_time").time)
-
-    def ground_truth(self) -> dict[str, Any]:
-        """True robot and obstacle states, fresh arrays: FOR EVALUATION ONLY.
-
-        The safety filter must work from the scan and odometry alone; use this to score
-        it, never to feed it. Keys: ``robot_pose`` (3,), ``robot_input`` (2,) [m/s,
-        rad/s], ``obstacle_positions`` (n, 2), ``obstacle_angles`` (n,),
-        ``obstacle_velocities`` (n, 2), ``obstacle_is_moving`` (n,),
-        ``obstacle_bounding_radii`` (n,), ``obstacle_outlines`` (a list of ``(k, 2)``
-        polygons or ``(cx, cy, r)`` circles [m]), ``min_clearance`` [m], ``in_collision``,
-        ``time`` [s].
-        """
-        world = self._require_world("ground_truth")
-        truth: dict[str, Any] = {
-            "robot_pose": world.robot_pose,
-            "robot_input": self._last_input.copy(),
-        }
-        for name, value in world.obstacle_states().items():
-            truth[f"obstacle_{name}"] = np.array(value, copy=True)
-        truth["obstacle_outlines"] = world.obstacle_outlines()
-        truth["min_clearance"] = float(world.min_clearance())
-        truth["in_collision"] = bool(world.in_collision())
-        truth["time"] = float(world.time)
-        return truth
