@@ -104,7 +104,7 @@ def test_the_backup_mpc_compiles_it_into_its_dcbf_rows() -> None:
     u, diagnostics = safety.filter_tracks(np.array([0.2, 0.0]), tracks_of(ELLIPSE[None]), pose,
                                           0.0, goal=np.array([2.0, 0.0]))  # fmt: skip
     assert diagnostics.mode == "backup" and diagnostics.status == "ok"
-    assert safety._backup.barrier is BARRIER  # the filter built its SafeMPC with it
+    assert safety._backup.solver.barrier is BARRIER  # the filter built its SafeMPC with it
     mpc = SafeMPC(ROBOT, CONFIG.mpc, CONFIG.mpc_max_obstacles, plugin.NAME)
     obstacles = np.tile(ELLIPSE, (1, CONFIG.mpc.horizon + 1, 1))
     clearance = CONFIG.backup_clearance(ROBOT.radius, zones=False)

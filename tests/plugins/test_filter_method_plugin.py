@@ -36,7 +36,7 @@ def test_the_plugin_method_is_registered_with_its_declared_behaviour() -> None:
     method = get_filter_method(NAME)
     assert method is filter_method_plugin.METHOD and NAME in filter_method_names()
     assert method.zones and method.safe_input == "qp" and not method.uses_backup
-    assert SafetyFilter(TURTLEBOT3_BURGER, method=NAME)._backup is None  # no MPC built
+    assert SafetyFilter(TURTLEBOT3_BURGER, method=NAME)._backup.solver is None  # no MPC built
 
 
 def test_safety_filter_matches_cbf_zone_until_its_backup_and_never_backs_up() -> None:

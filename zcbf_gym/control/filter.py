@@ -31,33 +31,30 @@ most critical tracks), OSQP's ``qp_max_iter``, the backup solver's ``max_iterati
 after ``reset()`` (also for the perception), so ROS stamps (~1.7e9 s) act as simulated
 ones. ``reset()`` restores a new filter's state exactly.
 
-The per-step :class:`FilterDiagnostics`, the status names and the default track predictor
-live in :mod:`filter_diagnostics` (``FilterDiagnostics`` is re-exported here).
+Around the control law: the per-step :class:`FilterDiagnostics`, the status names and the
+default track predictor live in :mod:`filter_diagnostics` (``FilterDiagnostics`` is
+re-exported here); a call's checked inputs, clock and solve bookkeeping in
+:mod:`filter_step`; the backup MPC's engagement (detour target, warm-start reset, the guards
+that skip a solve) in :mod:`backup_engagement`.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.robot_spec import RobotSpec
-from zcbf_gym.common.validation import as_vector, check_real
-from zcbf_gym.control.backup_inputs import BackupBackoff, BackupProblem, solve_backup
+from zcbf_gym.control.backup_engagement import BackupEngagement
+from zcbf_gym.control.backup_inputs import BackupProblem
 from zcbf_gym.control.barriers import cbf_rows
 from zcbf_gym.control.config import FilterConfig
-from zcbf_gym.control.detour import DetourPlanner, detour_target
 from zcbf_gym.control.filter_diagnostics import (
-    CAP_BACKUP_BACKOFF,
-    CAP_BACKUP_UNSAFE_START,
-    CAP_MAX_ACTIVE,
-    CAP_QP_ITERATIONS,
     STATUS_INTERNAL_ERROR,
     STATUS_INVALID_TRACKS,
     STATUS_ODOMETRY_JUMP,
@@ -69,6 +66,7 @@ from zcbf_gym.control.filter_diagnostics import (
     constant_velocity_predictor,
     step_diagnostics,
 )
+from zcbf_gym.control.filter_step import StepClock, StepInputs, StepSolves, checked_scan_time
 from zcbf_gym.control.methods import (
     BLEND_NOMINAL,
     BLEND_SAFE,
@@ -83,6 +81,7 @@ from zcbf_gym.control.methods import (
 from zcbf_gym.control.safety_qp import STATUS_OK, SafetyQP, project_to_input_set
 from zcbf_gym.control.sensor_faults import SensorMonitor, tracks_at
 from zcbf_gym.control.zones import StuckDetector, activate_zones
+from zcbf_gym.perception.transforms import compose
 from zcbf_gym.perception.types import PerceptionResult
 
 logger = logging.getLogger(__name__)
@@ -90,47 +89,6 @@ logger = logging.getLogger(__name__)
 #: The built-in methods' names (kept for older callers): :func:`filter_method_names` is
 #: the live list, with the methods registered later (plugins).
 FILTER_METHODS = BUILTIN_FILTER_METHODS
-
-
-class _Step(NamedTuple):
-    """One call's checked inputs, from the public entry points to the control law."""
-
-    u_given: np.ndarray
-    tracks: PerceptionResult
-    pose: np.ndarray
-    time: float
-    goal: np.ndarray | None
-    predict: Callable[[int, float], np.ndarray]
-    start: float
-
-
-class _Solves:
-    """One step's solver bookkeeping: status, solve time [s], dropped rows, caps that acted.
-
-    The QP runs at most once a step (its rows do not change): a second :meth:`qp` (the
-    backup's fallback after the stuck test's) returns the first answer.
-    """
-
-    def __init__(self, qp: SafetyQP, u_nom: np.ndarray, lg: np.ndarray, rhs: np.ndarray):
-        self._qp, self._u_nom, self._lg, self._rhs = qp, u_nom, lg, rhs
-        self.status, self.solve_time, self.n_dropped = STATUS_OK, 0.0, 0
-        self.caps: set[str] = set()
-        self._answer: np.ndarray | None = None
-
-    def qp(self) -> np.ndarray:
-        """The CBF-QP's answer ``u_s`` over the active rows."""
-        if self._answer is not None:
-            return self._answer
-        result = self._qp.solve(self._u_nom, self._lg, self._rhs)
-        self.solve_time += result.solve_time
-        self.n_dropped = result.n_dropped
-        if self.n_dropped:
-            self.caps.add(CAP_MAX_ACTIVE)
-        if "maximum iterations" in result.osqp_status:
-            self.caps.add(CAP_QP_ITERATIONS)
-        self.status = result.status
-        self._answer = result.u
-        return result.u
 
 
 class SafetyFilter:
@@ -173,7 +131,6 @@ class SafetyFilter:
             from zcbf_gym.control.mpc import SafeMPC
 
             backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles, config.distance_model)
-        self._backup = backup
         self._A, self._b = robot.input_set
         self._qp = SafetyQP(
             self._A,
@@ -192,17 +149,13 @@ class SafetyFilter:
             config.stuck_skip_time,
             config.backup_hold_time,
         )
+        self._backup = BackupEngagement(backup, robot, config, self.filter_method, self._stuck)
         self._clearance = config.lookahead_clearance(robot.radius)
-        self._detour = DetourPlanner(config.detour_reach, config.detour_directions,
-                                     barrier=config.distance_model)  # fmt: skip
-        self._backoff = BackupBackoff(config.backup_retry_time, config.backup_retry_max)
         speed = max(robot.v_max, -robot.v_min)
         self._monitor = SensorMonitor(speed, robot.w_max, config.max_pose_jump)
+        self._clock = StepClock()
         self._held: PerceptionResult | None = None
-        self._last_time: float | None = None
-        self._time_origin: float | None = None
         self._last_u = np.zeros(2)
-        self._backup_in_use = False
 
     def _new_perception(self) -> object:
         # Imported here: the perception pulls in scipy and numba, which an injected one
@@ -213,17 +166,8 @@ class SafetyFilter:
 
     def _sensor_pose(self, pose: np.ndarray) -> np.ndarray:
         """The LiDAR's world pose: ``pose`` with ``config.sensor_mount`` composed."""
-        mount_x, mount_y, mount_yaw = self.config.sensor_mount
-        if mount_x == mount_y == mount_yaw == 0.0:
-            return pose
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        return np.array(
-            [
-                pose[0] + c * mount_x - s * mount_y,
-                pose[1] + s * mount_x + c * mount_y,
-                pose[2] + mount_yaw,
-            ]
-        )
+        mount = self.config.sensor_mount
+        return pose if mount == (0.0, 0.0, 0.0) else compose(pose, mount)
 
     @property
     def perception(self) -> Any:
@@ -238,18 +182,13 @@ class SafetyFilter:
         origin are cleared.
         """
         self._perception.reset()
-        if self._backup is not None:
-            self._backup.reset()
+        self._backup.reset()
         self._qp.reset()
         self._stuck.reset()
-        self._detour.reset()
-        self._backoff.reset()
         self._monitor.reset()
+        self._clock.reset()
         self._held = None
-        self._last_time = None
-        self._time_origin = None
         self._last_u = np.zeros(2)
-        self._backup_in_use = False
 
     def filter(
         self,
@@ -283,15 +222,9 @@ class SafetyFilter:
             ValueError: bad shapes, non-finite values, or time going backwards.
         """
         start = _time.perf_counter()
-        if scan is not None and not isinstance(scan, LaserScan):
-            raise TypeError(f"scan must be a LaserScan or None, got {type(scan).__name__}")
-        scan_time = time if scan_time is None else scan_time
-        check_real("", "scan_time", scan_time)
-        if scan_time > time:
-            raise ValueError(f"scan_time must not be later than time ({time}), got {scan_time}")
-        u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
-        assert self._time_origin is not None
-        scan_time = float(scan_time) - self._time_origin
+        scan_time = checked_scan_time(scan, scan_time, time)
+        u_nom, pose, time, goal = self._clock.inputs(u_nom, pose, time, goal)
+        scan_time = self._clock.since_origin(scan_time)
         check = self._monitor.check(scan, scan_time, pose, time)
         if check.pose_jump:  # the tracks sit in the old odometry frame: forget them
             self._perception.reset()
@@ -311,7 +244,7 @@ class SafetyFilter:
         if check.scan_age > 0.0:  # hold: the last tracks, predicted to now
             tracks = tracks_at(tracks, time)
             predict = constant_velocity_predictor(tracks)
-        u, diagnostics = self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
+        u, diagnostics = self._control(StepInputs(u_nom, tracks, pose, time, goal, predict, start))
         if check.scan_age > 0.0:
             status = STATUS_STALE_HOLD if diagnostics.status == STATUS_OK else diagnostics.status
             diagnostics = replace(diagnostics, status=status, scan_age=check.scan_age)
@@ -335,35 +268,19 @@ class SafetyFilter:
         start = _time.perf_counter()
         if not isinstance(tracks, PerceptionResult):
             raise TypeError(f"tracks must be a PerceptionResult, got {type(tracks).__name__}")
-        u_nom, pose, time, goal = self._validate(u_nom, pose, time, goal)
+        u_nom, pose, time, goal = self._clock.inputs(u_nom, pose, time, goal)
         if predict is None:
             predict = constant_velocity_predictor(tracks)
-        return self._control(_Step(u_nom, tracks, pose, time, goal, predict, start))
+        return self._control(StepInputs(u_nom, tracks, pose, time, goal, predict, start))
 
-    def _validate(
-        self, u_nom: object, pose: object, time: object, goal: object
-    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
-        u_nom = as_vector(u_nom, 2, "u_nom")
-        pose = as_vector(pose, 3, "pose")
-        check_real("", "time", time)
-        if self._last_time is not None and time < self._last_time:
-            raise ValueError(
-                f"time must not go backwards ({time} < {self._last_time}); call reset() first"
-            )
-        self._last_time = float(time)
-        if self._time_origin is None:
-            self._time_origin = float(time)
-        goal = None if goal is None else as_vector(goal, 2, "goal")
-        return u_nom, pose, float(time) - self._time_origin, goal
-
-    def _control(self, step: _Step) -> tuple[np.ndarray, FilterDiagnostics]:
+    def _control(self, step: StepInputs) -> tuple[np.ndarray, FilterDiagnostics]:
         try:
             return self._control_unguarded(step)
         except Exception:
             logger.exception("safety filter failed inside the control loop; braking")
             return self._brake(step.u_given, step.tracks, STATUS_INTERNAL_ERROR, step.start)
 
-    def _control_unguarded(self, step: _Step) -> tuple[np.ndarray, FilterDiagnostics]:
+    def _control_unguarded(self, step: StepInputs) -> tuple[np.ndarray, FilterDiagnostics]:
         u_given, tracks, pose, time, goal, predict, start = step
         cfg = self.config
         u_nom = project_to_input_set(np.clip(u_given, self.robot.u_low, self.robot.u_high),
@@ -381,18 +298,12 @@ class SafetyFilter:
         order = order[np.argsort(h_q[order], kind="stable")]
         lg, rhs = rows.lg[order], -(rows.eps[order] + cfg.gamma * h_q[order])
         mode = "exploration" if order.size else "goal-seeking"
-        solves = _Solves(self._qp, u_nom, lg, rhs)
+        solves = StepSolves(self._qp, u_nom, lg, rhs)
         u_s, use_backup = self._safe_input(solves, u_nom, pose, time, h_q[order])
-        target, use_backup = self._backup_target(use_backup, pose, goal, tracks, time)
-        if use_backup and not self._backup_in_use:
-            self._backup.reset()  # a plan from an earlier engagement is a stale warm start
-        self._backup_in_use = use_backup
+        target, use_backup = self._backup.engage(use_backup, pose, goal, tracks, time)
         if use_backup:
-            clearance = cfg.backup_clearance(
-                self.robot.radius, zones=self.filter_method.backup_margin
-            )
-            problem = BackupProblem(pose, target, u_nom, self._last_u, clearance)
-            u_b, ok = self._solve_backup(solves, problem, tracks, rows.value, predict, time)
+            problem = BackupProblem(pose, target, u_nom, self._last_u, self._backup.clearance)
+            u_b, ok = self._backup.solve(solves, problem, tracks, rows.value, predict, time)
             if ok:  # the QP (if it ran) only served the stuck test: its status is moot
                 u_s, mode, solves.status = u_b, "backup", STATUS_OK
             else:
@@ -418,7 +329,7 @@ class SafetyFilter:
         return zones.h_hat, zones.active, zones.rho_bar
 
     def _safe_input(
-        self, solves: _Solves, u_nom: np.ndarray, pose: np.ndarray, time: float,
+        self, solves: StepSolves, u_nom: np.ndarray, pose: np.ndarray, time: float,
         h_active: np.ndarray,
     ) -> tuple[np.ndarray, bool]:  # fmt: skip
         """``(u_s, whether the backup MPC is to run)`` as the method declares it.
@@ -441,41 +352,6 @@ class SafetyFilter:
             return u_s, False
         overriding = float(np.linalg.norm(u_s - u_nom)) > self.config.override_tolerance
         return u_s, self._stuck.update(pose[:2], time, h_active, overriding)
-
-    def _backup_target(
-        self, engaged: bool, pose: np.ndarray, goal: np.ndarray | None,
-        tracks: PerceptionResult, time: float,
-    ) -> tuple[np.ndarray | None, bool]:  # fmt: skip
-        """``(the backup's target, whether it still runs)``: a detour waypoint when the
-        stuck test engaged it (released once the way to the goal is free), else the goal."""
-        if not (engaged and self.filter_method.stuck_backup and goal is not None):
-            self._detour.reset()
-            return goal, engaged
-        cfg = self.config
-        target = detour_target(self._detour, self._stuck, pose, goal, tracks.ellipses,
-                               cfg.body_clearance(self.robot.radius), cfg.buffer_margin,
-                               time, cfg.backup_min_time)  # fmt: skip
-        return (goal, False) if target is None else (target, True)
-
-    def _solve_backup(
-        self, solves: _Solves, problem: BackupProblem, tracks: PerceptionResult,
-        h: np.ndarray, predict: Callable[[int, float], np.ndarray], time: float,
-    ) -> tuple[np.ndarray, bool]:  # fmt: skip
-        """``(u_b, ok)`` of the backup MPC, unless a guard skips it (``ok`` False)."""
-        # Inside a clearance (h < 0) the D-CBF rows demand an instant recovery: such
-        # solves failed at the iteration limit (220 of 220 in the soak scene, each
-        # 0.12-0.29 s; the 54 successes all started with h_hat >= 0.058 m).
-        if h.min(initial=np.inf) < 0.0:
-            solves.caps.add(CAP_BACKUP_UNSAFE_START)
-            return problem.u_reference, False
-        if not self._backoff.allows(time):
-            solves.caps.add(CAP_BACKUP_BACKOFF)
-            return problem.u_reference, False
-        u_b, ok, backup_time = solve_backup(self._backup, problem, tracks, h, predict,
-                                            self.config, self.robot, solves.caps)  # fmt: skip
-        solves.solve_time += backup_time
-        self._backoff.record(time, ok)
-        return u_b, ok
 
     def _brake(
         self,
