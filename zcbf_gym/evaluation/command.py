@@ -53,6 +53,11 @@ def fail(args: argparse.Namespace, message: str) -> NoReturn:
     raise UsageError(line)
 
 
+def echo(text: str) -> None:
+    """Write a command's result line to standard output (the CLI's only console output)."""
+    sys.stdout.write(text + "\n")
+
+
 def add_plugin_argument(parser: argparse.ArgumentParser) -> None:
     """``--plugin MODULE`` (repeatable): :func:`zcbf_gym.cli.main` imports it first."""
     parser.add_argument(
