@@ -5,13 +5,13 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from support.bag_writer import BagWriter
+from support.shared_data import require_recording
 
 from zcbf_gym.common import ROBOT_PRESETS
 from zcbf_gym.evaluation.replay import replay
@@ -84,10 +84,7 @@ def test_bad_arguments_are_named(moving_robot_bag: Path, tmp_path: Path) -> None
 
 def test_the_stationary_bag_replays_at_the_default_pose(tmp_path: Path) -> None:
     bag = DATA / "demo_stationary_simple_environment.bag"
-    if not bag.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"{bag} is missing on CI")
-        pytest.skip(f"{bag} not present")
+    require_recording(bag)
     report = replay(bag, tmp_path, max_scans=60, figures=False)
     assert report.summary["poses"] == "default"
     assert report.summary["scans"] == 60

@@ -8,12 +8,12 @@ pymunk. Real scans come from
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 from support.scan_cases import Box, Circle, random_scene, ray_cast
+from support.shared_data import require_recording
 
 from zcbf_gym.common.laser_scan import LaserScan
 
@@ -40,11 +40,7 @@ def real_scans() -> list[LaserScan]:
     Skips where ``../shared/data`` is absent; fails instead when the environment variable
     ``CI`` is set, so a CI run cannot silently lose the real-data tests.
     """
-    if not BAG_FILE.is_file():
-        reason = f"recorded scans not available: {BAG_FILE} is missing"
-        if os.environ.get("CI"):
-            pytest.fail(f"{reason} (CI is set, so this is an error)")
-        pytest.skip(reason)
+    require_recording(BAG_FILE)
     from zcbf_gym.perception.rosbag import read_laser_scans
 
     scans = [scan for _, scan in read_laser_scans(BAG_FILE, topic="/scan")]

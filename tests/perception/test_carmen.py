@@ -5,11 +5,11 @@ from __future__ import annotations
 import gzip
 import itertools
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.shared_data import require_recording
 
 from zcbf_gym.perception.carmen import read_carmen_log
 from zcbf_gym.perception.readers import read_recording
@@ -81,10 +81,7 @@ def test_malformed_lines_and_bad_arguments_are_named(tmp_path: Path) -> None:
 @pytest.mark.parametrize(("name", "count", "beams"), [("aces", 440, 180)])
 def test_shared_log_reads_whole(name: str, count: int, beams: int) -> None:
     path = DATA / f"{name}-corrected.log.gz"
-    if not path.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"{path} is missing on CI")
-        pytest.skip(f"{path} not present")
+    require_recording(path)
     scans = list(read_recording(path))
     assert len(scans) == count
     assert {s.scan.num_beams for s in scans} == {beams}

@@ -8,12 +8,12 @@ dynamic there is wall chunks misread on the pose error, or a person walking by.
 from __future__ import annotations
 
 import itertools
-import os
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.shared_data import require_recording
 
 from zcbf_gym.perception import LocalPerception
 from zcbf_gym.perception.config import RECORDED_POSE_ERROR, PerceptionConfig
@@ -25,10 +25,7 @@ DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "carmen"
 
 def _scans(name: str, limit: int | None) -> list[RecordedScan]:
     path = DATA / name
-    if not path.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"{path} is missing on CI")
-        pytest.skip(f"{path} not present")
+    require_recording(path)
     return list(itertools.islice(read_recording(path), limit))
 
 

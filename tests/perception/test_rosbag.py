@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.shared_data import require_recording
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.perception import LocalPerception, read_laser_scans
@@ -24,11 +24,7 @@ BAG = (
 @pytest.fixture(scope="module")
 def stamped_scans() -> list[tuple[float, LaserScan]]:
     """All (timestamp, scan) pairs of the recorded bag; skip (or fail under CI) without it."""
-    if not BAG.is_file():
-        reason = f"recorded scans not available: {BAG} is missing"
-        if os.environ.get("CI"):
-            pytest.fail(f"{reason} (CI is set, so this is an error)")
-        pytest.skip(reason)
+    require_recording(BAG)
     return list(read_laser_scans(BAG))
 
 

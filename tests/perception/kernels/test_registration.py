@@ -9,12 +9,12 @@ tracks), to 1e-9.
 from __future__ import annotations
 
 import importlib.util
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.shared_data import require_recording
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.perception import LocalPerception, PerceptionConfig, read_laser_scans
@@ -106,11 +106,7 @@ def test_backends_agree_on_random_points_with_hundreds_of_tracks() -> None:
 @pytest.fixture(scope="module")
 def bag_scans() -> list:
     """The recorded bag's ``(time, scan, pose)``; skip (or fail under CI) without it."""
-    if not BAG.is_file():
-        reason = f"recorded scans not available: {BAG} is missing"
-        if os.environ.get("CI"):
-            pytest.fail(f"{reason} (CI is set, so this is an error)")
-        pytest.skip(reason)
+    require_recording(BAG)
     return [(t, scan, np.zeros(3)) for t, scan in read_laser_scans(BAG)]
 
 

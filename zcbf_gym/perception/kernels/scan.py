@@ -18,6 +18,24 @@ TWO_PI = 2.0 * np.pi
 
 
 @kernel
+def count_readings(ranges: np.ndarray, range_min: float, range_max: float) -> tuple[int, int, int]:
+    """``(valid, NaN, +-inf)`` counts of ``ranges`` (valid: within ``[range_min, range_max]``,
+    as ROS specifies); the point kernels size their outputs with it."""
+    n_valid = 0
+    n_nan = 0
+    n_inf = 0
+    for i in range(ranges.shape[0]):
+        r = ranges[i]
+        if r >= range_min and r <= range_max:
+            n_valid += 1
+        elif np.isnan(r):
+            n_nan += 1
+        elif np.isinf(r):
+            n_inf += 1
+    return n_valid, n_nan, n_inf
+
+
+@kernel
 def world_points(
     ranges: np.ndarray,
     angle_min: float,
@@ -40,17 +58,7 @@ def world_points(
         counts of NaN and +-inf readings among all ``n``.
     """
     n = ranges.shape[0]
-    n_valid = 0
-    n_nan = 0
-    n_inf = 0
-    for i in range(n):
-        r = ranges[i]
-        if r >= range_min and r <= range_max:
-            n_valid += 1
-        elif np.isnan(r):
-            n_nan += 1
-        elif np.isinf(r):
-            n_inf += 1
+    n_valid, n_nan, n_inf = count_readings(ranges, range_min, range_max)
     x, y, theta = pose[0], pose[1], pose[2]
     points = np.empty((n_valid, 2))
     bearings = np.empty(n_valid)
@@ -83,17 +91,7 @@ def world_points_deskewed(
     ``(vx [m/s], vy [m/s], w [rad/s])``); the numpy reference is
     :func:`zcbf_gym.perception.deskew.deskewed_points`, the same operations in order."""
     n = ranges.shape[0]
-    n_valid = 0
-    n_nan = 0
-    n_inf = 0
-    for i in range(n):
-        r = ranges[i]
-        if r >= range_min and r <= range_max:
-            n_valid += 1
-        elif np.isnan(r):
-            n_nan += 1
-        elif np.isinf(r):
-            n_inf += 1
+    n_valid, n_nan, n_inf = count_readings(ranges, range_min, range_max)
     points = np.empty((n_valid, 2))
     bearings = np.empty(n_valid)
     k = 0
