@@ -42,11 +42,14 @@ from zcbf_gym.envs.generator import GeneratorConfig
 from zcbf_gym.envs.sensor_presets import LIDAR_PRESETS
 from zcbf_gym.perception import LocalPerception, PerceptionConfig, PerceptionResult
 from zcbf_gym.perception.config import RECORDED_POSE_ERROR
+from zcbf_gym.perception.free_space import FreeSpaceConfig
 
 WALLS = -1
 """Owner id of points on the arena walls (obstacles are 0..n-1)."""
 MOVING_LIDARS = ("hokuyo-urg-04lx", "lds-01")
 """The presets the episodes alternate between (10 Hz and 5 Hz, both with skew)."""
+CONFIGS = (("no deskew", {"deskew": False}), ("no free sp", {"free_space": None}), ("default", {}))
+"""The configs :func:`report_moving` compares (overrides of :func:`moving_config`)."""
 SIGHTING_GAP = 1.0
 """Time out of sight [s] after which seeing a mover again starts a new sighting."""
 
@@ -69,11 +72,18 @@ def scene_generator() -> GeneratorConfig:
     )
 
 
-def moving_config(scan_period: float) -> PerceptionConfig:
-    """The perception config for a sensor of ``scan_period`` [s] with odometry poses:
-    :meth:`PerceptionConfig.for_scan_period` plus the pose-error terms of
-    :data:`~zcbf_gym.perception.config.RECORDED_POSE_ERROR`."""
-    return PerceptionConfig.for_scan_period(scan_period, **RECORDED_POSE_ERROR)
+def moving_config(preset: str) -> PerceptionConfig:
+    """The perception config a user would build for the LiDAR ``preset`` with odometry
+    poses: :meth:`PerceptionConfig.for_scan_period` of its scan period, the pose-error
+    terms of :data:`~zcbf_gym.perception.config.RECORDED_POSE_ERROR`, and the sensor's
+    range noise (its datasheet values) in the free-space test."""
+    sensor = LIDAR_PRESETS[preset]
+    free_space = FreeSpaceConfig(
+        range_noise_std=sensor.noise_std, range_noise_per_metre=sensor.noise_per_metre
+    )
+    return PerceptionConfig.for_scan_period(
+        sensor.scan_time, free_space=free_space, **RECORDED_POSE_ERROR
+    )
 
 
 def wander(scan_ranges: np.ndarray, angles: np.ndarray, goal_bearing: float) -> np.ndarray:
@@ -255,7 +265,7 @@ def run_moving_episode(
         control_period=period,
     )
     env.reset(seed=seed)
-    perception = LocalPerception(config or moving_config(period))
+    perception = LocalPerception(config or moving_config(preset))
     truth = env.ground_truth()
     n = truth["obstacle_positions"].shape[0]
     score = _Score(n, truth["obstacle_is_moving"])
@@ -306,15 +316,16 @@ def run_moving(seeds: range, lidar: str | None = None, **overrides: object) -> M
     total = MovingMetrics()
     for seed in seeds:
         preset = lidar or MOVING_LIDARS[seed % len(MOVING_LIDARS)]
-        config = dataclasses.replace(moving_config(LIDAR_PRESETS[preset].scan_time), **overrides)
+        config = dataclasses.replace(moving_config(preset), **overrides)
         total.add(run_moving_episode(seed, lidar=preset, config=config))
     return total
 
 
 def report_moving(episodes: int) -> None:
     """Print the three figures of issue #13 over ``episodes`` seeds with each LiDAR preset
-    of :data:`MOVING_LIDARS` and both together, without and with deskewing; the time per
-    scan beside the ``np.add`` yardstick of the same run."""
+    of :data:`MOVING_LIDARS` and both together: without deskewing, without the free-space
+    evidence (the registration alone, deskewed), and by default; the time per scan of the
+    three, interleaved, beside the ``np.add`` yardstick of the same run."""
     from perception_recordings import _yardstick
 
     print(
@@ -322,7 +333,7 @@ def report_moving(episodes: int) -> None:
         f"{'walls %':>8} {'sightings':>9} {'in 1 s %':>8} {'v RMS':>6} {'v RMS rev':>9} "
         f"{'median [ms]':>11}"
     )
-    for name, overrides in (("no deskew", {"deskew": False}), ("default", {})):
+    for name, overrides in CONFIGS:
         total = MovingMetrics()
         for preset in MOVING_LIDARS:
             m = run_moving(range(episodes), preset, **overrides)
@@ -331,27 +342,27 @@ def report_moving(episodes: int) -> None:
         _print_moving("both", name, total)
     for preset in MOVING_LIDARS:
         times = interleaved_times(preset)
-        print(
-            f"{preset:>15} time per scan on the same scans (seed 1), interleaved: no deskew "
-            f"{1e3 * times[0]:.3f} ms, default {1e3 * times[1]:.3f} ms (medians)"
+        each = ", ".join(
+            f"{name} {1e3 * time:.3f} ms" for (name, _), time in zip(CONFIGS, times, strict=True)
         )
+        print(f"{preset:>15} time per scan on the same scans (seed 1), interleaved: {each}")
     print(f"np.add on 8 floats: {1e6 * _yardstick():.3f} us (yardstick)")
 
 
-def interleaved_times(lidar: str, seed: int = 1, rounds: int = 3) -> tuple[float, float]:
-    """Median time [s] per scan without and with deskewing on the scans of one episode,
-    the two configs alternating scan by scan (``rounds`` passes)."""
+def interleaved_times(lidar: str, seed: int = 1, rounds: int = 3) -> list[float]:
+    """Median time [s] per scan of each of :data:`CONFIGS` on the scans of one episode,
+    the configs alternating scan by scan (``rounds`` passes)."""
     scans: list = []
     run_moving_episode(seed, lidar=lidar, record=scans)
-    base = moving_config(LIDAR_PRESETS[lidar].scan_time)
-    configs = (dataclasses.replace(base, deskew=False), base)
-    times: tuple[list[float], list[float]] = ([], [])
+    base = moving_config(lidar)
+    configs = [dataclasses.replace(base, **overrides) for _, overrides in CONFIGS]
+    times: list[list[float]] = [[] for _ in configs]
     for _ in range(rounds):
         perceptions = [LocalPerception(config) for config in configs]
         for scan, pose, t in scans:
             for perception, out in zip(perceptions, times, strict=True):
                 out.append(perception.update(scan, pose, t).diagnostics["time_total"])
-    return float(np.median(times[0])), float(np.median(times[1]))
+    return [float(np.median(each)) for each in times]
 
 
 def _print_moving(lidar: str, name: str, m: MovingMetrics) -> None:

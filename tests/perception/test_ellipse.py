@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import NonlinearConstraint, minimize
 
@@ -17,6 +17,7 @@ from zcbf_gym.perception.ellipse import (
     minimum_bounding_ellipse,
     minimum_bounding_ellipses,
 )
+from zcbf_gym.perception.ellipse_solvers import COLLINEAR_THICKNESS
 
 MIN_AXIS = 0.02
 
@@ -180,6 +181,11 @@ def test_area_within_tolerance_of_reference_on_scan_clusters(scan_of, scene_of, 
 def test_area_within_tolerance_of_reference_on_random_blobs(n, stretch, seed) -> None:
     rng = np.random.default_rng(seed)
     points = rng.normal(size=(n, 2)) * [1.0, stretch] @ np.array([[0.8, 0.6], [-0.6, 0.8]])
+    # Clusters thinner than COLLINEAR_THICKNESS are treated as collinear on purpose (a
+    # floor on the thickness, tested apart); hypothesis found a 3-point one (seed 116636,
+    # relative thickness 3e-5) whose ellipse is then 93x the exact one.
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    assume(spread[1] >= 10.0 * COLLINEAR_THICKNESS * spread[0])
     reference = reference_area(points)
     for method, backend in [*((m, "numpy") for m in ELLIPSE_METHODS), ("fast", "numba")]:
         # The textbook iteration has no away steps and needs many iterations to 1e-3.

@@ -29,10 +29,12 @@ SEEDS = range(4)  # two episodes with each LiDAR preset of MOVING_LIDARS
 
 @pytest.fixture(scope="module")
 def figures() -> dict[str, object]:
-    """The episodes of SEEDS without and with deskewing (about 20 s together)."""
+    """The episodes of SEEDS by default, without deskewing and without the free-space
+    evidence (about 30 s together)."""
     return {
         "default": moving.run_moving(SEEDS),
         "no deskew": moving.run_moving(SEEDS, deskew=False),
+        "no free space": moving.run_moving(SEEDS, free_space=None),
     }
 
 
@@ -62,21 +64,31 @@ def test_noise_free_points_are_owned_by_the_outline_they_lie_on() -> None:
 def test_static_obstacles_stay_static_and_deskewing_helps(figures) -> None:
     default, plain = figures["default"], figures["no deskew"]
     assert default.static_frames >= 500 and default.wall_frames >= 2000
-    # Measured (seeds 0-3): static obstacles 97.6 -> 99.1 %, wall chunks 92.6 -> 97.6 %,
-    # velocity RMS 0.53 -> 0.39 m/s without -> with deskewing.
+    # Measured (seeds 0-3): static obstacles 65.9 -> 99.8 %, wall chunks 89.1 -> 99.1 %,
+    # velocity RMS 0.59 -> 0.39 m/s without -> with deskewing (without it the points of
+    # static surfaces move, and the free-space test says so).
     assert default.static_share >= 0.99
     assert default.wall_share >= plain.wall_share + 0.03
     assert default.velocity_rms < plain.velocity_rms
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 97.6 % of the wall-chunk frames static")
 def test_walls_are_99_percent_static(figures) -> None:
     assert figures["default"].wall_share >= 0.99
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 53 % of 17 sightings dynamic within 1 s")
+def test_free_space_evidence_keeps_walls_static_and_finds_movers_sooner(figures) -> None:
+    # Measured (seeds 0-3) without -> with it: wall chunks 97.6 -> 99.1 %, movers dynamic
+    # within 1 s 52.9 -> 64.7 % of 17 sightings, static obstacles 99.1 -> 99.8 %.
+    default, alone = figures["default"], figures["no free space"]
+    assert default.wall_share >= alone.wall_share + 0.01
+    assert default.detected_share > alone.detected_share
+    assert default.static_share >= alone.static_share
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured 65 % of 17 sightings dynamic within 1 s")
 def test_movers_turn_dynamic_within_1s(figures) -> None:
     default = figures["default"]
     assert len(default.latencies) >= 10

@@ -73,10 +73,16 @@ def test_freiburg_walls_stay_static_with_the_pose_error_term() -> None:
     share, frames = _run(scans, _config(scans))
     # 4 Hz: motion_span 2, so the evidence spans differ between tracks (and backends agree).
     _assert_same(frames, _run(scans, _config(scans, backend="numpy"))[1])
-    without, _ = _run(scans, _config(scans, **dict.fromkeys(RECORDED_POSE_ERROR, 0.0)))
     assert share <= 0.01
-    # Measured 0.33 % against 9.7 %: the pose error terms are what keeps them static.
-    assert share < 0.1 * without
+    # The registration alone (no free-space evidence): measured 0.33 % against 9.7 %, the
+    # pose error terms are what keeps the walls static.
+    alone = {"free_space": None}
+    registration, _ = _run(scans, _config(scans, **alone))
+    without, _ = _run(scans, _config(scans, **alone, **dict.fromkeys(RECORDED_POSE_ERROR, 0.0)))
+    assert registration < 0.1 * without
+    # With it, its veto keeps most of them static even without the terms (measured 1.6 %).
+    without_terms, _ = _run(scans, _config(scans, **dict.fromkeys(RECORDED_POSE_ERROR, 0.0)))
+    assert without_terms < 0.25 * without
 
 
 @pytest.mark.slow

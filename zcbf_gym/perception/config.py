@@ -9,7 +9,7 @@ says why it was chosen; ``scripts/perception_report.py`` measures the consequenc
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from zcbf_gym.common.validation import (
@@ -17,12 +17,14 @@ from zcbf_gym.common.validation import (
     POSITIVE,
     check_choice,
     check_fields,
+    check_instance,
     check_optional_real,
     check_real,
     check_typed_fields,
 )
 from zcbf_gym.perception.clustering import CLUSTERING_METHODS
 from zcbf_gym.perception.ellipse import ELLIPSE_METHODS
+from zcbf_gym.perception.free_space import FreeSpaceConfig
 
 BACKENDS = ("numba", "numpy")
 POSE_BEAMS = ("last", "first")
@@ -304,6 +306,10 @@ class PerceptionConfig:
             ``"last"`` (the newest beam; the env's ``odometry_pose`` and ``sim_time``, the
             default) or ``"first"`` (beam 0: a ROS stamp, with the pose interpolated at
             it, as :func:`~zcbf_gym.perception.readers.read_recording` gives them).
+        free_space: the free-space evidence of motion
+            (:class:`~zcbf_gym.perception.free_space.FreeSpaceConfig`: returns where an
+            earlier scan saw through, and the reverse), ``None`` for the registration
+            alone. Its sensor noise terms should be the sensor's.
     """
 
     backend: str = "numba"
@@ -352,6 +358,7 @@ class PerceptionConfig:
     initial_acceleration_std: float = 0.5
     deskew: bool = True
     pose_beam: str = "last"
+    free_space: FreeSpaceConfig | None = field(default_factory=FreeSpaceConfig)
 
     def __post_init__(self) -> None:
         owner = "PerceptionConfig"
@@ -367,6 +374,7 @@ class PerceptionConfig:
         check_choice(owner, "clustering_method", self.clustering_method, CLUSTERING_METHODS)
         check_choice(owner, "ellipse_method", self.ellipse_method, ELLIPSE_METHODS)
         check_choice(owner, "pose_beam", self.pose_beam, POSE_BEAMS)
+        check_instance(owner, "free_space", self.free_space, FreeSpaceConfig, allow_none=True)
 
     @classmethod
     def for_scan_period(cls, scan_period: float, **overrides: object) -> PerceptionConfig:

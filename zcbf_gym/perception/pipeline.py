@@ -9,8 +9,9 @@ import numpy as np
 
 from zcbf_gym.common.laser_scan import LaserScan
 from zcbf_gym.common.validation import POSITIVE, as_vector, check_instance, check_int, check_real
-from zcbf_gym.perception import clustering, deskew, ellipse, segmentation
+from zcbf_gym.perception import clustering, deskew, ellipse, free_space, segmentation
 from zcbf_gym.perception.config import PerceptionConfig
+from zcbf_gym.perception.free_space_evidence import FreeSpaceEvidence, FreeSpaceMemory
 from zcbf_gym.perception.kernels import scan as scan_kernels
 from zcbf_gym.perception.kernels import tracking as tracking_kernels
 from zcbf_gym.perception.tracking import TrackTable
@@ -40,6 +41,11 @@ class LocalPerception:
         check_instance("LocalPerception", "config", config, PerceptionConfig)
         self.config = config
         self._tracks = TrackTable(config)
+        self._free_space = (
+            None
+            if config.free_space is None
+            else FreeSpaceMemory(config.free_space, config.backend)
+        )
         self._time: float | None = None
         self._pose: np.ndarray | None = None
         self._warned_slow = False
@@ -47,6 +53,8 @@ class LocalPerception:
     def reset(self) -> None:
         """Forget all tracks (start of an episode); ids restart at 0."""
         self._tracks.reset()
+        if self._free_space is not None:
+            self._free_space.reset()
         self._time = None
         self._pose = None
 
@@ -115,6 +123,7 @@ class LocalPerception:
         n_dbscan_clusters = int(labels.max()) + 1 if labels.size else 0
         t_cluster = perf_counter()
         n_clusters = n_dbscan_clusters
+        dbscan_labels = labels
         if c.max_segment_length and n_clusters:
             if c.backend == "numpy" and rates is None:
                 bearings = segmentation.beam_bearings(scan.angles[scan.valid_mask()], pose[2])
@@ -137,7 +146,11 @@ class LocalPerception:
         )
         t_ellipse = perf_counter()
 
-        detection_ids = self._tracks.step(ellipses, float(time), points, labels, pose)
+        clusters = (points, labels, n_clusters, dbscan_labels)
+        counts = self._observe_free_space(scan, pose, rates, time, clusters)
+        detection_ids = self._tracks.step(ellipses, float(time), points, labels, pose, counts)
+        if self._free_space is not None:
+            self._free_space.remember(detection_ids)
         self._time = float(time)
         self._pose = pose
         result = self._result(points, labels, detection_ids)
@@ -168,6 +181,35 @@ class LocalPerception:
             time_total=end - start,
         )
         return result
+
+    def _observe_free_space(
+        self,
+        scan: LaserScan,
+        pose: np.ndarray,
+        rates: np.ndarray | None,
+        time: float,
+        clusters: tuple[np.ndarray, np.ndarray, int, np.ndarray],
+    ) -> FreeSpaceEvidence | None:
+        """This scan's free-space evidence (:mod:`.free_space`), ``None`` when off.
+
+        Every beam is a ray from the sensor's pose at its own instant (with ``rates``,
+        the sweep's motion of :mod:`.deskew`: a 2 rad/s turn moves the last beam of a
+        0.2 s sweep by 0.4 rad).
+        """
+        if self._free_space is None:
+            return None
+        motion = None
+        if rates is not None:
+            offset = deskew.first_beam_offset(scan, self.config.pose_beam)
+            motion = (rates, offset, scan.time_increment)
+        sweep = free_space.sweep_rays(
+            scan.ranges,
+            (scan.range_min, scan.range_max),
+            (scan.angle_min, scan.angle_increment),
+            pose,
+            motion,
+        )
+        return self._free_space.observe(clusters, sweep, scan.angle_increment, float(time))
 
     def _sweep_rates(self, scan: LaserScan, pose: np.ndarray, time: float) -> np.ndarray | None:
         """The sensor's rates over the sweep for deskewing (:mod:`.deskew`), ``None`` when

@@ -37,7 +37,7 @@ from time import perf_counter
 
 import numpy as np
 
-from zcbf_gym.perception import kalman
+from zcbf_gym.perception import free_space_evidence, kalman
 from zcbf_gym.perception.association import associate
 from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.kernels import kalman as kalman_kernels
@@ -87,6 +87,7 @@ class TrackTable:
         self.ages = np.zeros(0, dtype=np.int64)
         self.missed = np.zeros(0, dtype=np.int64)
         self._last_detection = np.zeros((0, 5))
+        self.free_streak = np.zeros((0, 2))
         self.evidence.reset()
         self.references.reset()
         self.filters.reset()
@@ -120,6 +121,7 @@ class TrackTable:
         points: np.ndarray,
         labels: np.ndarray,
         origin: np.ndarray | None = None,
+        free_space: free_space_evidence.FreeSpaceEvidence | None = None,
     ) -> np.ndarray:
         """Advance all tracks to ``time`` [s] with this scan's ellipses ``(m, 5)``.
 
@@ -127,6 +129,8 @@ class TrackTable:
         frame, beam order) and their cluster ``labels (p,)`` are the scan the detections
         come from (detection ``j`` is cluster ``j``). ``origin (2,)`` [m], the sensor
         position, ranks new detections when the track cap is reached (:meth:`_admit`).
+        ``free_space``: this scan's free-space evidence
+        (:meth:`~zcbf_gym.perception.free_space_evidence.FreeSpaceMemory.observe`), if any.
 
         Returns:
             ``(m,)`` int64: the id of the track each detection now belongs to, -1 for a
@@ -170,7 +174,12 @@ class TrackTable:
             lambda: self.references.evidence_spans(rows, time),
         )
         turned_static = self._classify(
-            rows, matched, jumped, evidence_velocity, information, measured, dynamic
+            (rows, cols, matched),
+            jumped,
+            (evidence_velocity, information, measured),
+            dynamic,
+            origin,
+            free_space,
         )
         if any_dynamic:
             # Filter updates: the rows dynamic before this scan that stay dynamic (tracks
@@ -345,23 +354,46 @@ class TrackTable:
 
     def _classify(
         self,
-        rows: np.ndarray,
-        matched: np.ndarray,
+        matches: tuple[np.ndarray, np.ndarray, np.ndarray],
         jumped: np.ndarray,
-        velocity: np.ndarray,
-        information: np.ndarray,
-        measured: np.ndarray,
+        registration: tuple[np.ndarray, np.ndarray, np.ndarray],
         dynamic: np.ndarray,
+        origin: np.ndarray | None,
+        free_space: free_space_evidence.FreeSpaceEvidence | None,
     ) -> np.ndarray | None:
-        """Vote on the matched tracks (:meth:`MotionEvidence.scan`) and apply the verdicts:
-        filters of tracks turning dynamic start at their detections ``matched``, those of
-        tracks turning static stop. ``dynamic``: the rows' classes before the vote.
+        """Vote on the matched tracks (:meth:`MotionEvidence.scan`, then
+        :func:`~zcbf_gym.perception.free_space_evidence.verdicts` with this scan's
+        ``free_space`` evidence) and apply the verdicts: filters of tracks turning
+        dynamic start at their detections, those of tracks turning static stop.
+
+        ``matches``: the matched ``(rows, cols, detections)``; ``registration``: their
+        ``(velocity, information, measured)``; ``dynamic``: the rows' classes before the
+        vote; ``origin``: the sensor pose (or ``None``).
 
         Returns which of them turned static now (bool), ``None`` if none did.
         """
+        rows, cols, matched = matches
+        velocity, information, measured = registration
         turned_dynamic, turned_static, mean_velocity = self.evidence.scan(
             rows, jumped, measured, velocity, information, dynamic
         )
+        if free_space is not None and self.config.free_space is not None:
+            distance = None
+            if origin is not None:
+                distance = np.hypot(matched[:, 0] - origin[0], matched[:, 1] - origin[1])
+            turned_dynamic, turned_static, streak, moved, vetoed = free_space_evidence.verdicts(
+                self.config.free_space,
+                free_space,
+                (self.ids[rows], cols, distance),
+                self.free_streak[rows],
+                self._time,
+                (turned_dynamic, turned_static, mean_velocity, dynamic),
+            )
+            self.free_streak[rows] = streak
+            # A track seen moving is no evidence of rest, a vetoed verdict no evidence of
+            # motion (both backends share the votes).
+            self.evidence.still_votes[rows[moved]] = 0
+            self.evidence.moving_votes[rows[vetoed]] = 0
         self.n_to_dynamic = int(np.count_nonzero(turned_dynamic))
         self.n_to_static = int(np.count_nonzero(turned_static))
         if self.n_to_static:
@@ -395,6 +427,7 @@ class TrackTable:
             "ages": np.zeros(k, dtype=np.int64),
             "missed": np.zeros(k, dtype=np.int64),
             "_last_detection": detections.copy(),
+            "free_streak": np.full((k, 2), np.nan),
         }
         self._next_id += k
         for name in self._ARRAYS:
@@ -410,6 +443,7 @@ class TrackTable:
         "ages",
         "missed",
         "_last_detection",
+        "free_streak",
     )
 
     def predict(self, steps: int, dt: float) -> np.ndarray:
