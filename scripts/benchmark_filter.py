@@ -12,8 +12,9 @@ filter), the median perception time, the filter's own median (step minus percept
 median process CPU time of a step (it leaves out the time spent waiting for a core on a
 loaded machine) and the ratio of each method's whole step to ``cbf-zone``'s, then
 numpy/numba per method; then ``t(50) / t(1)`` for ``cbf-zone`` per backend; then the backup
-MPC's median solve time (horizon 20, 5 obstacles, in the filter's stuck situation) and the
-nominal MPC's.
+MPC's median solve time (horizon 20, 5 obstacles, in the filter's stuck situation), with
+the compiled NLP functions (:mod:`zcbf_gym.control.mpc_compile`, built first if the cache
+lacks them) and interpreted, alternating, and the nominal MPC's.
 
 A last section ("worst case") runs the real env instead: cluttered random worlds
 (12 x 12 m, 25 static + 4 moving obstacles, 1 cm range noise) with two nominal policies,
@@ -21,8 +22,8 @@ the built-in :class:`~zcbf_gym.policies.MPCPolicy` and an adversarial one that
 drives at the nearest LiDAR return, through ``SafetyFilterWrapper(env, method=m)`` for every
 registered filter method (``--plugin MODULE`` adds a module's) and backend. Per row it
 prints the median, p95, p99 and max of a wrapped step (filter + env step; the policy is not
-timed), the median CPU time of one, the number and median time of the steps in backup
-mode, and the median step of the bare env replaying the same (filtered) actions from the
+timed), the median CPU time of one, the number and median wall (and CPU) time of the steps
+in backup mode, and the median step of the bare env replaying the same (filtered) actions from the
 same seeds right after, with the ratio wrapped/bare (of the wall-clock and of the CPU
 medians). An episode that ends early is followed by a new one
 (new seed) until the step count is reached.
@@ -38,8 +39,11 @@ pins itself to one core (Linux).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import time
+from collections.abc import Iterator
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -47,7 +51,7 @@ from bench_common import add8_yardstick, format_jit_totals, jit_totals, percenti
 
 import zcbf_gym  # noqa: F401  (registers the env)
 from zcbf_gym.common import ROBOT_PRESETS, LaserScan
-from zcbf_gym.control import FilterConfig, SafetyFilter
+from zcbf_gym.control import FilterConfig, SafetyFilter, mpc_compile
 from zcbf_gym.control.methods import filter_method_names
 from zcbf_gym.control.mpc import MPCConfig, NominalMPC, SafeMPC
 from zcbf_gym.perception import PerceptionConfig
@@ -140,25 +144,56 @@ def run(
     return results
 
 
-def mpc_solve_times(steps: int) -> tuple[float, float]:
-    """Median warm solve [ms] of the backup SafeMPC (5 obstacles) and of NominalMPC."""
+@contextlib.contextmanager
+def interpreted_mpc() -> Iterator[None]:
+    """MPCs built inside evaluate the NLP in CasADi's virtual machine (no compiled cache)."""
+    previous = os.environ.get(mpc_compile.CACHE_VARIABLE)
+    os.environ[mpc_compile.CACHE_VARIABLE] = "off"
+    try:
+        yield
+    finally:
+        if previous is None:
+            del os.environ[mpc_compile.CACHE_VARIABLE]
+        else:
+            os.environ[mpc_compile.CACHE_VARIABLE] = previous
+
+
+def build_compiled_backup(max_obstacles: int | None = None) -> tuple[bool, float]:
+    """Build (or load) the compiled NLP functions of the filter's default backup MPC:
+    ``(whether a solver now evaluates them, the time it took [s])``. ``mpc_max_obstacles``
+    slots unless ``max_obstacles``."""
+    config = FilterConfig()
+    slots = config.mpc_max_obstacles if max_obstacles is None else max_obstacles
+    start = time.perf_counter()
+    backup = SafeMPC(ROBOT, replace(config.mpc, jit=True), slots, config.distance_model)
+    return backup.compiled, time.perf_counter() - start
+
+
+def mpc_solve_times(steps: int) -> tuple[float, float, float]:
+    """Median warm solve [ms] of the backup SafeMPC (5 obstacles) evaluating the compiled
+    NLP functions, of the same evaluating them interpreted (the two alternating on the same
+    poses), and of NominalMPC."""
     config = FilterConfig().mpc  # the backup exactly as the filter builds it
     backup, nominal = SafeMPC(ROBOT, config, max_obstacles=5), NominalMPC(ROBOT, MPCConfig())
+    with interpreted_mpc():
+        interpreted = SafeMPC(ROBOT, config, max_obstacles=5)
     ellipses = np.array([[0.9, 0.05, 0.2, 0.1, 0.3], [1.6, -0.45, 0.15, 0.1, 1.0],
                          [2.3, 0.4, 0.25, 0.12, -0.4], [1.2, 0.9, 0.2, 0.15, 0.0],
                          [2.0, -1.2, 0.18, 0.1, 0.8]])  # fmt: skip
     obstacles = np.repeat(ellipses[:, None, :], config.horizon + 1, axis=1)
     goal, clearance = np.array([4.0, 0.0]), ROBOT.radius + 0.05
-    times_backup, times_nominal = [], []
+    times_backup, times_interpreted, times_nominal = [], [], []
     for k in range(steps):
         pose = scripted_pose(k) - np.array([0.6, 0.0, 0.0])  # the obstacles stay ahead
-        start = time.perf_counter()
-        backup.solve(pose, goal, U_NOMINAL, obstacles, clearance)
-        times_backup.append(time.perf_counter() - start)
+        for solver, times in ((backup, times_backup), (interpreted, times_interpreted)):
+            start = time.perf_counter()
+            solver.solve(pose, goal, U_NOMINAL, obstacles, clearance)
+            times.append(time.perf_counter() - start)
         start = time.perf_counter()
         nominal.solve(pose, goal)
         times_nominal.append(time.perf_counter() - start)
-    return 1e3 * np.median(times_backup[1:]), 1e3 * np.median(times_nominal[1:])
+    return (1e3 * np.median(times_backup[1:]), 1e3 * np.median(times_interpreted[1:]),
+            1e3 * np.median(times_nominal[1:]))  # fmt: skip
 
 
 WORST_CASE_ENV = dict(
@@ -245,16 +280,20 @@ def bench_worst_case(steps: int, seeds: int, backends: list[str]) -> None:
     print(f"\n## worst case: 12 x 12 m random worlds, 25 static + 4 moving, noise 1 cm; "
           f"{steps} steps x {seeds} seed(s) x 2 policies per method and backend")  # fmt: skip
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
-    # Compilation (numba kernels, CasADi solvers) happens once per process: not in the table.
+    # Compilation (numba kernels, CasADi solvers) happens once per process: not in the table;
+    # the backup's compiled NLP functions once per machine (then loaded from the cache).
+    compiled, build_time = build_compiled_backup()
+    print(f"backup MPC's compiled NLP functions: {'in use' if compiled else 'NOT available'} "
+          f"(built or loaded in {build_time:.2f} s)")  # fmt: skip
     for method in ("cbf-zone", "mpc-all"):
         wrapped_episodes(method, "nearest-return", 0, 5, backends[0])
     print(f"{'method':9s} {'backend':>7s} {'median':>8s} {'p95':>8s} {'p99':>8s} {'max':>8s} "
-          f"{'cpu med':>8s} {'backup n':>8s} {'backup med':>10s} {'bare med':>8s} "
+          f"{'cpu med':>8s} {'backup n':>8s} {'backup med':>10s} {'(cpu)':>6s} {'bare med':>8s} "
           f"{'bare cpu':>8s} {'wrap/bare':>9s} {'(cpu)':>6s}  [ms]")  # fmt: skip
     for method in filter_method_names():
         medians = {}
         for backend in backends:
-            wrapped, wrapped_cpu, bare, bare_cpu, backup = [], [], [], [], []
+            wrapped, wrapped_cpu, bare, bare_cpu, backup, backup_cpu = [], [], [], [], [], []
             for policy_name in ("mpc", "nearest-return"):
                 for seed in range(seeds):
                     times, cpu, modes, actions, resets = wrapped_episodes(
@@ -263,15 +302,18 @@ def bench_worst_case(steps: int, seeds: int, backends: list[str]) -> None:
                     wrapped += times
                     wrapped_cpu += cpu
                     backup += [t for t, m in zip(times, modes, strict=True) if m == "backup"]
+                    backup_cpu += [t for t, m in zip(cpu, modes, strict=True) if m == "backup"]
                     replay = bare_replay(actions, resets)
                     bare += replay[0]
                     bare_cpu += replay[1]
             median, p95, p99, worst = percentiles_ms(wrapped)
             backup_ms, bare_ms = percentiles_ms(backup)[0], percentiles_ms(bare)[0]
+            backup_cpu_ms = percentiles_ms(backup_cpu)[0]
             cpu_ms, bare_cpu_ms = percentiles_ms(wrapped_cpu)[0], percentiles_ms(bare_cpu)[0]
             medians[backend] = median, cpu_ms
             print(f"{method:9s} {backend:>7s} {median:8.3f} {p95:8.3f} {p99:8.3f} {worst:8.3f} "
-                  f"{cpu_ms:8.3f} {len(backup):8d} {backup_ms:10.3f} {bare_ms:8.3f} "
+                  f"{cpu_ms:8.3f} {len(backup):8d} {backup_ms:10.3f} {backup_cpu_ms:6.2f} "
+                  f"{bare_ms:8.3f} "
                   f"{bare_cpu_ms:8.3f} {median / bare_ms:9.2f} "
                   f"{cpu_ms / bare_cpu_ms:6.1f}")  # fmt: skip
         if {"numba", "numpy"} <= medians.keys():
@@ -316,8 +358,13 @@ def bench_discs(obstacles: list[int], steps: int, seed: int, backends: list[str]
 def bench_mpc(steps: int) -> None:
     print("\n## MPC solves")
     print(f"yardstick np.add on 8 floats: {1e6 * add8_yardstick():.2f} us")
-    backup_ms, nominal_ms = mpc_solve_times(steps)
-    print(f"backup SafeMPC (horizon 20, 5 obstacles): median solve {backup_ms:.2f} ms")
+    compiled, build_time = build_compiled_backup(max_obstacles=5)
+    print(f"compiled NLP functions at 5 slots: {'in use' if compiled else 'NOT available'} "
+          f"(built or loaded in {build_time:.2f} s)")  # fmt: skip
+    backup_ms, interpreted_ms, nominal_ms = mpc_solve_times(steps)
+    print(f"backup SafeMPC (horizon 20, 5 obstacles): median solve {backup_ms:.2f} ms "
+          f"(compiled: {compiled}); interpreted {interpreted_ms:.2f} ms "
+          f"(interpreted / compiled {interpreted_ms / backup_ms:.2f}, alternating)")  # fmt: skip
     print(f"nominal MPC (horizon 20, no obstacles):    median solve {nominal_ms:.2f} ms")
 
 

@@ -97,3 +97,32 @@ def test_the_exact_barrier_blocks_a_ray_the_radial_one_lets_through() -> None:
 
     assert exact_h(exact.plan(pose, goal, wall, CLEARANCE, MARGIN).waypoint).min() >= MARGIN
     assert exact_h(radial.plan(pose, goal, wall, CLEARANCE, MARGIN).waypoint).min() < MARGIN
+
+
+@pytest.mark.parametrize("model", ["radial", "exact"])
+def test_skipping_the_tracks_out_of_reach_changes_no_answer(model: str) -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(150):
+        n = int(rng.integers(1, 25))
+        ellipses = np.column_stack((rng.uniform(-3, 3, (n, 2)), rng.uniform(0.05, 0.8, (n, 2)),
+                                    rng.uniform(-3, 3, n)))  # fmt: skip
+        pose, goal = rng.uniform(-0.5, 0.5, 3), rng.uniform(-4, 4, 2)
+        skipping, testing_all = DetourPlanner(barrier=model), DetourPlanner(barrier=model)
+        testing_all._may_block = lambda position, e, reach, margin: np.ones(len(e), dtype=bool)
+        first = skipping.plan(pose, goal, ellipses, CLEARANCE, MARGIN)
+        second = testing_all.plan(pose, goal, ellipses, CLEARANCE, MARGIN)
+        assert first.direct == second.direct
+        assert (first.waypoint is None) == (second.waypoint is None)
+        if first.waypoint is not None:
+            np.testing.assert_array_equal(first.waypoint, second.waypoint)
+
+
+def test_a_long_ellipse_whose_tip_reaches_the_rays_is_still_tested() -> None:
+    # Centre 1.9 m away, but the major axis points at the robot: its tip is 1.1 m away.
+    needle = np.array([[1.9, 0.0, 0.8, 0.05, 0.0]])
+    planner = DetourPlanner(reach=1.0)
+    mask = planner._may_block(np.zeros(2), needle, 1.0 + CLEARANCE, MARGIN)
+    assert mask.all()
+    assert not planner.plan(np.zeros(3), np.array([3.0, 0.0]), needle, CLEARANCE, MARGIN).direct
+    far = needle + np.array([1.0, 0.0, 0.0, 0.0, 0.0])
+    assert not planner._may_block(np.zeros(2), far, 1.0 + CLEARANCE, MARGIN).any()

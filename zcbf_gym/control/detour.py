@@ -12,7 +12,10 @@ enforces the D-CBF constraints on the way; the waypoint only removes the local m
 :class:`DetourPlanner` fans ``n_directions`` rays of length ``reach`` around the robot and
 keeps those whose points all stay in every obstacle's safe set (``h >= margin``, or not
 lower than the current value while the robot is still inside a margin), ``h`` the
-configured barrier's numpy form (:mod:`barriers`). Among them it picks
+configured barrier's numpy form (:mod:`barriers`). For the built-in barriers the rays are
+tested only against the tracks that can reach them: one farther than ``reach + margin``
+beyond its circumscribed circle has ``h > margin`` at every ray point (the answer is the
+same, at a fraction of the cost among ~20 tracks). Among them it picks
 the cheapest by
 
     cost = ||w - goal|| + heading_weight * reach * (1 - cos(angle to the heading))
@@ -29,8 +32,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from zcbf_gym.control.barriers import Barrier, resolve_barrier
+from zcbf_gym.control.barriers import Barrier, exact_barrier, radial_barrier, resolve_barrier
 from zcbf_gym.control.zones import TIME_SLACK, StuckDetector
+
+# Barriers never below the distance to the ellipse's circumscribed circle minus the
+# clearance (the polar radius, and the distance to the boundary, never exceed the major
+# semi-axis): the planner skips the tracks that cannot reach a ray under that bound.
+_CIRCLE_BOUNDED_FORMS = (radial_barrier, exact_barrier)
 
 
 class DetourChoice(NamedTuple):
@@ -116,8 +124,10 @@ class DetourPlanner:
             ellipses = np.asarray(ellipses, dtype=np.float64).reshape(-1, 5)
             now = self.barrier.values_at(position, ellipses, clearance)
             floor = np.minimum(now, margin) - 1e-6  # inside a margin: do not get closer
-            h = self.barrier.values_at(points.reshape(-1, 1, 2), ellipses[None], clearance)
-            free = np.all((h >= floor).reshape(self.n_directions, self.samples, -1), axis=(1, 2))
+            near = self._may_block(position, ellipses, clearance + length, margin)
+            h = self.barrier.values_at(points.reshape(-1, 1, 2), ellipses[near][None], clearance)
+            free = np.all((h >= floor[near]).reshape(self.n_directions, self.samples, -1),
+                          axis=(1, 2))  # fmt: skip
         else:
             free = np.ones(self.n_directions, dtype=bool)
         if not free.any():
@@ -132,6 +142,17 @@ class DetourPlanner:
         index = int(np.argmin(cost))
         self._previous = ends[index].copy()
         return DetourChoice(ends[index].copy(), bool(free[0]))
+
+    def _may_block(
+        self, position: np.ndarray, ellipses: np.ndarray, reach: float, margin: float
+    ) -> np.ndarray:
+        """Mask of the tracks whose ``h`` may fall to ``margin`` within ``reach`` [m] (the
+        ray length plus the clearance) of ``position``: all of them for a barrier without
+        the circle bound (``_CIRCLE_BOUNDED_FORMS``)."""
+        if self.barrier.numpy not in _CIRCLE_BOUNDED_FORMS:
+            return np.ones(len(ellipses), dtype=bool)
+        centre_distance = np.hypot(ellipses[:, 0] - position[0], ellipses[:, 1] - position[1])
+        return centre_distance - np.maximum(ellipses[:, 2], ellipses[:, 3]) - reach <= margin
 
 
 def detour_target(

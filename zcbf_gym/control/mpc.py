@@ -8,7 +8,8 @@ parametric problem. Where the parts live:
 - :mod:`mpc_model`: the CasADi model, D-CBF rows, costs and solver options (the
   formulation and the measured solver choice are documented there).
 - :mod:`mpc_guess`: scalar rollouts and the pursuit start guess.
-- :mod:`mpc_problem`: the compiled solver, its buffers, warm start and fallback plan.
+- :mod:`mpc_problem`: the solver, its buffers, warm start and fallback plan.
+- :mod:`mpc_compile`: the NLP functions compiled to C, cached on disk (``MPCConfig.jit``).
 
 The names defined there are re-exported here, where callers have always imported them.
 """
@@ -78,6 +79,11 @@ class SafeMPC:
     @property
     def max_obstacles(self) -> int:
         return self._problem.max_obstacles
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the solver evaluates the compiled NLP functions (``MPCConfig.jit``)."""
+        return self._problem.compiled
 
     @property
     def barrier(self) -> Barrier:

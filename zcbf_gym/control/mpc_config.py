@@ -75,8 +75,11 @@ class MPCConfig:
         max_iterations: solver iteration limit (>= 1).
         tolerance: solver convergence tolerance (> 0).
         qp_solver: QP solver of ``sqpmethod`` (a CasADi conic plugin).
-        jit: compile the NLP functions with the system C compiler (about 2x faster solves,
-            tens of seconds to build; needs a compiler at run time).
+        jit: build the compiled NLP functions (:mod:`~zcbf_gym.control.mpc_compile`) when
+            the on-disk cache lacks them: tens of seconds once per machine and problem
+            structure (~35 s at 8 obstacle slots), needs a C compiler. Either way a solver
+            uses them when the cache holds them: they give the same numbers bit for bit and
+            are ~2.5x faster (``SafeMPC.compiled`` tells which one a solver evaluates).
         backend: ``"numba"`` (compiled start-guess rollouts, :mod:`kernels`) or ``"numpy"``
             (the Python reference); ``FilterConfig.backend`` sets it for the backup MPC.
     """

@@ -160,9 +160,8 @@ def build_nlp(
 def solver_options(config: MPCConfig, stage_rows: int) -> tuple[str, dict]:
     """The ``nlpsol`` plugin name and its options; ``stage_rows`` rows per stage in ``g``."""
     cfg, n = config, config.horizon
+    # No CasADi "jit": it compiles per instance; mpc_compile builds once per machine.
     common: dict = {"expand": True, "print_time": False, "error_on_fail": False}
-    if cfg.jit:
-        common.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}})
     if cfg.solver == "fatrop":
         ng = stage_rows - STATE_SIZE
         common.update(

@@ -2,8 +2,9 @@
 :class:`~zcbf_gym.control.mpc.NominalMPC`: solver, buffers, warm start, fallback plan.
 
 The NLP comes from :mod:`mpc_model` (its graph built once per process and problem structure)
-and is compiled once per instance; each call only writes parameters,
-bounds and the start guess (:mod:`mpc_guess`) into preallocated buffers.
+and its solver once per instance, evaluating the NLP functions compiled to C when
+:mod:`mpc_compile`'s cache holds them (the same numbers, ~2.5x faster); each call only writes
+parameters, bounds and the start guess (:mod:`mpc_guess`) into preallocated buffers.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from zcbf_gym.common.robot_spec import RobotSpec
 from zcbf_gym.common.validation import as_vector, check_int, check_real
 from zcbf_gym.control.barriers import Barrier, resolve_barrier
+from zcbf_gym.control.mpc_compile import build_compiled, load_compiled, problem_key
 from zcbf_gym.control.mpc_config import (
     ELLIPSE_SIZE,
     INPUT_SIZE,
@@ -54,6 +56,20 @@ def _nlp_graph(
     return build_nlp(config, scale, extra_A, max_obstacles, barrier)
 
 
+@functools.lru_cache(maxsize=32)
+def _problem_key(
+    config: MPCConfig,
+    scale: tuple[float, float],
+    extra_rows: tuple[tuple[float, ...], ...],
+    max_obstacles: int,
+    barrier: Barrier,
+) -> str:
+    """The compiled functions' cache key of one problem structure (hashing its graph)."""
+    nlp = _nlp_graph(config, scale, extra_rows, max_obstacles, barrier)
+    name, options = solver_options(config, STATE_SIZE + len(extra_rows) + max_obstacles)
+    return problem_key(nlp, name, options)
+
+
 class _RecedingHorizonProblem:
     """The parametric NLP, its solver, the warm start and the fallback plan (shared code).
 
@@ -78,18 +94,36 @@ class _RecedingHorizonProblem:
         n, m = config.horizon, self.max_obstacles
         self._stage_vars = STATE_SIZE + INPUT_SIZE
         self._stage_rows = STATE_SIZE + len(self._extra_b) + m
-        self._solver = self._build_solver()
+        #: Whether the solver evaluates the compiled NLP functions (:mod:`mpc_compile`), and
+        #: their name in its cache.
+        self.compiled: bool
+        self.cache_key: str
+        self._solver, self.compiled = self._build_solver()
         self._allocate_buffers()
         self.reset()
         logger.debug("built %s MPC: N=%d, %d obstacle slots", config.solver, n, m)
 
     # ---- construction -------------------------------------------------------------------
-    def _build_solver(self) -> ca.Function:
+    def _build_solver(self) -> tuple[ca.Function, bool]:
+        """``(the nlpsol, whether it evaluates compiled NLP functions)``: compiled when the
+        cache has them (or ``config.jit`` and the build succeeded).
+
+        The compiled functions give the interpreted ones' numbers bit for bit
+        (:mod:`mpc_compile`).
+        """
         scale = (float(self.robot.v_max), float(self.robot.w_max))
         extra_rows = tuple(map(tuple, np.asarray(self._extra_A, dtype=np.float64).tolist()))
         nlp = _nlp_graph(self.config, scale, extra_rows, self.max_obstacles, self.barrier)
         name, options = solver_options(self.config, self._stage_rows)
-        return ca.nlpsol(f"mpc_{name}", name, nlp, options)
+        key = _problem_key(self.config, scale, extra_rows, self.max_obstacles, self.barrier)
+        self.cache_key = key
+        functions = load_compiled(key)
+        if functions is None:
+            solver = ca.nlpsol(f"mpc_{name}", name, nlp, options)
+            functions = build_compiled(key, solver) if self.config.jit else None
+            if functions is None:
+                return solver, False
+        return ca.nlpsol(f"mpc_{name}", name, nlp, options | {"cache": functions}), True
 
     def _allocate_buffers(self) -> None:
         n, m = self.config.horizon, self.max_obstacles
