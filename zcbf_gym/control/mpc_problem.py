@@ -101,6 +101,7 @@ class _RecedingHorizonProblem:
         self._solver, self.compiled = self._build_solver()
         self._allocate_buffers()
         self.reset()
+        self._load_guess_kernels()
         logger.debug("built %s MPC: N=%d, %d obstacle slots", config.solver, n, m)
 
     # ---- construction -------------------------------------------------------------------
@@ -124,6 +125,16 @@ class _RecedingHorizonProblem:
             if functions is None:
                 return solver, False
         return ca.nlpsol(f"mpc_{name}", name, nlp, options | {"cache": functions}), True
+
+    def _load_guess_kernels(self) -> None:
+        """Call the start guess's compiled kernels once, so that loading them (~5 ms from
+        numba's cache on the first call in a process, more on the first import) happens
+        here and not in the first solve of the control loop. Pure functions: no state."""
+        if self.config.backend != "numba":
+            return
+        pose, inputs = np.zeros(3), np.zeros((self.config.horizon, INPUT_SIZE))
+        self._rollout(pose, inputs)
+        pursuit_plan(self.robot, self.config, pose, np.ones(2))
 
     def _allocate_buffers(self) -> None:
         n, m = self.config.horizon, self.max_obstacles
