@@ -288,8 +288,8 @@ def bench_worst_case(steps: int, seeds: int, backends: list[str]) -> None:
     # 40 steps: seed 0's nearest-return episode engages cbf-zone's backup at step 27, so the
     # warm-up also loads what only the backup path calls (per backend: numba or numpy).
     for backend in backends:
-        for method, steps in (("cbf-zone", 40), ("mpc-all", 5)):
-            wrapped_episodes(method, "nearest-return", 0, steps, backend)
+        for method, warm_steps in (("cbf-zone", 40), ("mpc-all", 5)):
+            wrapped_episodes(method, "nearest-return", 0, warm_steps, backend)
     print(f"{'method':9s} {'backend':>7s} {'median':>8s} {'p95':>8s} {'p99':>8s} {'max':>8s} "
           f"{'cpu med':>8s} {'backup n':>8s} {'backup med':>10s} {'(cpu)':>6s} {'bare med':>8s} "
           f"{'bare cpu':>8s} {'wrap/bare':>9s} {'(cpu)':>6s}  [ms]")  # fmt: skip

@@ -35,6 +35,12 @@ per call was 1.1 ms (NominalMPC), 3.7 / 7.0 / 11.4 / 18.7 / 41 ms for 1 / 5 / 10
 obstacle slots: evaluating the exact Lagrangian Hessian of the barrier rows (CasADi's SX virtual
 machine) dominates and grows linearly with the slots, active or not. FATROP reads only the
 primal warm start through CasADi's interface; IPOPT and sqpmethod also use the shifted duals.
+
+The NLP functions compiled to C (:mod:`mpc_compile`, built once per machine, the same
+numbers bit for bit) cut that evaluation ~7x: at 8 slots and 4 iterations the Hessian took
+0.26 instead of 3.2 ms per solve and the whole warm solve 2.4 instead of 6.2 ms CPU. Of such
+a solve FATROP took ~1.1 ms (0.56 of it in the compiled functions), CasADi's call around it
+~0.3 ms and the Python around that (start guess, checks, ``stats()``) the rest.
 """
 
 from __future__ import annotations
