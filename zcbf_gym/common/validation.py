@@ -360,7 +360,7 @@ def as_vector(value: object, size: int, name: str) -> np.ndarray:
     array = array.astype(np.float64)
     if array.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():  # the method: np.all's dispatch costs more than the test
         raise ValueError(f"{name} must be finite, got {array}")
     return array
 

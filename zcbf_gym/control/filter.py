@@ -132,6 +132,7 @@ class SafetyFilter:
 
             backup = SafeMPC(robot, config.mpc, config.mpc_max_obstacles, config.distance_model)
         self._A, self._b = robot.input_set
+        self._u_low, self._u_high = robot.u_low, robot.u_high  # properties: a new array each read
         self._qp = SafetyQP(
             self._A,
             self._b,
@@ -283,8 +284,9 @@ class SafetyFilter:
     def _control_unguarded(self, step: StepInputs) -> tuple[np.ndarray, FilterDiagnostics]:
         u_given, tracks, pose, time, goal, predict, start = step
         cfg = self.config
-        u_nom = project_to_input_set(np.clip(u_given, self.robot.u_low, self.robot.u_high),
-                                     self._A, self._b)  # fmt: skip
+        # np.minimum/np.maximum: np.clip's values (u_given is finite) without its overhead.
+        u_box = np.minimum(np.maximum(u_given, self._u_low), self._u_high)
+        u_nom = project_to_input_set(u_box, self._A, self._b)
         n = tracks.num_tracks
         rates = np.zeros((n, 5))
         rates[:, :2] = np.where(tracks.is_dynamic[:, None], tracks.velocities, 0.0)

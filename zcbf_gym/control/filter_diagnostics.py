@@ -8,6 +8,7 @@ work. :func:`constant_velocity_predictor` is the default track prediction of
 
 from __future__ import annotations
 
+import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -173,7 +174,7 @@ def step_diagnostics(
     scan_age: float = 0.0,
 ) -> FilterDiagnostics:
     """The diagnostics of one step (arrays copied; ``total_time`` measured from ``start``)."""
-    finite = h[np.isfinite(h)]
+    change = u_star - u_given
     return FilterDiagnostics(
         mode=mode,
         method=method,
@@ -181,10 +182,11 @@ def step_diagnostics(
         n_tracks=0 if tracks is None else tracks.num_tracks,
         n_active=int(n_active),
         n_dropped=int(n_dropped),
-        intervened=bool(np.linalg.norm(u_star - u_given) > _INTERVENTION_THRESHOLD),
+        # sqrt(d . d): np.linalg.norm's own formula for a vector, without its dispatch.
+        intervened=math.sqrt(float(change @ change)) > _INTERVENTION_THRESHOLD,
         u_nominal=u_given.copy(),
         u_safe=u_star.copy(),
-        h_min=float(finite.min()) if finite.size else float("nan"),
+        h_min=_finite_min(h),
         rho=float(rho),
         solve_time=float(solve_time),
         total_time=_time.perf_counter() - start,
@@ -194,6 +196,16 @@ def step_diagnostics(
         caps=caps,
         scan_age=float(scan_age),
     )
+
+
+def _finite_min(values: np.ndarray) -> float:
+    """The smallest finite entry of ``values`` (``nan`` if none)."""
+    if values.size:
+        smallest = float(values.min())  # NaN or -inf if an entry is; else finite
+        if math.isfinite(smallest):
+            return smallest
+    finite = values[np.isfinite(values)]
+    return float(finite.min()) if finite.size else float("nan")
 
 
 def constant_velocity_predictor(

@@ -146,11 +146,22 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.method, self.use_goal = safety_filter.method, use_goal
         self.safety_filter = safety_filter
         self.last_diagnostics: FilterDiagnostics | None = None
+        self._base = base
+        self._find_sensors()
+
+    def _find_sensors(self) -> None:
+        """Find, in the chain below, where ``scan``, ``odometry_pose`` and ``scan_time`` are
+        read (what ``get_wrapper_attr`` would walk to every step)."""
+        self._sensor_owners = {
+            name: _attribute_owner(self.env, name)
+            for name in ("scan", "odometry_pose", "scan_time")
+        }
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
+        self._find_sensors()  # an attribute set on a wrapper below since the last look
         self.safety_filter.reset()
         self.last_diagnostics = None
         info.update(_idle_info())
@@ -158,14 +169,13 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         nominal_action = validate_action(action, "SafetyFilterWrapper action")
-        base = self.env.unwrapped
+        base = self._base
         u_nom = self._robot.action_to_input(nominal_action)
         goal = base.current_goal if self.use_goal else None
         # Through the wrapper chain, not from ``unwrapped``: a wrapper below (e.g.
         # SensorFaultWrapper) may change what the robot's sensors deliver.
-        sensors = self.env.get_wrapper_attr
         u_safe, diagnostics = self.safety_filter.filter(
-            u_nom, sensors("scan"), sensors("odometry_pose"), base.sim_time, goal,
+            u_nom, self._sensor("scan"), self._sensor("odometry_pose"), base.sim_time, goal,
             scan_time=self._scan_time(),
         )  # fmt: skip
         self.last_diagnostics = diagnostics
@@ -173,15 +183,49 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if base.render_mode is not None:
             base.set_render_overlay("safety_filter", filter_overlays(self, diagnostics))
         observation, reward, terminated, truncated, info = self.env.step(safe_action)
-        info.update(_step_info(diagnostics, np.clip(nominal_action, -1, 1), safe_action))
+        info.update(_step_info(diagnostics, nominal_action, safe_action))
         return observation, reward, terminated, truncated, info
+
+    def _sensor(self, name: str) -> Any:
+        """``self.env.get_wrapper_attr(name)``, read from the owner found at reset."""
+        owner = self._sensor_owners[name]
+        if owner is _DYNAMIC:
+            return self.env.get_wrapper_attr(name)
+        if owner is None:
+            raise AttributeError(f"no env below SafetyFilterWrapper has {name!r}")
+        return getattr(owner, name)
 
     def _scan_time(self) -> float | None:
         """The scan's stamp [s] if a wrapper below reports one (else: taken now)."""
+        if self._sensor_owners["scan_time"] is None:
+            return None
         try:
-            return self.env.get_wrapper_attr("scan_time")
+            return self._sensor("scan_time")
         except AttributeError:
             return None
+
+
+#: :func:`_attribute_owner`'s answer when a class in the chain makes up attributes
+#: (``__getattr__``): only ``get_wrapper_attr`` itself can tell who answers.
+_DYNAMIC = object()
+
+
+def _attribute_owner(env: gym.Env, name: str) -> Any:
+    """The env (or wrapper) of ``env``'s chain whose ``name`` ``env.get_wrapper_attr(name)``
+    returns: the first, from the top, whose class or instance holds it; ``None`` if none.
+
+    Found without reading the attribute (a property may need a reset first, and
+    SensorFaultWrapper's scan freezes on its first read), so it is looked up once instead
+    of walking the chain every step.
+    """
+    while True:
+        if hasattr(type(env), "__getattr__"):
+            return _DYNAMIC
+        if hasattr(type(env), name) or name in getattr(env, "__dict__", {}):
+            return env
+        if not isinstance(env, gym.Wrapper):
+            return None
+        env = env.env
 
 
 def _idle_info() -> dict[str, Any]:
@@ -202,6 +246,10 @@ def _idle_info() -> dict[str, Any]:
 def _step_info(
     diagnostics: FilterDiagnostics, nominal_action: np.ndarray, safe_action: np.ndarray
 ) -> dict[str, Any]:
+    """The filter keys of a step; the actions as new float32 arrays (``nominal_action``
+    clipped to ``[-1, 1]``, as the robot reads it)."""
+    # np.minimum/np.maximum: the same values as np.clip, at a third of its call overhead.
+    nominal_action = np.minimum(np.maximum(nominal_action, -1.0), 1.0)
     return {
         "filter_mode": diagnostics.mode,
         "filter_n_active": int(diagnostics.n_active),
