@@ -113,6 +113,11 @@ class RobotSpec:
     def input_to_action(self, u: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`action_to_input` on the box (float64, clipped to [-1, 1])."""
         u = np.asarray(u, dtype=np.float64)
+        if u.shape == (2,):  # one input (every wrapped env step): Python floats, 6x cheaper
+            v_min, (v, w) = float(self.v_min), u.tolist()
+            a_v = 2.0 * (v - v_min) / (self.v_max - v_min) - 1.0
+            a_w = 2.0 * (w + self.w_max) / (self.w_max + self.w_max) - 1.0
+            return np.array((min(1.0, max(-1.0, a_v)), min(1.0, max(-1.0, a_w))))
         a = 2.0 * (u - self.u_low) / (self.u_high - self.u_low) - 1.0
         return np.clip(a, -1.0, 1.0)
 

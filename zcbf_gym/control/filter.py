@@ -41,6 +41,7 @@ that skip a solve) in :mod:`backup_engagement`.
 from __future__ import annotations
 
 import logging
+import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import replace
@@ -352,7 +353,8 @@ class SafetyFilter:
         u_s = solves.qp()
         if not method.stuck_backup:
             return u_s, False
-        overriding = float(np.linalg.norm(u_s - u_nom)) > self.config.override_tolerance
+        change = u_s - u_nom  # sqrt(d . d): np.linalg.norm's formula, without its dispatch
+        overriding = math.sqrt(float(change @ change)) > self.config.override_tolerance
         return u_s, self._stuck.update(pose[:2], time, h_active, overriding)
 
     def _brake(

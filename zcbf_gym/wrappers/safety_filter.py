@@ -70,9 +70,10 @@ class SafetyFilterWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     would), and steps the env with the safe action. Scan, pose and (if any) the scan's
     stamp ``scan_time`` are read through the wrapper chain, so a wrapper below this one
     that alters them (:class:`~zcbf_gym.wrappers.sensor_faults.SensorFaultWrapper`) is
-    honoured. Observation and action spaces are
-    unchanged, so it drops into any training or evaluation loop; the tracker, stuck log and
-    MPC warm starts are reset with the env.
+    honoured; which env of the chain answers is looked up at construction and at every
+    ``reset`` (as ``get_wrapper_attr`` would find it), not walked again every step.
+    Observation and action spaces are unchanged, so it drops into any training or
+    evaluation loop; the tracker, stuck log and MPC warm starts are reset with the env.
 
     ``info`` gains flat keys (``FILTER_INFO_KEYS``): ``filter_mode`` (``"goal-seeking"``,
     ``"exploration"`` or ``"backup"``), ``filter_n_active``, ``filter_n_tracks``,
