@@ -194,3 +194,44 @@ def test_zone_outlines_are_level_sets_of_the_configured_barrier(model: str, meth
         h = get_barrier(model).values_at(np.array(line.points), ellipse, clearance)
         np.testing.assert_allclose(h, level, atol=1e-9)
     env.close()
+
+
+class _ForwardingBlindfold(gym.Wrapper):
+    """A sensor wrapper that makes its ``scan`` up in ``__getattr__`` (no class attribute)."""
+
+    def __getattr__(self, name: str):
+        if name == "scan":
+            scan = self.env.unwrapped.scan
+            return dataclasses.replace(scan, ranges=np.full_like(scan.ranges, np.inf))
+        raise AttributeError(name)
+
+
+class _LateStamps(gym.Wrapper):
+    """Stamps every scan 10 s in the past, from an instance attribute set at reset."""
+
+    def reset(self, **kwargs):
+        result = self.env.reset(**kwargs)
+        self.scan_time = self.env.unwrapped.sim_time - 10.0
+        return result
+
+    def step(self, action):
+        result = self.env.step(action)
+        self.scan_time = self.env.unwrapped.sim_time - 10.0
+        return result
+
+
+def test_a_wrapper_below_answering_in_getattr_is_read_every_step():
+    inner = _ForwardingBlindfold(gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD))
+    blind = SafetyFilterWrapper(inner)
+    blind.reset(seed=0)
+    for _ in range(3):
+        _, _, _, _, info = blind.step(np.array([1.0, 0.0], dtype=np.float32))
+        assert info["filter_n_tracks"] == 0
+
+
+def test_a_stamp_a_wrapper_below_sets_after_construction_is_read_after_reset():
+    late = SafetyFilterWrapper(_LateStamps(gym.make("zcbf_gym/Navigation-v0", scenario=DISC_AHEAD)))
+    late.reset(seed=0)
+    _, _, _, _, info = late.step(np.array([1.0, 0.0], dtype=np.float32))
+    assert info["filter_status"] == "stale-scan-brake"
+    assert late.last_diagnostics.scan_age == pytest.approx(10.0)
