@@ -7,9 +7,10 @@ filter, what the filter slows down) and the overall training throughput (steps/s
 including PPO's gradient updates, as SB3's ``time/fps``), then both as ratios of the
 unfiltered baseline measured in the same run. With ``--repeats`` > 1 the figures are
 medians over the repeats, and the repeats are interleaved (none, cbf-zone, none, ...) so
-that a change of machine load hits every setting alike. The perception runs on its default
-backend (``PerceptionConfig.backend``, numba). The yardstick (one ``np.add`` on 8 floats)
-is printed beside the figures.
+that a change of machine load hits every setting alike; each repeat's own collection ratio
+is printed too (its spread shows how much the load moved the medians). The perception runs
+on its default backend (``PerceptionConfig.backend``, numba). The yardstick (one ``np.add``
+on 8 floats) is printed beside the figures.
 
     python scripts/benchmark_training.py [--steps 2048] [--n-envs 2] [--filters none cbf-zone]
         [--plugin MODULE]
@@ -84,6 +85,13 @@ def main() -> None:
             f"{method:<10} {collect:>10.1f} {overall:>9.1f} "
             f"{collect / baseline[0]:>14.3f} {overall / baseline[1]:>12.3f}"
         )
+    if args.repeats > 1:
+        # Each repeat's own ratio (its runs were neighbours in time): their spread shows
+        # how far the machine's load moved the figures above.
+        base_runs = runs.get("none", runs[args.filters[0]])
+        for method, rs in runs.items():
+            ratios = " ".join(f"{r[0] / b[0]:.3f}" for r, b in zip(rs, base_runs, strict=True))
+            print(f"{method:<10} collect ratio per repeat: {ratios}")
 
 
 if __name__ == "__main__":  # guard needed: SubprocVecEnv workers re-import the main module
