@@ -14,6 +14,7 @@ import json
 import logging
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -111,7 +112,12 @@ def build_model(config: TrainConfig, env: VecEnv) -> PPO:
     )
 
 
-def train(config: TrainConfig, out_dir: str | os.PathLike, verbose: bool = False) -> TrainResult:
+def train(
+    config: TrainConfig,
+    out_dir: str | os.PathLike,
+    verbose: bool = False,
+    callbacks: Sequence[BaseCallback] = (),
+) -> TrainResult:
     """Train PPO as ``config`` says and save everything in ``out_dir`` (created).
 
     Raises :class:`~zcbf_gym.envs.generator.GenerationError` up front when the random
@@ -122,6 +128,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, verbose: bool = False
         config: the run's settings.
         out_dir: output directory (see the module docstring for its files).
         verbose: also print SB3's log table to stdout.
+        callbacks: further SB3 callbacks, run after the built-in ones (e.g. a benchmark's
+            timers; ``self.training_env`` is the vectorized env).
     """
     check_instance("", "config", config, TrainConfig)
     check_scenarios_fit(config)
@@ -140,7 +148,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, verbose: bool = False
         start = time.perf_counter()
         model.learn(
             config.total_timesteps,
-            callback=CallbackList(_callbacks(config, out, metrics)),
+            callback=CallbackList([*_callbacks(config, out, metrics), *callbacks]),
             progress_bar=config.progress_bar,
         )
         wall_time = time.perf_counter() - start
