@@ -119,48 +119,26 @@ def test_of_tracks_adds_the_tracks_own_reference_points() -> None:
     assert moved.tolist() == [1, 5, 1]
 
 
-def test_the_veto_cancels_a_registration_verdict_that_free_space_contradicts() -> None:
-    config = FreeSpaceConfig()
+def veto_case(older: FreeSpaceCounts, speed: float) -> tuple[bool, bool]:
+    """``(turned dynamic, vetoed)`` of track 5, quiet against a 0.3 s old reference, 2 m
+    away, that the registration calls moving at ``speed`` [m/s]."""
     quiet = make_counts([20], [0], [5], 0.3)
-    older = make_counts([20], [0], [5], 1.0)
-    ids, clusters = np.array([5]), np.array([0])
+    velocity = np.array([[speed, 0.0]])
+    registered = (np.array([True]), np.array([False]), velocity, np.array([False]))
+    tracks = (np.array([5]), np.array([0]), np.array([2.0]))
     streak = np.full((1, 2), np.nan)
+    out = verdicts(FreeSpaceConfig(), StubEvidence(quiet, older), tracks, streak, 5.0, registered)
+    return bool(out[0][0]), bool(out[4][0])
 
-    def registration(speed: float) -> tuple:
-        velocity = np.array([[speed, 0.0]])
-        return np.array([True]), np.array([False]), velocity, np.array([False])
 
+def test_the_veto_cancels_a_registration_verdict_that_free_space_contradicts() -> None:
+    older = make_counts([20], [0], [5], 1.0)
     # 0.6 m/s for 1 s is 0.6 m, far beyond 1.5 margins at 2 m (1.5 x 0.11 m): vetoed.
-    out = verdicts(
-        config,
-        StubEvidence(quiet, older),
-        (ids, clusters, np.array([2.0])),
-        streak,
-        5.0,
-        registration(0.6),
-    )
-    assert not out[0][0] and out[4][0]
+    assert veto_case(older, 0.6) == (False, True)
     # 0.1 m/s moves it 0.1 m: too slow to show, so the registration stands.
-    out = verdicts(
-        config,
-        StubEvidence(quiet, older),
-        (ids, clusters, np.array([2.0])),
-        streak,
-        5.0,
-        registration(0.1),
-    )
-    assert out[0][0] and not out[4][0]
+    assert veto_case(older, 0.1) == (True, False)
     # A track not in the older reference (younger than it) cannot be vetoed either.
-    young = make_counts([20], [0], [6], 1.0)
-    out = verdicts(
-        config,
-        StubEvidence(quiet, young),
-        (ids, clusters, np.array([2.0])),
-        streak,
-        5.0,
-        registration(0.6),
-    )
-    assert out[0][0]
+    assert veto_case(make_counts([20], [0], [6], 1.0), 0.6) == (True, False)
 
 
 def test_evidence_must_outlast_the_reference_age_and_stops_turning_static() -> None:
