@@ -206,3 +206,21 @@ def test_a_skewed_sweep_puts_each_ray_at_its_own_instant() -> None:
     np.testing.assert_allclose(geometry[:2], [-math.pi + 0.5 - 0.4, 2.0 * math.pi / n + 0.4 / n])
     np.testing.assert_allclose(geometry[2:], [0.8, 2.0, 0.2 / n, 0.0])
     assert rays_.tolist() == [2.0] * n
+
+
+@pytest.mark.parametrize(
+    ("increment", "motion"),
+    [
+        (1e-12, None),  # 4000 beams one way: every window holds them all
+        (10.0, None),  # a sweep of 6 turns: its rays meet again
+        (0.01, (np.array([0.0, 0.0, -1.0]), 0.0, 0.01)),  # the turn cancels the increment
+    ],
+)
+def test_degenerate_sweeps_judge_nothing_in_bounded_time(increment, motion) -> None:
+    n = 4000
+    scan = LaserScan(0.0, increment, 0.1, 5.0, np.full(n, 3.0))
+    reference = rays(scan, (0.0, 0.0, 0.0), motion)
+    query = np.random.default_rng(0).uniform(-2.0, 2.0, (n, 2))
+    for see_through in (free_space.see_through, kernels.see_through):
+        judged, moved = see_through(query, *reference[1:])
+        assert not judged.any() and not moved.any()

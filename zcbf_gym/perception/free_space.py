@@ -41,6 +41,13 @@ from zcbf_gym.perception.kernels import free_space as kernels
 
 MAX_HALF_WINDOW = kernels.MAX_HALF_WINDOW
 TWO_PI = 2.0 * math.pi
+MAX_WINDOW_RAYS = kernels.MAX_WINDOW_RAYS
+"""Most rays in one query's window; a wider window judges nothing (a bounded worst case
+for scans of tiny increments, whose beams all point one way)."""
+MIN_STEP = kernels.MIN_STEP
+MAX_TURNS = kernels.MAX_TURNS
+"""Largest sweep [turns] the test takes (a turn and a quarter: a full sweep on a turning
+robot); the rays of a longer one meet again and judge nothing."""
 """Largest half-width [rad] of a query's window of reference rays (points very near the
 origin, whose position tolerance would span the whole scan)."""
 
@@ -217,6 +224,10 @@ def _windows(
     beam index ``u (2, q)`` of its bearing, all as in the kernel."""
     bearing, step = geometry[0], geometry[1]
     magnitude = abs(step)
+    # A sweep whose turning cancels its increment has all beams one way: nothing judged.
+    degenerate = not magnitude > MIN_STEP
+    if degenerate:
+        step = magnitude = 1.0
     # The bearing from mid-sweep picks the beam the query is nearest to; the bearing from
     # that beam's own origin (a sweep moves it, 10 cm for a 5 Hz sensor at 1 m/s) is the
     # one that tells which rays pass on either side.
@@ -232,8 +243,14 @@ def _windows(
     delta = beta - bearing if step > 0.0 else bearing - beta
     delta = delta - TWO_PI * np.floor(delta / TWO_PI)
     u = np.stack((delta / magnitude, (delta - TWO_PI) / magnitude))
-    lo = np.ceil(u - half / magnitude).astype(np.int64)
-    hi = np.floor(u + half / magnitude).astype(np.int64)
+    # Clipped before the casts (a 1e-12 rad increment would overflow them) and capped:
+    # a window of more than MAX_WINDOW_RAYS rays, or a sweep over more than a turn and a
+    # quarter (its rays meet again), judges nothing.
+    lo = np.ceil(np.clip(u - half / magnitude, -1.0, n)).astype(np.int64)
+    hi = np.floor(np.clip(u + half / magnitude, -1.0, n)).astype(np.int64)
+    if degenerate or n * magnitude > MAX_TURNS * TWO_PI:
+        hi = lo - 1
+    hi = np.where(hi - lo >= MAX_WINDOW_RAYS, lo - 1, hi)
     return lo, hi, u
 
 
@@ -245,7 +262,7 @@ def _beam_index(points: np.ndarray, beam: np.ndarray, geometry: np.ndarray) -> n
     dy = points[:, 1] - (geometry[3] + beam * geometry[5])
     beta = np.arctan2(dy, dx)
     delta = beta - bearing if step > 0.0 else bearing - beta
-    return (delta - TWO_PI * np.floor(delta / TWO_PI)) / abs(step)
+    return (delta - TWO_PI * np.floor(delta / TWO_PI)) / max(abs(step), MIN_STEP)
 
 
 def scan_evidence(

@@ -15,6 +15,9 @@ import numpy as np
 from zcbf_gym.common.jit import kernel
 
 MAX_HALF_WINDOW = math.pi / 8.0
+MAX_WINDOW_RAYS = 256
+MAX_TURNS = 1.25
+MIN_STEP = 1e-12
 TWO_PI = 2.0 * math.pi
 
 
@@ -27,8 +30,12 @@ def see_through(
     n, q = rays.shape[0], points.shape[0]
     bearing, step = geometry[0], geometry[1]
     magnitude = abs(step)
+    degenerate = not magnitude > MIN_STEP
+    if degenerate:
+        step = magnitude = 1.0
     middle = 0.5 * (n - 1)
     moving = geometry[4] != 0.0 or geometry[5] != 0.0
+    wraps = degenerate or n * magnitude > MAX_TURNS * TWO_PI
     # A ray passes the query by the margin when rays[i] > d (1 + per_metre) + margin, d
     # the query's distance from the ray's origin: compared squared, without a root.
     scale = 1.0 + parameters[3]
@@ -55,8 +62,11 @@ def see_through(
         passes = True
         for turn in range(2):
             u = delta / magnitude if turn == 0 else (delta - TWO_PI) / magnitude
-            lo = max(math.ceil(u - half / magnitude), 0)
-            hi = min(math.floor(u + half / magnitude), n - 1)
+            lo = math.ceil(min(max(u - half / magnitude, -1.0), n))
+            hi = math.floor(min(max(u + half / magnitude, -1.0), n))
+            if hi - lo >= MAX_WINDOW_RAYS or wraps:
+                continue
+            lo, hi = max(lo, 0), min(hi, n - 1)
             for i in range(lo, hi + 1):
                 below = below or i <= u
                 above = above or i >= u
