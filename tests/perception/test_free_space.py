@@ -224,3 +224,20 @@ def test_degenerate_sweeps_judge_nothing_in_bounded_time(increment, motion) -> N
     for see_through in (free_space.see_through, kernels.see_through):
         judged, moved = see_through(query, *reference[1:])
         assert not judged.any() and not moved.any()
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_sweep_rays_kernel_equals_the_reference(moving: bool) -> None:
+    rng = np.random.default_rng(3)
+    ranges = rng.uniform(0.0, 4.0, 500)
+    ranges[::7], ranges[::11], ranges[::13] = np.nan, np.inf, -np.inf
+    pose = np.array([0.3, -1.2, 2.9])
+    rates = np.array([0.8, -0.3, 1.7])
+    motion = (rates, -0.099, 0.1 / 500) if moving else None
+    packed = np.array([*rates, -0.099, 0.1 / 500]) if moving else np.zeros(0)
+    expected = free_space.sweep_rays(ranges, (0.1, 3.5), (-2.0, 0.008), pose, motion)
+    got = kernels.sweep_rays(ranges, 0.1, 3.5, -2.0, 0.008, pose, packed)
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert set(np.unique(expected[0][np.isnan(ranges) | (ranges < 0.1)])) == {0.0}
+    assert set(np.unique(expected[0][ranges > 3.5])) == {3.5}

@@ -102,6 +102,8 @@ def make_counts(
 
 
 class StubEvidence:
+    compiled = False
+
     def __init__(self, short: FreeSpaceCounts | None, older: FreeSpaceCounts | None) -> None:
         self._counts = (short, older)
 
@@ -180,3 +182,40 @@ def test_the_memory_keeps_only_the_scans_a_reference_can_come_from() -> None:
         assert len(memory._scans) <= 12
     assert ages[2] == (None, None) and ages[3] == (0.3, None) and ages[10] == (0.3, 1.0)
     assert ages[39] == (0.3, 1.0)
+
+
+def test_the_compiled_short_evidence_equals_the_reference() -> None:
+    # Random counts, references and streaks through both paths of verdicts.
+    rng = np.random.default_rng(7)
+    moved = 0
+    for _ in range(20):
+        n, m, r = 12, 9, 8
+        short = make_counts(
+            list(rng.integers(0, 30, n)),
+            list(rng.integers(0, 12, n)),
+            list(rng.choice(np.arange(-1, 20), m, replace=False)),
+            0.3,
+        )
+        short.reference_judged = rng.integers(0, 30, m)
+        short.reference_moved = rng.integers(0, 12, m)
+        ids, clusters = rng.choice(20, r, replace=False), rng.integers(0, n, r)
+        streak = np.where(rng.random((r, 2)) < 0.3, np.nan, rng.uniform(4.5, 5.0, (r, 2)))
+        registered = (
+            rng.random(r) < 0.5,
+            rng.random(r) < 0.5,
+            np.zeros((r, 2)),
+            rng.random(r) < 0.5,
+        )
+        outputs = []
+        for compiled in (False, True):
+            evidence = StubEvidence(short, None)
+            evidence.compiled = compiled
+            outputs.append(
+                verdicts(
+                    FreeSpaceConfig(), evidence, (ids, clusters, None), streak, 5.0, registered
+                )
+            )
+        for a, b in zip(*outputs, strict=True):
+            np.testing.assert_array_equal(a, b)
+        moved += int(outputs[1][3].sum())
+    assert moved > 0

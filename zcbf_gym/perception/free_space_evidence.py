@@ -117,6 +117,7 @@ class FreeSpaceEvidence:
         dbscan_labels: np.ndarray,
     ) -> None:
         self._memory = memory
+        self.compiled = memory.compiled
         self._current = current
         self._references = references
         self._dbscan_labels = dbscan_labels
@@ -249,11 +250,28 @@ def verdicts(
     ids, clusters, distance = tracks
     turned_dynamic, turned_static, mean_velocity, dynamic = registered
     short = evidence.counts(0)
-    moved = _evidence(config, short, ids, clusters)[0]
-    streak = _extend(streak, moved, time, short.lag if short is not None else 0.0)
-    # The evidence must have lasted the reference's age (module docstring).
-    lag = short.lag if short is not None else np.inf
-    confirmed = moved & (time - streak[:, 0] >= lag - 1e-6)
+    if short is not None and evidence.compiled:
+        moved, streak, confirmed = kernels.short_evidence(
+            ids,
+            clusters,
+            (
+                short.cluster_judged,
+                short.cluster_moved,
+                short.reference_judged,
+                short.reference_moved,
+            ),
+            (short.reference.sorted_tracks, short.reference.track_order),
+            streak,
+            time,
+            short.lag,
+            (config.min_points, config.min_fraction),
+        )
+    else:
+        moved = _evidence(config, short, ids, clusters)[0]
+        streak = _extend(streak, moved, time, short.lag if short is not None else 0.0)
+        # The evidence must have lasted the reference's age (module docstring).
+        lag = short.lag if short is not None else np.inf
+        confirmed = moved & (time - streak[:, 0] >= lag - 1e-6)
     vetoed = np.zeros_like(turned_dynamic)
     candidates = turned_dynamic & ~moved
     if config.veto and distance is not None and candidates.any():

@@ -12,6 +12,7 @@ from zcbf_gym.common.validation import POSITIVE, as_vector, check_instance, chec
 from zcbf_gym.perception import clustering, deskew, ellipse, free_space, segmentation
 from zcbf_gym.perception.config import PerceptionConfig
 from zcbf_gym.perception.free_space_evidence import FreeSpaceEvidence, FreeSpaceMemory
+from zcbf_gym.perception.kernels import free_space as free_space_kernels
 from zcbf_gym.perception.kernels import scan as scan_kernels
 from zcbf_gym.perception.kernels import tracking as tracking_kernels
 from zcbf_gym.perception.tracking import TrackTable
@@ -198,17 +199,17 @@ class LocalPerception:
         """
         if self._free_space is None:
             return None
+        limits = (scan.range_min, scan.range_max)
+        beams = (scan.angle_min, scan.angle_increment)
         motion = None
         if rates is not None:
             offset = deskew.first_beam_offset(scan, self.config.pose_beam)
             motion = (rates, offset, scan.time_increment)
-        sweep = free_space.sweep_rays(
-            scan.ranges,
-            (scan.range_min, scan.range_max),
-            (scan.angle_min, scan.angle_increment),
-            pose,
-            motion,
-        )
+        if self.config.backend == "numba":
+            packed = np.zeros(0) if motion is None else np.array([*rates, offset, motion[2]])
+            sweep = free_space_kernels.sweep_rays(scan.ranges, *limits, *beams, pose, packed)
+        else:
+            sweep = free_space.sweep_rays(scan.ranges, limits, beams, pose, motion)
         return self._free_space.observe(clusters, sweep, scan.angle_increment, float(time))
 
     def _sweep_rates(self, scan: LaserScan, pose: np.ndarray, time: float) -> np.ndarray | None:

@@ -118,3 +118,81 @@ def _cluster_counts(
             judged_counts[label] += judged[i]
             moved_counts[label] += moved[i]
     return judged_counts, moved_counts
+
+
+@kernel
+def sweep_rays(
+    ranges: np.ndarray,
+    range_min: float,
+    range_max: float,
+    angle_min: float,
+    increment: float,
+    pose: np.ndarray,
+    motion: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`zcbf_gym.perception.free_space.sweep_rays` with ``motion = (vx, vy, w,
+    first_offset, time_increment)``, or an empty array for none."""
+    n = ranges.shape[0]
+    rays = np.empty(n)
+    for i in range(n):
+        r = ranges[i]
+        if r >= range_min and r <= range_max:
+            rays[i] = r
+        elif r > range_max:
+            rays[i] = range_max
+        else:
+            rays[i] = 0.0
+    geometry = np.empty(6)
+    bearing, step = angle_min + pose[2], increment
+    x, y, step_x, step_y = pose[0], pose[1], 0.0, 0.0
+    if motion.shape[0]:
+        first_offset, time_increment = motion[3], motion[4]
+        bearing += motion[2] * first_offset
+        step += motion[2] * time_increment
+        x, y = x + motion[0] * first_offset, y + motion[1] * first_offset
+        step_x, step_y = motion[0] * time_increment, motion[1] * time_increment
+    geometry[0], geometry[1], geometry[2] = bearing, step, x
+    geometry[3], geometry[4], geometry[5] = y, step_x, step_y
+    return rays, geometry
+
+
+@kernel
+def short_evidence(
+    ids: np.ndarray,
+    clusters: np.ndarray,
+    counts: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    reference_tracks: tuple[np.ndarray, np.ndarray],
+    streak: np.ndarray,
+    time: float,
+    lag: float,
+    thresholds: tuple[int, float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tracks' evidence against the ``lag`` reference, their streaks and which are
+    confirmed, in one pass; see :func:`zcbf_gym.perception.free_space_evidence.verdicts`
+    (``counts``: this scan's clusters' judged and moved points, the reference's;
+    ``reference_tracks``: the reference's sorted track ids and their clusters)."""
+    cluster_judged, cluster_moved, reference_judged, reference_moved = counts
+    sorted_tracks, track_order = reference_tracks
+    min_points, min_fraction = thresholds
+    r, n_reference = ids.shape[0], sorted_tracks.shape[0]
+    moved = np.zeros(r, dtype=np.bool_)
+    confirmed = np.zeros(r, dtype=np.bool_)
+    out = np.empty((r, 2))
+    for k in range(r):
+        judged = cluster_judged[clusters[k]]
+        count = cluster_moved[clusters[k]]
+        if n_reference > 0:
+            position = min(np.searchsorted(sorted_tracks, ids[k]), n_reference - 1)
+            if sorted_tracks[position] == ids[k]:
+                judged += reference_judged[track_order[position]]
+                count += reference_moved[track_order[position]]
+        evidence = count >= min_points and count >= min_fraction * judged
+        first, last = streak[k, 0], streak[k, 1]
+        if not time - last <= lag + 1e-6:
+            first = time if evidence else np.nan
+        if evidence:
+            last = time
+        out[k, 0], out[k, 1] = first, last
+        moved[k] = evidence
+        confirmed[k] = evidence and time - first >= lag - 1e-6
+    return moved, out, confirmed
