@@ -125,8 +125,9 @@ class FilterConfig:
             and 3 dynamic obstacles, seeds 0-5), but the first, cold backup solve of
             paper-static-5 (``MPCPolicy`` nominal) took 90, and with a cap of 40 every solve
             failed (a failure drops the warm start, so each next solve was cold again) and
-            the robot never reached the goal. ``MPCConfig(jit=True)`` compiles the problem
-            (1.7 ms per solve measured, after an ~18 s build).
+            the robot never reached the goal. ``MPCConfig(jit=True)`` builds the NLP functions
+            as C once per machine (:mod:`~zcbf_gym.control.mpc_compile`: the backup MPC
+            alone 4.38 -> 2.17 ms, README's Performance table).
         mpc_max_obstacles: ellipse slots of the backup MPC (in [1, 64]); the tracks with the
             smallest barrier values go in (``"mpc-max-obstacles"`` in the caps when some are
             left out). Unused slots still cost: with 5 obstacles a solver with 8 slots took
