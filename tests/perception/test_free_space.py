@@ -23,14 +23,18 @@ CONFIG = FreeSpaceConfig()
 
 
 def rays(scan: LaserScan, pose: tuple[float, float, float], motion=None) -> tuple:
-    """``(points, rays, geometry, parameters)`` of a scan taken at ``pose``."""
+    """``(points, rays, geometry, parameters)`` of a scan taken at ``pose``, with
+    ``motion = (rates, first_offset, time_increment)`` or none."""
     points = scan.to_points(np.array(pose))
+    packed = np.zeros(0) if motion is None else np.array([*motion[0], *motion[1:]])
     sweep = free_space.sweep_rays(
         scan.ranges,
-        (scan.range_min, scan.range_max),
-        (scan.angle_min, scan.angle_increment),
+        scan.range_min,
+        scan.range_max,
+        scan.angle_min,
+        scan.angle_increment,
         np.array(pose),
-        motion,
+        packed,
     )
     return (points, *sweep, CONFIG.parameters(scan.angle_increment))
 
@@ -198,10 +202,12 @@ def test_a_skewed_sweep_puts_each_ray_at_its_own_instant() -> None:
     n = 360
     rays_, geometry = free_space.sweep_rays(
         np.full(n, 2.0),
-        (0.1, 3.5),
-        (-math.pi, 2.0 * math.pi / n),
+        0.1,
+        3.5,
+        -math.pi,
+        2.0 * math.pi / n,
         np.array([1.0, 2.0, 0.5]),
-        (np.array([1.0, 0.0, 2.0]), -0.2, 0.2 / n),
+        np.array([1.0, 0.0, 2.0, -0.2, 0.2 / n]),
     )
     np.testing.assert_allclose(geometry[:2], [-math.pi + 0.5 - 0.4, 2.0 * math.pi / n + 0.4 / n])
     np.testing.assert_allclose(geometry[2:], [0.8, 2.0, 0.2 / n, 0.0])
@@ -233,10 +239,9 @@ def test_sweep_rays_kernel_equals_the_reference(moving: bool) -> None:
     ranges[::7], ranges[::11], ranges[::13] = np.nan, np.inf, -np.inf
     pose = np.array([0.3, -1.2, 2.9])
     rates = np.array([0.8, -0.3, 1.7])
-    motion = (rates, -0.099, 0.1 / 500) if moving else None
-    packed = np.array([*rates, -0.099, 0.1 / 500]) if moving else np.zeros(0)
-    expected = free_space.sweep_rays(ranges, (0.1, 3.5), (-2.0, 0.008), pose, motion)
-    got = kernels.sweep_rays(ranges, 0.1, 3.5, -2.0, 0.008, pose, packed)
+    motion = np.array([*rates, -0.099, 0.1 / 500]) if moving else np.zeros(0)
+    expected = free_space.sweep_rays(ranges, 0.1, 3.5, -2.0, 0.008, pose, motion)
+    got = kernels.sweep_rays(ranges, 0.1, 3.5, -2.0, 0.008, pose, motion)
     for a, b in zip(got, expected, strict=True):
         np.testing.assert_array_equal(a, b)
     assert set(np.unique(expected[0][np.isnan(ranges) | (ranges < 0.1)])) == {0.0}

@@ -127,7 +127,7 @@ def veto_case(older: FreeSpaceCounts, speed: float) -> tuple[bool, bool]:
     quiet = make_counts([20], [0], [5], 0.3)
     velocity = np.array([[speed, 0.0]])
     registered = (np.array([True]), np.array([False]), velocity, np.array([False]))
-    tracks = (np.array([5]), np.array([0]), np.array([2.0]))
+    tracks = (np.array([5]), np.array([0]), np.array([[2.0, 0.0]]), np.zeros(2))
     streak = np.full((1, 2), np.nan)
     out = verdicts(FreeSpaceConfig(), StubEvidence(quiet, older), tracks, streak, 5.0, registered)
     return bool(out[0][0]), bool(out[4][0])
@@ -146,14 +146,19 @@ def test_the_veto_cancels_a_registration_verdict_that_free_space_contradicts() -
 def test_evidence_must_outlast_the_reference_age_and_stops_turning_static() -> None:
     config = FreeSpaceConfig()
     moving = make_counts([10], [6], [], 0.3)
-    ids, clusters, distance = np.array([1]), np.array([0]), np.array([2.0])
+    ids, clusters, centers = np.array([1]), np.array([0]), np.array([[2.0, 0.0]])
     still = (np.array([False]), np.array([True]), np.zeros((1, 2)), np.array([True]))
     streak = np.full((1, 2), np.nan)
     times, dynamic = np.arange(0.0, 0.55, 0.1), []
     for time in times:
         registered = (np.array([False]), np.array([False]), np.zeros((1, 2)), np.array([False]))
         turned, _, streak, moved, _ = verdicts(
-            config, StubEvidence(moving, None), (ids, clusters, distance), streak, time, registered
+            config,
+            StubEvidence(moving, None),
+            (ids, clusters, centers, np.zeros(2)),
+            streak,
+            time,
+            registered,
         )
         assert moved[0]
         dynamic.append(bool(turned[0]))
@@ -161,7 +166,12 @@ def test_evidence_must_outlast_the_reference_age_and_stops_turning_static() -> N
     assert dynamic == [False, False, False, True, True, True]
     # a dynamic track with evidence does not turn static on the registration's word
     _, turned_static, *_ = verdicts(
-        config, StubEvidence(moving, None), (ids, clusters, distance), streak, 0.6, still
+        config,
+        StubEvidence(moving, None),
+        (ids, clusters, centers, np.zeros(2)),
+        streak,
+        0.6,
+        still,
     )
     assert not turned_static[0]
 
@@ -212,7 +222,12 @@ def test_the_compiled_short_evidence_equals_the_reference() -> None:
             evidence.compiled = compiled
             outputs.append(
                 verdicts(
-                    FreeSpaceConfig(), evidence, (ids, clusters, None), streak, 5.0, registered
+                    FreeSpaceConfig(),
+                    evidence,
+                    (ids, clusters, np.zeros((r, 2)), None),
+                    streak,
+                    5.0,
+                    registered,
                 )
             )
         for a, b in zip(*outputs, strict=True):

@@ -147,19 +147,22 @@ class FreeSpaceConfig:
 
 def sweep_rays(
     ranges: np.ndarray,
-    range_limits: tuple[float, float],
-    beams: tuple[float, float],
+    range_min: float,
+    range_max: float,
+    angle_min: float,
+    increment: float,
     pose: np.ndarray,
-    motion: tuple[np.ndarray, float, float] | None = None,
+    motion: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A scan's rays: ``(ray ranges (n,) [m], geometry (6,))``.
+    """A scan's rays: ``(ray ranges (n,) [m], geometry (6,))`` (the kernel of the same
+    name takes the same arguments).
 
-    ``ranges`` as measured with ``range_limits = (range_min, range_max)``; a valid reading
-    is its ray's length, "no return" (``+inf`` or beyond ``range_max``) a ray of
-    ``range_max``, any other invalid reading (NaN, ``-inf``, below ``range_min``) a ray of
-    0 that blocks. ``beams = (angle_min, angle_increment)`` [rad] in the sensor frame,
-    ``pose (3,)`` the sensor pose of every beam without ``motion``; with ``motion =
-    (rates, first_offset, time_increment)`` (the world-frame rates of
+    ``ranges`` as measured within ``[range_min, range_max]``; a valid reading is its ray's
+    length, "no return" (``+inf`` or beyond ``range_max``) a ray of ``range_max``, any
+    other invalid reading (NaN, ``-inf``, below ``range_min``) a ray of 0 that blocks.
+    ``angle_min``, ``increment`` [rad] in the sensor frame; ``pose (3,)`` the sensor pose
+    of every beam when ``motion`` is empty; with ``motion = (vx, vy, w, first_offset,
+    time_increment)`` (the world-frame rates of
     :func:`~zcbf_gym.perception.deskew.sensor_rates`, beam 0's time relative to the
     pose's of :func:`~zcbf_gym.perception.deskew.first_beam_offset` [s], the time between
     beams [s]) beam ``i`` leaves from ``pose + rates tau_i``, ``tau_i = first_offset + i
@@ -168,14 +171,12 @@ def sweep_rays(
     ``geometry = (bearing of beam 0, bearing step per beam, x, y of beam 0's origin, x, y
     step of the origin per beam)``, world frame.
     """
-    range_min, range_max = range_limits
     valid = (ranges >= range_min) & (ranges <= range_max)
     rays = np.where(valid, ranges, np.where(ranges > range_max, range_max, 0.0))
-    angle_min, increment = beams
     bearing, step = angle_min + float(pose[2]), increment
     origin, origin_step = np.asarray(pose[:2], dtype=float), np.zeros(2)
-    if motion is not None:
-        rates, first_offset, time_increment = motion
+    if motion.shape[0]:
+        rates, first_offset, time_increment = motion[:3], motion[3], motion[4]
         bearing += rates[2] * first_offset
         step += rates[2] * time_increment
         origin = origin + rates[:2] * first_offset

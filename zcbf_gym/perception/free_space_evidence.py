@@ -160,6 +160,9 @@ class FreeSpaceMemory:
         self.compiled = backend == "numba"
         # Scan times are sums of periods: 3 x 0.1 s must count as 0.3 s old.
         self._lags = (config.lag - 1e-6, config.veto_lag - 1e-6)
+        # The test's parameters for the last beam spacing (scans of one sensor share it).
+        self._increment: float | None = None
+        self._parameters = np.zeros(4)
         self.reset()
 
     def reset(self) -> None:
@@ -186,7 +189,9 @@ class FreeSpaceMemory:
             time: the scan's time [s].
         """
         points, labels, n_clusters, dbscan_labels = clusters
-        parameters = self.config.parameters(increment)
+        if increment != self._increment:
+            self._increment, self._parameters = increment, self.config.parameters(increment)
+        parameters = self._parameters
         current = ScanRays(float(time), points, labels, n_clusters, *sweep, parameters)
         self._current = current
         references = [self._reference(float(time), lag) for lag in self._lags]
@@ -222,7 +227,7 @@ class FreeSpaceMemory:
 def verdicts(
     config: FreeSpaceConfig,
     evidence: FreeSpaceEvidence,
-    tracks: tuple[np.ndarray, np.ndarray, np.ndarray | None],
+    tracks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None],
     streak: np.ndarray,
     time: float,
     registered: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -233,8 +238,8 @@ def verdicts(
     Args:
         config: the parameters.
         evidence: this scan's (:meth:`FreeSpaceMemory.observe`).
-        tracks: the matched tracks' ``(ids, clusters of this scan, distance [m] from the
-            sensor or None)``.
+        tracks: the matched tracks' ``(ids, clusters of this scan, centres (r, 2) [m],
+            sensor position or None)`` (no veto without the sensor's position).
         streak: ``(r, 2)`` the tracks' first and last times [s] of their present streak
             of evidence (NaN: none).
         time: this scan's time [s].
@@ -247,7 +252,7 @@ def verdicts(
         verdicts, the updated streaks, which tracks showed evidence now and which
         registration verdicts were vetoed.
     """
-    ids, clusters, distance = tracks
+    ids, clusters, centers, origin = tracks
     turned_dynamic, turned_static, mean_velocity, dynamic = registered
     short = evidence.counts(0)
     if short is not None and evidence.compiled:
@@ -274,9 +279,10 @@ def verdicts(
         confirmed = moved & (time - streak[:, 0] >= lag - 1e-6)
     vetoed = np.zeros_like(turned_dynamic)
     candidates = turned_dynamic & ~moved
-    if config.veto and distance is not None and candidates.any():
+    if config.veto and origin is not None and candidates.any():
         older = evidence.counts(1)
         if older is not None:
+            distance = np.hypot(centers[:, 0] - origin[0], centers[:, 1] - origin[1])
             moved_older, judged, judged_reference = _evidence(config, older, ids, clusters)
             speed = np.hypot(mean_velocity[:, 0], mean_velocity[:, 1])
             reach = speed * older.lag

@@ -199,17 +199,24 @@ class LocalPerception:
         """
         if self._free_space is None:
             return None
-        limits = (scan.range_min, scan.range_max)
-        beams = (scan.angle_min, scan.angle_increment)
-        motion = None
+        motion = np.zeros(0)
         if rates is not None:
             offset = deskew.first_beam_offset(scan, self.config.pose_beam)
-            motion = (rates, offset, scan.time_increment)
-        if self.config.backend == "numba":
-            packed = np.zeros(0) if motion is None else np.array([*rates, offset, motion[2]])
-            sweep = free_space_kernels.sweep_rays(scan.ranges, *limits, *beams, pose, packed)
-        else:
-            sweep = free_space.sweep_rays(scan.ranges, limits, beams, pose, motion)
+            motion = np.array([*rates, offset, scan.time_increment])
+        sweep_rays = (
+            free_space_kernels.sweep_rays
+            if self.config.backend == "numba"
+            else free_space.sweep_rays
+        )
+        sweep = sweep_rays(
+            scan.ranges,
+            scan.range_min,
+            scan.range_max,
+            scan.angle_min,
+            scan.angle_increment,
+            pose,
+            motion,
+        )
         return self._free_space.observe(clusters, sweep, scan.angle_increment, float(time))
 
     def _sweep_rates(self, scan: LaserScan, pose: np.ndarray, time: float) -> np.ndarray | None:

@@ -378,13 +378,10 @@ class TrackTable:
             rows, jumped, measured, velocity, information, dynamic
         )
         if free_space is not None and self.config.free_space is not None:
-            distance = None
-            if origin is not None:
-                distance = np.hypot(matched[:, 0] - origin[0], matched[:, 1] - origin[1])
             turned_dynamic, turned_static, streak, moved, vetoed = free_space_evidence.verdicts(
                 self.config.free_space,
                 free_space,
-                (self.ids[rows], cols, distance),
+                (self.ids[rows], cols, matched[:, :2], origin),
                 self.free_streak[rows],
                 self._time,
                 (turned_dynamic, turned_static, mean_velocity, dynamic),

@@ -130,8 +130,7 @@ def sweep_rays(
     pose: np.ndarray,
     motion: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`zcbf_gym.perception.free_space.sweep_rays` with ``motion = (vx, vy, w,
-    first_offset, time_increment)``, or an empty array for none."""
+    """:func:`zcbf_gym.perception.free_space.sweep_rays`, compiled."""
     n = ranges.shape[0]
     rays = np.empty(n)
     for i in range(n):
